@@ -1,0 +1,342 @@
+"""Shared definitions for the peer benchmarks and the MuJoCo reference trajectories.
+
+Everything that `peers.py`, `mujoco_reference.py` and the project's fidelity
+tests must agree on lives here (see /work/shared/WORKLOAD.md):
+
+* the W1 stand-and-squat constants (gains, start state, thigh sine) and the
+  joint order FR, FL, RR, RL x (hip, upper/thigh, lower/calf);
+* the F3 posture-step schedule, one (roll, pitch, yaw, height) command per
+  50 Hz control step, so any simulator can replay exactly what MuJoCo ran;
+* the MuJoCo model built from the project's URDF (`build_mujoco_model`) and
+  the PyBullet world (`PyBulletA1`);
+* a median-of-repeats timing helper, a table printer and a JSON writer.
+
+Model notes (MuJoCo URDF import of python/a1posture/assets/a1.urdf):
+
+* The URDF has no floating joint, so the importer treats the trunk as a
+  static child of the world and, with its default `fusestatic="true"`, fuses
+  it (and its box geom) into the world body. We switch `fusestatic` off and
+  give the trunk a free joint. Masses and full inertia tensors arrive intact
+  (MuJoCo stores them diagonalised, with `body_iquat` holding the principal
+  axes); there are no meshes, so `discardvisual` does not matter.
+* The importer already sets each joint's `actuatorfrcrange` from the URDF
+  effort (20/55/55 N m); the position actuators carry the same `forcerange`,
+  so the clamp is applied once per joint either way.
+* Joint limits from the URDF are active (`limited`), as on the real robot.
+* All robot geoms get contype 2 / conaffinity 1 and the floor contype 1 /
+  conaffinity 2: robot-vs-floor contacts only, no self-collisions (the rapier
+  side collides robot against ground only). Sliding friction 1.0 everywhere
+  (MuJoCo takes the max of the pair), condim 3, default solref 0.02 / solimp.
+* A touch sensor on a site around each foot sphere gives the foot contacts
+  (sensordata > 0), which also travel through `mujoco.rollout`.
+
+PyBullet mapping of the PD gains: POSITION_CONTROL is a velocity constraint,
+not a spring. Per physics step the solver drives joint j to the velocity
+    v_new = v + Kp_pb * (q_target - q) / dt - Kd_pb * v
+with an impulse capped at maxForce * dt. With effective joint inertia I_j
+(the inverse of the diagonal of the inverse mass matrix) that impulse is
+    I_j * (Kp_pb * e / dt - Kd_pb * v) = (kp * e - kd * v) * dt
+exactly when Kp_pb = kp * dt^2 / I_j and Kd_pb = kd * dt / I_j. I_j is
+evaluated once at the standing pose of the free-floating robot (MuJoCo's
+M^-1, the same masses and inertias), so the mapping is exact only at that
+pose and without contacts; it is the closest PyBullet's motors get to a
+60 / 2 PD. maxForce = the torque limits.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import platform
+import statistics
+import time
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+MODEL_PATH = REPO / "python" / "a1posture" / "assets" / "a1.urdf"
+DATA_DIR = REPO / "tests" / "data"
+RESULTS_DIR = REPO / "benchmarks" / "results"
+
+LEGS = ("FR", "FL", "RR", "RL")
+JOINT_NAMES = tuple(f"{leg}_{part}_joint" for leg in LEGS for part in ("hip", "upper", "lower"))
+FOOT_BODIES = tuple(f"{leg}_lower" for leg in LEGS)
+TORQUE_LIMITS = np.tile([20.0, 55.0, 55.0], 4)
+FOOT_RADIUS = 0.02
+FOOT_OFFSET = (0.0, 0.0, -0.2)  # foot sphere centre in the calf (lower) frame
+
+# W1 stand-and-squat.
+KP = 60.0
+KD = 2.0
+FRICTION = 1.0
+GRAVITY = 9.81
+CONTROL_DT = 0.02
+BASE_HEIGHT = 0.32
+STAND = np.tile([0.0, 0.83, -1.66], 4)
+THIGH = np.array([1, 4, 7, 10])
+SQUAT_AMPLITUDE = 0.1
+SQUAT_FREQUENCY = 0.5
+
+# F3 posture steps: (roll, pitch, yaw, height) held for F3_HOLD seconds each.
+NOMINAL_HEIGHT = 0.28
+F3_HOLD = 2.0
+F3_SEGMENTS = (
+    (0.0, 0.0, 0.0, NOMINAL_HEIGHT),
+    (0.2, 0.0, 0.0, NOMINAL_HEIGHT),
+    (-0.2, 0.0, 0.0, NOMINAL_HEIGHT),
+    (0.0, 0.2, 0.0, NOMINAL_HEIGHT),
+    (0.0, -0.2, 0.0, NOMINAL_HEIGHT),
+    (0.0, 0.0, 0.2, NOMINAL_HEIGHT),
+    (0.0, 0.0, -0.2, NOMINAL_HEIGHT),
+    (0.0, 0.0, 0.0, NOMINAL_HEIGHT + 0.03),
+    (0.0, 0.0, 0.0, NOMINAL_HEIGHT - 0.03),
+    (0.1, -0.1, 0.1, NOMINAL_HEIGHT - 0.02),
+    (0.0, 0.0, 0.0, NOMINAL_HEIGHT),
+)
+
+
+def w1_targets(t: float | np.ndarray) -> np.ndarray:
+    """W1 joint targets (..., 12) for the control step starting at time t."""
+    t = np.asarray(t, dtype=np.float64)
+    q = np.broadcast_to(STAND, t.shape + (12,)).copy()
+    q[..., THIGH] += SQUAT_AMPLITUDE * np.sin(2.0 * np.pi * SQUAT_FREQUENCY * t)[..., None]
+    return q
+
+
+def f3_commands() -> np.ndarray:
+    """F3 schedule: (steps, 4) array of (roll, pitch, yaw, height), one row per 50 Hz step."""
+    per_segment = int(round(F3_HOLD / CONTROL_DT))
+    return np.repeat(np.array(F3_SEGMENTS, dtype=np.float64), per_segment, axis=0)
+
+
+def quat_to_rpy(quat_wxyz: np.ndarray) -> np.ndarray:
+    """Roll, pitch, yaw (ZYX Euler, rad) of (..., 4) quaternions in w x y z order."""
+    w, x, y, z = np.moveaxis(np.asarray(quat_wxyz, dtype=np.float64), -1, 0)
+    roll = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0))
+    yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return np.stack([roll, pitch, yaw], axis=-1)
+
+
+def model_sha256() -> str:
+    return hashlib.sha256(MODEL_PATH.read_bytes()).hexdigest()
+
+
+# ---------------------------------------------------------------- MuJoCo
+
+
+def build_mujoco_model(timestep: float = 0.002):
+    """The A1 in MuJoCo: free-floating trunk, floor, PD position actuators, foot touch sensors."""
+    import mujoco
+
+    spec = mujoco.MjSpec.from_file(str(MODEL_PATH))
+    spec.compiler.fusestatic = False
+    spec.option.timestep = timestep
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.option.gravity = [0.0, 0.0, -GRAVITY]
+
+    spec.body("trunk").add_freejoint(name="base")
+    for geom in spec.geoms:
+        geom.contype, geom.conaffinity = 2, 1
+        geom.friction = [FRICTION, 0.005, 0.0001]
+    spec.worldbody.add_geom(
+        name="floor",
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[0.0, 0.0, 1.0],
+        contype=1,
+        conaffinity=2,
+        friction=[FRICTION, 0.005, 0.0001],
+    )
+    for body in FOOT_BODIES:
+        site = spec.body(body).add_site(
+            name=f"{body}_foot", pos=list(FOOT_OFFSET), size=[FOOT_RADIUS * 1.25, 0, 0]
+        )
+        spec.add_sensor(
+            name=f"{body}_touch",
+            type=mujoco.mjtSensor.mjSENS_TOUCH,
+            objtype=mujoco.mjtObj.mjOBJ_SITE,
+            objname=site.name,
+        )
+    for name, limit in zip(JOINT_NAMES, TORQUE_LIMITS):
+        actuator = spec.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        actuator.set_to_position(kp=KP, kv=KD)
+        actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+        actuator.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        actuator.forcerange = [-limit, limit]
+    return spec.compile()
+
+
+def mujoco_reset(model, data) -> None:
+    """W1 start: base at BASE_HEIGHT, identity orientation, standing pose, zero velocity."""
+    import mujoco
+
+    mujoco.mj_resetData(model, data)
+    data.qpos[2] = BASE_HEIGHT
+    data.qpos[3:7] = (1.0, 0.0, 0.0, 0.0)
+    data.qpos[7:] = STAND
+    data.ctrl[:] = STAND
+    mujoco.mj_forward(model, data)
+
+
+def mujoco_observation(data) -> dict[str, np.ndarray]:
+    """Full W1 observation from MuJoCo data (copies, like a simulator's state())."""
+    qpos, qvel = data.qpos, data.qvel
+    return {
+        "base_pos": qpos[0:3].copy(),
+        "base_quat": qpos[3:7].copy(),  # w x y z
+        "base_lin_vel": qvel[0:3].copy(),  # world frame
+        "base_ang_vel": qvel[3:6].copy(),  # body frame
+        "joint_pos": qpos[7:19].copy(),
+        "joint_vel": qvel[6:18].copy(),
+        "foot_contact": data.sensordata[0:4] > 0.0,
+    }
+
+
+def effective_joint_inertia() -> np.ndarray:
+    """I_j = 1 / (M^-1)_jj of the free-floating robot at the standing pose (12,)."""
+    import mujoco
+
+    model = build_mujoco_model()
+    data = mujoco.MjData(model)
+    mujoco_reset(model, data)
+    mass = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, mass)
+    return 1.0 / np.diag(np.linalg.inv(mass))[6:]
+
+
+# ---------------------------------------------------------------- PyBullet
+
+
+class PyBulletA1:
+    """The A1 in PyBullet (DIRECT): plane, free base, POSITION_CONTROL mimicking kp 60 / kd 2."""
+
+    def __init__(self, physics_dt: float = 0.002):
+        import pybullet
+        import pybullet_data
+
+        self.p = pybullet
+        self.client = pybullet.connect(pybullet.DIRECT)
+        self.physics_dt = physics_dt
+        self.substeps = int(round(CONTROL_DT / physics_dt))
+        kw = {"physicsClientId": self.client}
+        pybullet.setAdditionalSearchPath(pybullet_data.getDataPath(), **kw)
+        pybullet.setGravity(0.0, 0.0, -GRAVITY, **kw)
+        pybullet.setTimeStep(physics_dt, **kw)
+        self.plane = pybullet.loadURDF("plane.urdf", **kw)
+        self.robot = pybullet.loadURDF(
+            str(MODEL_PATH),
+            [0.0, 0.0, BASE_HEIGHT],
+            useFixedBase=False,
+            flags=pybullet.URDF_USE_INERTIA_FROM_FILE,
+            **kw,
+        )
+        index = {
+            pybullet.getJointInfo(self.robot, j, **kw)[1].decode(): j
+            for j in range(pybullet.getNumJoints(self.robot, **kw))
+        }
+        self.joints = [index[name] for name in JOINT_NAMES]
+        self.feet = [j for j in self.joints if pybullet.getJointInfo(self.robot, j, **kw)[12].decode() in FOOT_BODIES]
+        pybullet.changeDynamics(self.plane, -1, lateralFriction=FRICTION, **kw)
+        for link in [-1] + self.joints:
+            pybullet.changeDynamics(self.robot, link, lateralFriction=FRICTION, **kw)
+        inertia = effective_joint_inertia()
+        self.position_gains = list(KP * physics_dt**2 / inertia)
+        self.velocity_gains = list(KD * physics_dt / inertia)
+        self.forces = list(TORQUE_LIMITS)
+        self.reset()
+
+    def reset(self) -> None:
+        p, kw = self.p, {"physicsClientId": self.client}
+        p.resetBasePositionAndOrientation(self.robot, [0.0, 0.0, BASE_HEIGHT], [0.0, 0.0, 0.0, 1.0], **kw)
+        p.resetBaseVelocity(self.robot, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], **kw)
+        for j, q in zip(self.joints, STAND):
+            p.resetJointState(self.robot, j, q, 0.0, **kw)
+
+    def step(self, targets: np.ndarray) -> dict[str, np.ndarray]:
+        """Set 12 targets, advance one control step, return the full observation."""
+        p, kw = self.p, {"physicsClientId": self.client}
+        p.setJointMotorControlArray(
+            self.robot,
+            self.joints,
+            p.POSITION_CONTROL,
+            targetPositions=list(targets),
+            forces=self.forces,
+            positionGains=self.position_gains,
+            velocityGains=self.velocity_gains,
+            **kw,
+        )
+        for _ in range(self.substeps):
+            p.stepSimulation(**kw)
+        pos, quat = p.getBasePositionAndOrientation(self.robot, **kw)
+        lin, ang = p.getBaseVelocity(self.robot, **kw)
+        states = p.getJointStates(self.robot, self.joints, **kw)
+        touching = {c[3] for c in p.getContactPoints(self.robot, self.plane, **kw)}
+        return {
+            "base_pos": np.array(pos),
+            "base_quat": np.array((quat[3], quat[0], quat[1], quat[2])),  # w x y z
+            "base_lin_vel": np.array(lin),
+            "base_ang_vel": np.array(ang),  # world frame
+            "joint_pos": np.array([s[0] for s in states]),
+            "joint_vel": np.array([s[1] for s in states]),
+            "foot_contact": np.array([f in touching for f in self.feet]),
+        }
+
+    def close(self) -> None:
+        self.p.disconnect(self.client)
+
+
+# ---------------------------------------------------------------- reporting
+
+
+def median_of(fn: Callable[[], float], repeats: int) -> tuple[float, list[float]]:
+    """Call fn (which returns a rate) `repeats` times; return (median, all samples)."""
+    samples = [fn() for _ in range(repeats)]
+    return statistics.median(samples), samples
+
+
+def print_table(headers: Sequence[str], rows: Sequence[Sequence[object]]) -> None:
+    """Print rows as an aligned Markdown table; floats get 4 significant digits."""
+
+    def cell(value: object) -> str:
+        if isinstance(value, float):
+            return f"{value:.4g}"
+        return "—" if value is None else str(value)
+
+    text = [[cell(v) for v in row] for row in rows]
+    widths = [max(len(h), *(len(r[i]) for r in text)) for i, h in enumerate(headers)]
+    print("| " + " | ".join(h.ljust(w) for h, w in zip(headers, widths)) + " |")
+    print("|" + "|".join("-" * (w + 2) for w in widths) + "|")
+    for row in text:
+        print("| " + " | ".join(c.ljust(w) for c, w in zip(row, widths)) + " |")
+
+
+def machine_info() -> dict[str, object]:
+    import mujoco
+
+    info: dict[str, object] = {
+        "time": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "cpus": os.cpu_count(),
+        "numpy": np.__version__,
+        "mujoco": mujoco.__version__,
+        "model_sha256": model_sha256(),
+    }
+    try:
+        import pybullet
+
+        info["pybullet_api"] = pybullet.getAPIVersion()
+    except ImportError:
+        pass
+    return info
+
+
+def write_json(path: Path, payload: dict[str, object]) -> None:
+    """Write payload plus machine/version metadata as indented JSON."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"machine": machine_info(), **payload}, indent=2) + "\n")
+    print(f"wrote {path}")

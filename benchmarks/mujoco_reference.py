@@ -1,0 +1,207 @@
+"""MuJoCo reference trajectories for the fidelity scenarios F1-F3 of WORKLOAD.md.
+
+Runs the project's A1 model (python/a1posture/assets/a1.urdf, imported as in
+`common.build_mujoco_model`: free trunk, implicitfast, position actuators
+kp 60 / kv 2 clipped to the torque limits, friction 1.0) under the W1 gains:
+
+* F1  static stand, 5 s from the W1 start (targets = standing pose);
+* F2  the W1 squat (thigh targets = stand + 0.1 sin(2 pi 0.5 t)) for 20 s;
+* F3  posture steps: targets from the project's own IK,
+      `a1posture.kinematics.posture_ik`, for the schedule
+      `common.f3_commands()` (roll / pitch / yaw / height steps, 2 s each).
+      Skipped with a message while `a1posture` is not importable.
+
+Each scenario is written to tests/data/mujoco_<scenario>.npz (float32
+trajectories, compressed). Row k holds the targets passed to the k-th 50 Hz
+control step and the state at its end, time = (k + 1) * 0.02 s; the start
+state (base at 0.32 m, identity orientation, standing pose, at rest) precedes
+row 0. Arrays: time, base_pos (3), base_quat (w x y z), joint_pos (12),
+joint_targets (12), foot_pos (4 x 3, foot-sphere centres in world
+coordinates; F3 also `commands` and `ik_feasible`), plus metadata: physics_dt,
+control_dt, kp, kd, friction, base_height, mujoco_version, model_sha256.
+
+It also reruns F1 at a finer dt (0.0005 by default) and prints how far the
+two runs differ; WORKLOAD.md says they agree to about 0.1 mm.
+
+Why F1 settles 0.7 mm higher than WORKLOAD.md's 0.2726 m: WORKLOAD.md's figure
+comes from the reference URDF imported without fusing its fixed links, so the
+foot sphere belongs to a separate 60 g toe body. MuJoCo sizes each contact's
+regularisation (its softness) from `body_invweight0` of the body owning the
+geom; the light toe body gives R = 0.705 where the folded calf (226 g, same
+total mass and inertia) gives R = 0.451. Softer contact -> the feet sink
+1.8-2.3 mm instead of 1.1-1.5 mm, and the base settles at 0.2726 m instead of
+0.2733 m. Importing /work/shared/reference/a1.urdf with fusestatic off
+reproduces 0.27256 m exactly; with fusestatic on it gives our 0.27332 m. The
+rigid-body dynamics are identical either way; only MuJoCo's contact softness
+heuristic differs, and the folded model's stiffer contact is the closer one to
+a rigid foot. The joint sag (-0.027, -0.012, -0.067) rad and the outward foot
+slide (foot y +-0.139-0.142 m) match WORKLOAD.md in both.
+
+Run:  .venv/bin/python benchmarks/mujoco_reference.py          (all scenarios)
+      .venv/bin/python benchmarks/mujoco_reference.py --only F1 --no-write
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+import common
+
+SETTLE = 1.0  # seconds after the 3 cm drop from the start height excluded from bands
+SQUAT_PERIOD = 1.0 / common.SQUAT_FREQUENCY  # drift is measured between equal squat phases
+
+
+def simulate(model: mujoco.MjModel, targets: np.ndarray) -> dict[str, np.ndarray]:
+    """Run the W1 start through one control step per row of targets (steps, 12)."""
+    data = mujoco.MjData(model)
+    common.mujoco_reset(model, data)
+    substeps = int(round(common.CONTROL_DT / model.opt.timestep))
+    feet = [model.body(name).id for name in common.FOOT_BODIES]
+    offset = np.array(common.FOOT_OFFSET)
+    steps = len(targets)
+    out = {
+        "time": common.CONTROL_DT * np.arange(1, steps + 1),
+        "base_pos": np.empty((steps, 3)),
+        "base_quat": np.empty((steps, 4)),
+        "joint_pos": np.empty((steps, 12)),
+        "joint_targets": np.asarray(targets, dtype=np.float64),
+        "foot_pos": np.empty((steps, 4, 3)),
+    }
+    for k, target in enumerate(targets):
+        data.ctrl[:] = target
+        mujoco.mj_step(model, data, nstep=substeps)
+        out["base_pos"][k] = data.qpos[0:3]
+        out["base_quat"][k] = data.qpos[3:7]
+        out["joint_pos"][k] = data.qpos[7:19]
+        out["foot_pos"][k] = data.xpos[feet] + data.xmat[feet].reshape(-1, 3, 3) @ offset
+    return out
+
+
+def scenario_targets(name: str) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Joint targets (steps, 12) for a scenario and any extra arrays to store with it."""
+    if name == "F1":
+        return np.tile(common.STAND, (int(round(5.0 / common.CONTROL_DT)), 1)), {}
+    if name == "F2":
+        steps = int(round(20.0 / common.CONTROL_DT))
+        return common.w1_targets(common.CONTROL_DT * np.arange(steps)), {}
+    from a1posture.kinematics import posture_ik
+
+    commands = common.f3_commands()
+    q, feasible = posture_ik(*commands.T)
+    q, feasible = np.asarray(q, dtype=np.float64), np.asarray(feasible, dtype=bool)
+    if q.shape != (len(commands), 12) or feasible.shape != (len(commands),):
+        raise SystemExit(f"posture_ik returned q {q.shape}, feasible {feasible.shape}; expected ({len(commands)}, 12), ({len(commands)},)")
+    if not feasible.all():
+        bad = sorted({tuple(c) for c in commands[~feasible]})
+        raise SystemExit(f"F3 schedule has IK-infeasible commands (roll, pitch, yaw, height): {bad}")
+    return q, {"commands": commands, "ik_feasible": feasible}
+
+
+def save(path: Path, traj: dict[str, np.ndarray], extra: dict[str, np.ndarray], physics_dt: float) -> None:
+    arrays = {k: v.astype(np.float32) for k, v in traj.items()}
+    arrays.update(extra)
+    np.savez_compressed(
+        path,
+        **arrays,
+        physics_dt=physics_dt,
+        control_dt=common.CONTROL_DT,
+        kp=common.KP,
+        kd=common.KD,
+        friction=common.FRICTION,
+        base_height=common.BASE_HEIGHT,
+        start_joint_pos=common.STAND,
+        mujoco_version=np.str_(mujoco.__version__),
+        model_sha256=np.str_(common.model_sha256()),
+    )
+    print(f"wrote {path} ({path.stat().st_size / 1024:.0f} KB)")
+
+
+def summarize(name: str, traj: dict[str, np.ndarray]) -> list[list[object]]:
+    """Rows (quantity, value, WORKLOAD.md figure) for the summary table."""
+    t, pos, rpy = traj["time"], traj["base_pos"], common.quat_to_rpy(traj["base_quat"])
+    late = t >= SETTLE
+    rows: list[list[object]] = []
+    if name == "F1":
+        err = traj["joint_pos"][-1, :3] - traj["joint_targets"][-1, :3]
+        sink = common.FOOT_RADIUS - traj["foot_pos"][-1, :, 2]
+        rows += [
+            ["F1 settled base height (m, last 1 s)", float(pos[t > t[-1] - 1.0, 2].mean()), "0.2726"],
+            ["F1 FR joint error hip/thigh/calf (rad)", " ".join(f"{e:+.4f}" for e in err), "-0.027 -0.012 -0.067"],
+            ["F1 foot sink (mm)", f"{1e3 * sink.min():.2f}-{1e3 * sink.max():.2f}", "1.8-2.3"],
+            ["F1 foot |y| (m)", f"{np.abs(traj['foot_pos'][-1, :, 1]).min():.4f}-{np.abs(traj['foot_pos'][-1, :, 1]).max():.4f}", "0.139-0.142"],
+        ]
+    if name == "F2":
+        rows += [
+            [f"F2 base height band (m, t >= {SETTLE:g} s)", f"{pos[late, 2].min():.4f}-{pos[late, 2].max():.4f}", "0.265-0.275"],
+            ["F2 max |roll|, |pitch| (rad)", f"{np.abs(rpy[:, 0]).max():.4f} {np.abs(rpy[:, 1]).max():.4f}", "< 0.05"],
+            ["F2 base xy at the end (mm, from the start)", " ".join(f"{1e3 * v:+.1f}" for v in pos[-1, :2]), ""],
+            [
+                f"F2 horizontal drift (mm, t = {SQUAT_PERIOD:g} s -> end)",
+                f"{1e3 * np.linalg.norm(pos[-1, :2] - pos[np.searchsorted(t, SQUAT_PERIOD - 1e-9), :2]):.2f}",
+                "<= 4",
+            ],
+        ]
+    if name == "F3":
+        hold = int(round(common.F3_HOLD / common.CONTROL_DT))
+        commands = common.f3_commands()
+        for start in range(0, len(t), hold):
+            tail = slice(start + hold // 2, start + hold)  # second half of each hold
+            cmd = commands[start]
+            got = np.r_[rpy[tail].mean(axis=0), pos[tail, 2].mean()]
+            rows.append(
+                [
+                    "F3 cmd r/p/y/h " + " ".join(f"{c:+.2f}" for c in cmd),
+                    "got " + " ".join(f"{g:+.3f}" for g in got),
+                    "",
+                ]
+            )
+        rows.append(["F3 base xy at the end (mm, from the start)", " ".join(f"{1e3 * v:+.1f}" for v in pos[-1, :2]), ""])
+    return rows
+
+
+def dt_check(coarse: dict[str, np.ndarray], fine_dt: float, coarse_dt: float) -> list[list[object]]:
+    """Compare F1 at coarse_dt with a rerun at fine_dt."""
+    fine = simulate(common.build_mujoco_model(fine_dt), coarse["joint_targets"])
+    dz = np.abs(fine["base_pos"][:, 2] - coarse["base_pos"][:, 2])
+    dxy = np.linalg.norm(fine["base_pos"][:, :2] - coarse["base_pos"][:, :2], axis=1)
+    return [
+        [f"F1 dt {fine_dt:g} vs {coarse_dt:g}: settled height diff (mm)", f"{1e3 * dz[-1]:.3f}", "~0.1"],
+        [f"F1 dt {fine_dt:g} vs {coarse_dt:g}: max height diff (mm, t >= {SETTLE:g} s)", f"{1e3 * dz[coarse['time'] >= SETTLE].max():.3f}", ""],
+        [f"F1 dt {fine_dt:g} vs {coarse_dt:g}: final xy diff (mm)", f"{1e3 * dxy[-1]:.3f}", ""],
+    ]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--only", nargs="+", choices=("F1", "F2", "F3"), default=("F1", "F2", "F3"), help="scenarios to run")
+    parser.add_argument("--dt", type=float, default=0.002, help="physics timestep of the reference runs (s)")
+    parser.add_argument("--check-dt", type=float, default=0.0005, help="finer timestep for the F1 convergence check (s)")
+    parser.add_argument("--out-dir", type=Path, default=common.DATA_DIR, help="where the .npz files go")
+    parser.add_argument("--no-write", action="store_true", help="print the summary only")
+    args = parser.parse_args()
+
+    model = common.build_mujoco_model(args.dt)
+    rows: list[list[object]] = []
+    for name in args.only:
+        try:
+            targets, extra = scenario_targets(name)
+        except ImportError as exc:
+            print(f"skipping {name}: a1posture.kinematics.posture_ik is not importable ({exc}); build the package first")
+            continue
+        traj = simulate(model, targets)
+        rows += summarize(name, traj)
+        if name == "F1":
+            rows += dt_check(traj, args.check_dt, args.dt)
+        if not args.no_write:
+            args.out_dir.mkdir(parents=True, exist_ok=True)
+            save(args.out_dir / f"mujoco_{name.lower()}.npz", traj, extra, args.dt)
+    print(f"\nMuJoCo {mujoco.__version__} reference, physics dt {args.dt:g} s, control dt {common.CONTROL_DT:g} s")
+    common.print_table(["quantity", "MuJoCo (this run)", "WORKLOAD.md"], rows)
+
+
+if __name__ == "__main__":
+    main()

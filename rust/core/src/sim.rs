@@ -1,0 +1,519 @@
+//! One rapier3d world per robot: flat ground, the A1 as a multibody, PD position control.
+//!
+//! Units: metres, radians, seconds; world frame z up. The twelve joints are rapier multibody
+//! revolute joints whose motors run in `ForceBased` mode, which is an implicit PD law
+//! `τ = kp (q* − q) − kd q̇` solved inside the constraint solver and clipped to the URDF
+//! effort. Being implicit it stays stable at a physics step as large as the control step.
+
+use crate::error::{check_finite, check_len, Error, Result};
+use crate::kinematics::Leg;
+use crate::model::{Geometry, Model};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use rapier3d::prelude::*;
+
+/// Standing joint pose (hip, thigh, calf) of the W1 workload.
+pub const STANDING_LEG: [f64; 3] = [0.0, 0.83, -1.66];
+
+/// The standing pose for all twelve joints.
+pub fn standing_pose() -> [f64; 12] {
+    std::array::from_fn(|i| STANDING_LEG[i % 3])
+}
+
+/// Physics and control settings of a simulator.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimConfig {
+    /// Physics step, s. The control step must be a whole multiple of it.
+    pub physics_dt: f64,
+    /// Control step, s: one [`Robot::step`] advances this much time.
+    pub control_dt: f64,
+    /// Joint stiffness, N·m/rad.
+    pub kp: f64,
+    /// Joint damping, N·m·s/rad.
+    pub kd: f64,
+    /// Coulomb friction coefficient of ground and robot.
+    pub friction: f64,
+    /// Gravity magnitude, m/s², pointing down −z.
+    pub gravity: f64,
+    /// rapier `num_solver_iterations`: each one rebuilds the multibody mass matrix.
+    pub solver_iterations: usize,
+    /// rapier `num_internal_pgs_iterations`: cheap inner iterations of the contact/joint solve.
+    pub pgs_iterations: usize,
+    /// Natural frequency of contacts against the ground, Hz (rapier's static contact softness).
+    pub contact_frequency: f64,
+    /// Damping ratio of contacts against the ground.
+    pub contact_damping_ratio: f64,
+    /// Use rapier's full Coulomb friction model instead of its simplified one.
+    pub coulomb_friction: bool,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self {
+            physics_dt: 0.02,
+            control_dt: 0.02,
+            kp: 60.0,
+            kd: 2.0,
+            friction: 1.0,
+            gravity: 9.81,
+            solver_iterations: 1,
+            pgs_iterations: 16,
+            contact_frequency: 60.0,
+            contact_damping_ratio: 10.0,
+            coulomb_friction: false,
+        }
+    }
+}
+
+impl SimConfig {
+    /// Physics steps per control step; fails unless the control step is a whole multiple.
+    pub fn substeps(&self) -> Result<usize> {
+        self.validate()?;
+        let ratio = self.control_dt / self.physics_dt;
+        let n = ratio.round();
+        if (ratio - n).abs() > 1e-6 * ratio.max(1.0) || n < 1.0 {
+            return Err(Error::OutOfRange {
+                name: "control_dt".into(),
+                expected: format!("a whole multiple of physics_dt = {}", self.physics_dt),
+                got: format!("{} ({ratio} physics steps)", self.control_dt),
+            });
+        }
+        Ok(n as usize)
+    }
+
+    /// Checks every setting is finite and in its range.
+    pub fn validate(&self) -> Result<()> {
+        let positive = [
+            ("physics_dt", self.physics_dt),
+            ("control_dt", self.control_dt),
+            ("contact_frequency", self.contact_frequency),
+            ("contact_damping_ratio", self.contact_damping_ratio),
+        ];
+        let non_negative = [
+            ("kp", self.kp),
+            ("kd", self.kd),
+            ("friction", self.friction),
+            ("gravity", self.gravity),
+        ];
+        for (name, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::OutOfRange {
+                    name: name.into(),
+                    expected: "a finite number > 0".into(),
+                    got: v.to_string(),
+                });
+            }
+        }
+        for (name, v) in non_negative {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(Error::OutOfRange {
+                    name: name.into(),
+                    expected: "a finite number >= 0".into(),
+                    got: v.to_string(),
+                });
+            }
+        }
+        for (name, v) in [
+            ("solver_iterations", self.solver_iterations),
+            ("pgs_iterations", self.pgs_iterations),
+        ] {
+            if !(1..=1000).contains(&v) {
+                return Err(Error::OutOfRange {
+                    name: name.into(),
+                    expected: "an integer in 1..=1000".into(),
+                    got: v.to_string(),
+                });
+            }
+        }
+        if self.physics_dt > 0.05 {
+            return Err(Error::OutOfRange {
+                name: "physics_dt".into(),
+                expected: "at most 0.05 s".into(),
+                got: self.physics_dt.to_string(),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// The measured state of one robot, world frame.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RobotState {
+    /// Trunk origin position, m.
+    pub base_pos: [f64; 3],
+    /// Trunk orientation quaternion, order (w, x, y, z).
+    pub base_quat: [f64; 4],
+    /// Trunk centre-of-mass velocity, m/s, world frame.
+    pub base_linvel: [f64; 3],
+    /// Trunk angular velocity, rad/s, world frame.
+    pub base_angvel: [f64; 3],
+    /// Joint angles, rad.
+    pub joint_pos: [f64; 12],
+    /// Joint velocities, rad/s.
+    pub joint_vel: [f64; 12],
+    /// PD torque at the end of the step, clipped to the effort limits, N·m.
+    pub joint_torque: [f64; 12],
+    /// Whether each foot sphere (FR, FL, RR, RL) touches the ground.
+    pub foot_contact: [bool; 4],
+}
+
+const ROBOT_GROUP: Group = Group::GROUP_1;
+const GROUND_GROUP: Group = Group::GROUP_2;
+
+fn to_f32(v: &Vector3<f64>) -> Vector {
+    Vector::new(v.x as f32, v.y as f32, v.z as f32)
+}
+
+fn iso_to_pose(iso: &Isometry3<f64>) -> Pose {
+    let q = iso.rotation.quaternion();
+    Pose::from_parts(
+        to_f32(&iso.translation.vector),
+        Rotation::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32).normalize(),
+    )
+}
+
+fn pose_to_iso(pose: &Pose) -> Isometry3<f64> {
+    let t = pose.translation;
+    let r = pose.rotation;
+    Isometry3::from_parts(
+        Translation3::new(t.x as f64, t.y as f64, t.z as f64),
+        UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            r.w as f64, r.x as f64, r.y as f64, r.z as f64,
+        )),
+    )
+}
+
+/// One robot on flat ground in its own rapier world.
+pub struct Robot {
+    world: PhysicsWorld,
+    links: Vec<RigidBodyHandle>,
+    joints: [MultibodyJointHandle; 12],
+    feet: [ColliderHandle; 4],
+    ground: ColliderHandle,
+    efforts: [f64; 12],
+    targets: [f64; 12],
+    config: SimConfig,
+    substeps: usize,
+    model: Model,
+    time: f64,
+}
+
+impl Robot {
+    /// Builds a robot at rest: trunk at `base_pos` with orientation `base_rot`, joints at `q`.
+    pub fn new(
+        model: &Model,
+        config: &SimConfig,
+        base_pos: [f64; 3],
+        base_rot: UnitQuaternion<f64>,
+        q: &[f64; 12],
+    ) -> Result<Self> {
+        let substeps = config.substeps()?;
+        check_finite("base_pos", &base_pos)?;
+        check_finite("joint_pos", q)?;
+        let mut world = PhysicsWorld::new();
+        world.gravity = Vector::new(0.0, 0.0, -config.gravity as f32);
+        let p = &mut world.integration_parameters;
+        p.dt = config.physics_dt as f32;
+        p.num_solver_iterations = config.solver_iterations;
+        p.num_internal_pgs_iterations = config.pgs_iterations;
+        p.static_contact_softness =
+            SpringCoefficients::new(config.contact_frequency as f32, config.contact_damping_ratio as f32);
+        p.friction_model = if config.coulomb_friction {
+            FrictionModel::Coulomb
+        } else {
+            FrictionModel::Simplified
+        };
+        // The robot never moves fast enough to tunnel through a 1 m thick floor.
+        p.max_ccd_substeps = 0;
+
+        let ground_body = world.bodies.insert(RigidBodyBuilder::fixed());
+        let ground = world.colliders.insert_with_parent(
+            ColliderBuilder::cuboid(50.0, 50.0, 0.5)
+                .translation(Vector::new(0.0, 0.0, -0.5))
+                .friction(config.friction as f32)
+                .collision_groups(InteractionGroups::new(GROUND_GROUP, ROBOT_GROUP, InteractionTestMode::And)),
+            ground_body,
+            &mut world.bodies,
+        );
+
+        // Link poses by forward kinematics of the URDF tree, so the bodies start where the
+        // multibody coordinates put them.
+        let root_pose = Isometry3::from_parts(Translation3::from(Vector3::from(base_pos)), base_rot);
+        let mut poses = vec![root_pose; model.links.len()];
+        for (i, j) in model.joints.iter().enumerate() {
+            let rot = UnitQuaternion::from_scaled_axis(j.axis * q[i]);
+            poses[j.child] = poses[j.parent] * Translation3::from(j.origin) * rot;
+        }
+
+        let mut links = Vec::with_capacity(model.links.len());
+        let mut feet = Vec::with_capacity(4);
+        for (link, pose) in model.links.iter().zip(&poses) {
+            let inertia = link.inertial.inertia.map(|v| v as f32);
+            let mprops = MassProperties::with_inertia_matrix(
+                to_f32(&link.inertial.com),
+                link.inertial.mass as f32,
+                Matrix::from_cols_array(&[
+                    inertia[(0, 0)],
+                    inertia[(1, 0)],
+                    inertia[(2, 0)],
+                    inertia[(0, 1)],
+                    inertia[(1, 1)],
+                    inertia[(2, 1)],
+                    inertia[(0, 2)],
+                    inertia[(1, 2)],
+                    inertia[(2, 2)],
+                ]),
+            );
+            let body = world.bodies.insert(
+                RigidBodyBuilder::dynamic()
+                    .pose(iso_to_pose(pose))
+                    .additional_mass_properties(mprops)
+                    .can_sleep(false),
+            );
+            for col in &link.collisions {
+                // rapier's cylinder runs along y, URDF's along z.
+                let (builder, shape_rot) = match col.geometry {
+                    Geometry::Box { size } => (
+                        ColliderBuilder::cuboid(size.x as f32 / 2.0, size.y as f32 / 2.0, size.z as f32 / 2.0),
+                        UnitQuaternion::identity(),
+                    ),
+                    Geometry::Cylinder { radius, length } => (
+                        ColliderBuilder::cylinder(length as f32 / 2.0, radius as f32),
+                        UnitQuaternion::from_euler_angles(std::f64::consts::FRAC_PI_2, 0.0, 0.0),
+                    ),
+                    Geometry::Sphere { radius } => (ColliderBuilder::ball(radius as f32), UnitQuaternion::identity()),
+                };
+                let local = Isometry3::from_parts(
+                    Translation3::from(col.xyz),
+                    UnitQuaternion::from_rotation_matrix(&col.rotation) * shape_rot,
+                );
+                let handle = world.colliders.insert_with_parent(
+                    builder
+                        .position(iso_to_pose(&local))
+                        .density(0.0)
+                        .friction(config.friction as f32)
+                        .collision_groups(InteractionGroups::new(ROBOT_GROUP, GROUND_GROUP, InteractionTestMode::And)),
+                    body,
+                    &mut world.bodies,
+                );
+                if matches!(col.geometry, Geometry::Sphere { .. }) {
+                    feet.push(handle);
+                }
+            }
+            links.push(body);
+        }
+        let feet: [ColliderHandle; 4] = feet.try_into().map_err(|f: Vec<_>| {
+            Error::Model(format!("expected 4 foot spheres, got {}", f.len()))
+        })?;
+
+        let efforts = model.efforts();
+        let mut joints = Vec::with_capacity(12);
+        for (i, j) in model.joints.iter().enumerate() {
+            let joint = RevoluteJointBuilder::new(to_f32(&j.axis).normalize())
+                .local_anchor1(to_f32(&j.origin))
+                .local_anchor2(Vector::ZERO)
+                .limits([j.lower as f32, j.upper as f32])
+                .motor_model(MotorModel::ForceBased)
+                .motor_position(q[i] as f32, config.kp as f32, config.kd as f32)
+                .motor_max_force(efforts[i] as f32);
+            let handle = world
+                .multibody_joints
+                .insert(links[j.parent], links[j.child], joint, true)
+                .ok_or_else(|| Error::Model(format!("joint {} closes a loop", j.name)))?;
+            joints.push(handle);
+        }
+        let joints: [MultibodyJointHandle; 12] = joints.try_into().expect("12 joints");
+
+        let mut robot = Robot {
+            world,
+            links,
+            joints,
+            feet,
+            ground,
+            efforts,
+            targets: *q,
+            config: *config,
+            substeps,
+            model: model.clone(),
+            time: 0.0,
+        };
+        robot.set_joint_coordinates(q);
+        Ok(robot)
+    }
+
+    /// Moves the multibody coordinates to `q` (from zero, as built) and refreshes link poses.
+    fn set_joint_coordinates(&mut self, q: &[f64; 12]) {
+        let (mb, _) = self.world.multibody_joints.get_mut(self.joints[0]).expect("joint exists");
+        let mut disp = vec![0.0f32; mb.ndofs()];
+        for (i, &h) in self.joints.iter().enumerate() {
+            let (mb, link_id) = self.world.multibody_joints.get(h).expect("joint exists");
+            let link = mb.link(link_id).expect("link exists");
+            disp[link.assembly_id()] = q[i] as f32 - link.joint().coords()[3];
+        }
+        let (mb, _) = self.world.multibody_joints.get_mut(self.joints[0]).expect("joint exists");
+        mb.apply_displacements(&disp);
+        mb.forward_kinematics(&self.world.bodies, true);
+        mb.update_rigid_bodies(&mut self.world.bodies, true);
+    }
+
+    /// The settings this robot was built with.
+    pub fn config(&self) -> &SimConfig {
+        &self.config
+    }
+
+    /// Simulated time since construction, s.
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Sets the joint position targets and advances one control step.
+    pub fn step(&mut self, targets: &[f64; 12]) -> Result<()> {
+        check_finite("joint_targets", targets)?;
+        self.targets = *targets;
+        let kp = self.config.kp as f32;
+        let kd = self.config.kd as f32;
+        for (i, &h) in self.joints.iter().enumerate() {
+            let (mb, link_id) = self.world.multibody_joints.get_mut(h).expect("joint exists");
+            let link = mb.link_mut(link_id).expect("link exists");
+            link.joint.data.set_motor_position(JointAxis::AngX, targets[i] as f32, kp, kd);
+        }
+        for _ in 0..self.substeps {
+            self.world.step();
+        }
+        self.time += self.config.control_dt;
+        Ok(())
+    }
+
+    /// Joint angles and velocities.
+    pub fn joint_state(&self) -> ([f64; 12], [f64; 12]) {
+        let mut q = [0.0; 12];
+        let mut qd = [0.0; 12];
+        for (i, &h) in self.joints.iter().enumerate() {
+            let (mb, link_id) = self.world.multibody_joints.get(h).expect("joint exists");
+            let link = mb.link(link_id).expect("link exists");
+            q[i] = link.joint().coords()[3] as f64;
+            qd[i] = mb.joint_velocity(link)[0] as f64;
+        }
+        (q, qd)
+    }
+
+    /// Writes the measured state into `out`.
+    pub fn write_state(&self, out: &mut RobotState) {
+        let trunk = &self.world.bodies[self.links[0]];
+        let t = trunk.translation();
+        let r = trunk.rotation();
+        let v = trunk.linvel();
+        let w = trunk.angvel();
+        out.base_pos = [t.x as f64, t.y as f64, t.z as f64];
+        out.base_quat = [r.w as f64, r.x as f64, r.y as f64, r.z as f64];
+        out.base_linvel = [v.x as f64, v.y as f64, v.z as f64];
+        out.base_angvel = [w.x as f64, w.y as f64, w.z as f64];
+        let (q, qd) = self.joint_state();
+        out.joint_pos = q;
+        out.joint_vel = qd;
+        for i in 0..12 {
+            let tau = self.config.kp * (self.targets[i] - q[i]) - self.config.kd * qd[i];
+            out.joint_torque[i] = tau.clamp(-self.efforts[i], self.efforts[i]);
+        }
+        for (k, &foot) in self.feet.iter().enumerate() {
+            out.foot_contact[k] = self
+                .world
+                .narrow_phase
+                .contact_pair(self.ground, foot)
+                .is_some_and(|p| p.has_any_active_contact());
+        }
+    }
+
+    /// The measured state.
+    pub fn state(&self) -> RobotState {
+        let mut s = RobotState::default();
+        self.write_state(&mut s);
+        s
+    }
+
+    /// World pose of every link (model order, the trunk first).
+    pub fn link_poses(&self) -> Vec<Isometry3<f64>> {
+        self.links.iter().map(|&h| pose_to_iso(self.world.bodies[h].position())).collect()
+    }
+
+    /// World positions of the four foot-sphere centres (FR, FL, RR, RL).
+    pub fn foot_positions(&self) -> [Vector3<f64>; 4] {
+        let poses = self.link_poses();
+        std::array::from_fn(|k| {
+            let leg = Leg::ALL[k];
+            let calf = &self.model.joints[3 * leg.index() + 2];
+            poses[calf.child] * nalgebra::Point3::from(self.model.foot_offset(leg))
+        })
+        .map(|p| p.coords)
+    }
+
+    /// The model this robot was built from.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+}
+
+/// Checks a (12,) slice and copies it into an array.
+pub fn joint_array(name: &str, values: &[f64]) -> Result<[f64; 12]> {
+    check_len(name, values, 12)?;
+    check_finite(name, values)?;
+    Ok(values.try_into().expect("length checked"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn w1_robot() -> Robot {
+        Robot::new(
+            &Model::a1(),
+            &SimConfig::default(),
+            [0.0, 0.0, 0.32],
+            UnitQuaternion::identity(),
+            &standing_pose(),
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn built_robot_reports_the_initial_joint_angles() {
+        let robot = w1_robot();
+        let (q, qd) = robot.joint_state();
+        for i in 0..12 {
+            assert!((q[i] - standing_pose()[i]).abs() < 1e-6, "{i}: {}", q[i]);
+            assert_eq!(qd[i], 0.0);
+        }
+        assert!((robot.state().base_pos[2] - 0.32).abs() < 1e-6);
+    }
+
+    #[test]
+    fn static_stand_settles_near_the_mujoco_height() {
+        let mut robot = w1_robot();
+        let stand = standing_pose();
+        for _ in 0..250 {
+            robot.step(&stand).unwrap();
+        }
+        let s = robot.state();
+        assert!(s.foot_contact.iter().all(|&c| c), "{:?}", s.foot_contact);
+        // MuJoCo settles at 0.2726 m (WORKLOAD.md F1); the kinematic height is 0.29.
+        assert!((s.base_pos[2] - 0.2726).abs() < 0.01, "height {}", s.base_pos[2]);
+        assert!(s.base_pos[..2].iter().all(|v| v.abs() < 0.02), "drift {:?}", s.base_pos);
+    }
+
+    #[test]
+    fn bad_settings_and_targets_are_errors() {
+        let bad = SimConfig {
+            control_dt: 0.025,
+            ..SimConfig::default()
+        };
+        assert!(matches!(bad.substeps(), Err(Error::OutOfRange { .. })));
+        let nan = SimConfig {
+            kp: f64::NAN,
+            ..SimConfig::default()
+        };
+        assert!(nan.validate().is_err());
+        let mut robot = w1_robot();
+        let mut t = standing_pose();
+        t[4] = f64::INFINITY;
+        assert!(matches!(robot.step(&t), Err(Error::NonFinite { index: 4, .. })));
+    }
+}
