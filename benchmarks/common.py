@@ -13,34 +13,44 @@ tests must agree on lives here (see /work/shared/WORKLOAD.md):
 
 Model notes (MuJoCo URDF import of python/a1posture/assets/a1.urdf):
 
-* The URDF has no floating joint, so the importer treats the trunk as a
-  static child of the world and, with its default `fusestatic="true"`, fuses
-  it (and its box geom) into the world body. We switch `fusestatic` off and
-  give the trunk a free joint. Masses and full inertia tensors arrive intact
-  (MuJoCo stores them diagonalised, with `body_iquat` holding the principal
-  axes); there are no meshes, so `discardvisual` does not matter.
+* The URDF has no floating joint, so as imported the trunk is static and the
+  importer's default `fusestatic="true"` merges it, box geom and all, into
+  the world body (13 bodies, 12 dofs, a robot bolted to the origin). We give
+  the trunk a free joint and turn `fusestatic` off so no body is ever merged
+  (merging changes MuJoCo's contact softness, see mujoco_reference.py).
+  Masses and full inertia tensors arrive intact (MuJoCo stores them
+  diagonalised, principal axes in `body_iquat`); no meshes, so
+  `discardvisual` does not matter; no joint damping, armature or friction
+  loss (the URDF has none).
 * The importer already sets each joint's `actuatorfrcrange` from the URDF
-  effort (20/55/55 N m); the position actuators carry the same `forcerange`,
-  so the clamp is applied once per joint either way.
+  effort (20/55/55 N m); the position actuators carry the same
+  `forcerange`, so the PD torque is clipped at exactly the URDF limit.
 * Joint limits from the URDF are active (`limited`), as on the real robot.
 * All robot geoms get contype 2 / conaffinity 1 and the floor contype 1 /
   conaffinity 2: robot-vs-floor contacts only, no self-collisions (the rapier
   side collides robot against ground only). Sliding friction 1.0 everywhere
-  (MuJoCo takes the max of the pair), condim 3, default solref 0.02 / solimp.
+  (MuJoCo takes the max of the pair), condim 3, pyramidal cone, default
+  solref 0.02 / solimp.
 * A touch sensor on a site around each foot sphere gives the foot contacts
   (sensordata > 0), which also travel through `mujoco.rollout`.
 
-PyBullet mapping of the PD gains: POSITION_CONTROL is a velocity constraint,
-not a spring. Per physics step the solver drives joint j to the velocity
+PyBullet (throughput peer only): loadURDF with URDF_USE_INERTIA_FROM_FILE
+(otherwise Bullet recomputes inertias from the collision shapes), self
+collision off (the default), friction 1.0 on plane and links, dt 0.002.
+POSITION_CONTROL is a velocity constraint, not a spring. Per physics step
+the solver drives joint j to the velocity
     v_new = v + Kp_pb * (q_target - q) / dt - Kd_pb * v
-with an impulse capped at maxForce * dt. With effective joint inertia I_j
-(the inverse of the diagonal of the inverse mass matrix) that impulse is
+with an impulse capped at maxForce * dt (btMultiBodyJointMotor). With
+effective joint inertia I_j (the inverse of the diagonal of the inverse mass
+matrix) that impulse is
     I_j * (Kp_pb * e / dt - Kd_pb * v) = (kp * e - kd * v) * dt
 exactly when Kp_pb = kp * dt^2 / I_j and Kd_pb = kd * dt / I_j. I_j is
 evaluated once at the standing pose of the free-floating robot (MuJoCo's
-M^-1, the same masses and inertias), so the mapping is exact only at that
-pose and without contacts; it is the closest PyBullet's motors get to a
-60 / 2 PD. maxForce = the torque limits.
+M^-1, the same masses and inertias): Kp_pb = 0.018-0.051, Kd_pb = 0.30-0.84.
+The mapping holds only for a leg in the air; once a foot carries the body
+the constraint sees a far larger inertia and the motor acts much stiffer
+than 60 N m/rad (F1 in PyBullet: base 0.290 m, calf error +0.0003 rad, vs
+MuJoCo's 0.273 m and -0.067 rad). maxForce = the torque limits.
 """
 
 from __future__ import annotations
@@ -233,12 +243,11 @@ class PyBulletA1:
             flags=pybullet.URDF_USE_INERTIA_FROM_FILE,
             **kw,
         )
-        index = {
-            pybullet.getJointInfo(self.robot, j, **kw)[1].decode(): j
-            for j in range(pybullet.getNumJoints(self.robot, **kw))
-        }
-        self.joints = [index[name] for name in JOINT_NAMES]
-        self.feet = [j for j in self.joints if pybullet.getJointInfo(self.robot, j, **kw)[12].decode() in FOOT_BODIES]
+        infos = [pybullet.getJointInfo(self.robot, j, **kw) for j in range(pybullet.getNumJoints(self.robot, **kw))]
+        joint_index = {info[1].decode(): info[0] for info in infos}
+        link_index = {info[12].decode(): info[0] for info in infos}  # a joint's child link shares its index
+        self.joints = [joint_index[name] for name in JOINT_NAMES]
+        self.feet = [link_index[name] for name in FOOT_BODIES]
         pybullet.changeDynamics(self.plane, -1, lateralFriction=FRICTION, **kw)
         for link in [-1] + self.joints:
             pybullet.changeDynamics(self.robot, link, lateralFriction=FRICTION, **kw)

@@ -20,8 +20,19 @@ joint_targets (12), foot_pos (4 x 3, foot-sphere centres in world
 coordinates; F3 also `commands` and `ik_feasible`), plus metadata: physics_dt,
 control_dt, kp, kd, friction, base_height, mujoco_version, model_sha256.
 
-It also reruns F1 at a finer dt (0.0005 by default) and prints how far the
-two runs differ; WORKLOAD.md says they agree to about 0.1 mm.
+Replays should feed `joint_targets` (or regenerate them from
+`common.w1_targets` / `common.f3_commands` + `posture_ik`; the float32 copy
+differs by < 1e-7 rad) to step k and compare the state after it with row k.
+
+Printed summary: F1 settled height (mean of the last second), FR joint
+errors, foot sink and foot |y|; F2 height band after the first second (the
+3 cm drop from the start height is excluded), max |roll| / |pitch|, and
+horizontal drift as base xy displacement from t = 2 s to t = 20 s (equal
+squat phases, so the squat's own fore-aft sway cancels; the landing shifts
+the base about 3.5 cm backwards in the first 2 s, which is not drift); F3 the
+mean attitude and height over the second half of each hold. F1 is also rerun
+at a finer dt (0.0005 by default) to show the reference has converged in dt
+(WORKLOAD.md: agreement to about 0.1 mm).
 
 Why F1 settles 0.7 mm higher than WORKLOAD.md's 0.2726 m: WORKLOAD.md's figure
 comes from the reference URDF imported without fusing its fixed links, so the
@@ -94,7 +105,10 @@ def scenario_targets(name: str) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     q, feasible = posture_ik(*commands.T)
     q, feasible = np.asarray(q, dtype=np.float64), np.asarray(feasible, dtype=bool)
     if q.shape != (len(commands), 12) or feasible.shape != (len(commands),):
-        raise SystemExit(f"posture_ik returned q {q.shape}, feasible {feasible.shape}; expected ({len(commands)}, 12), ({len(commands)},)")
+        raise SystemExit(
+            f"posture_ik returned q {q.shape} and feasible {feasible.shape}; "
+            f"expected ({len(commands)}, 12) and ({len(commands)},)"
+        )
     if not feasible.all():
         bad = sorted({tuple(c) for c in commands[~feasible]})
         raise SystemExit(f"F3 schedule has IK-infeasible commands (roll, pitch, yaw, height): {bad}")
@@ -120,30 +134,33 @@ def save(path: Path, traj: dict[str, np.ndarray], extra: dict[str, np.ndarray], 
     print(f"wrote {path} ({path.stat().st_size / 1024:.0f} KB)")
 
 
+def span(values: np.ndarray, fmt: str) -> str:
+    return f"{values.min():{fmt}}-{values.max():{fmt}}"
+
+
 def summarize(name: str, traj: dict[str, np.ndarray]) -> list[list[object]]:
     """Rows (quantity, value, WORKLOAD.md figure) for the summary table."""
     t, pos, rpy = traj["time"], traj["base_pos"], common.quat_to_rpy(traj["base_quat"])
     late = t >= SETTLE
+    end_xy = " ".join(f"{1e3 * v:+.1f}" for v in pos[-1, :2])
     rows: list[list[object]] = []
     if name == "F1":
         err = traj["joint_pos"][-1, :3] - traj["joint_targets"][-1, :3]
         sink = common.FOOT_RADIUS - traj["foot_pos"][-1, :, 2]
         rows += [
-            ["F1 settled base height (m, last 1 s)", float(pos[t > t[-1] - 1.0, 2].mean()), "0.2726"],
+            ["F1 settled base height (m, last 1 s)", f"{pos[t > t[-1] - 1.0, 2].mean():.4f}", "0.2726"],
             ["F1 FR joint error hip/thigh/calf (rad)", " ".join(f"{e:+.4f}" for e in err), "-0.027 -0.012 -0.067"],
-            ["F1 foot sink (mm)", f"{1e3 * sink.min():.2f}-{1e3 * sink.max():.2f}", "1.8-2.3"],
-            ["F1 foot |y| (m)", f"{np.abs(traj['foot_pos'][-1, :, 1]).min():.4f}-{np.abs(traj['foot_pos'][-1, :, 1]).max():.4f}", "0.139-0.142"],
+            ["F1 foot sink (mm)", span(1e3 * sink, ".2f"), "1.8-2.3"],
+            ["F1 foot |y| (m)", span(np.abs(traj["foot_pos"][-1, :, 1]), ".4f"), "0.139-0.142"],
         ]
     if name == "F2":
+        tilt = np.abs(rpy[:, :2]).max(axis=0)
+        drift = np.linalg.norm(pos[-1, :2] - pos[np.searchsorted(t, SQUAT_PERIOD - 1e-9), :2])
         rows += [
-            [f"F2 base height band (m, t >= {SETTLE:g} s)", f"{pos[late, 2].min():.4f}-{pos[late, 2].max():.4f}", "0.265-0.275"],
-            ["F2 max |roll|, |pitch| (rad)", f"{np.abs(rpy[:, 0]).max():.4f} {np.abs(rpy[:, 1]).max():.4f}", "< 0.05"],
-            ["F2 base xy at the end (mm, from the start)", " ".join(f"{1e3 * v:+.1f}" for v in pos[-1, :2]), ""],
-            [
-                f"F2 horizontal drift (mm, t = {SQUAT_PERIOD:g} s -> end)",
-                f"{1e3 * np.linalg.norm(pos[-1, :2] - pos[np.searchsorted(t, SQUAT_PERIOD - 1e-9), :2]):.2f}",
-                "<= 4",
-            ],
+            [f"F2 base height band (m, t >= {SETTLE:g} s)", span(pos[late, 2], ".4f"), "0.265-0.275"],
+            ["F2 max |roll|, |pitch| (rad)", f"{tilt[0]:.4f} {tilt[1]:.4f}", "< 0.05"],
+            ["F2 base xy at the end (mm, from the start)", end_xy, ""],
+            [f"F2 horizontal drift (mm, t = {SQUAT_PERIOD:g} s -> end)", f"{1e3 * drift:.2f}", "<= 4"],
         ]
     if name == "F3":
         hold = int(round(common.F3_HOLD / common.CONTROL_DT))
@@ -159,7 +176,7 @@ def summarize(name: str, traj: dict[str, np.ndarray]) -> list[list[object]]:
                     "",
                 ]
             )
-        rows.append(["F3 base xy at the end (mm, from the start)", " ".join(f"{1e3 * v:+.1f}" for v in pos[-1, :2]), ""])
+        rows.append(["F3 base xy at the end (mm, from the start)", end_xy, ""])
     return rows
 
 
@@ -168,18 +185,20 @@ def dt_check(coarse: dict[str, np.ndarray], fine_dt: float, coarse_dt: float) ->
     fine = simulate(common.build_mujoco_model(fine_dt), coarse["joint_targets"])
     dz = np.abs(fine["base_pos"][:, 2] - coarse["base_pos"][:, 2])
     dxy = np.linalg.norm(fine["base_pos"][:, :2] - coarse["base_pos"][:, :2], axis=1)
+    what = f"F1 dt {fine_dt:g} vs {coarse_dt:g}:"
     return [
-        [f"F1 dt {fine_dt:g} vs {coarse_dt:g}: settled height diff (mm)", f"{1e3 * dz[-1]:.3f}", "~0.1"],
-        [f"F1 dt {fine_dt:g} vs {coarse_dt:g}: max height diff (mm, t >= {SETTLE:g} s)", f"{1e3 * dz[coarse['time'] >= SETTLE].max():.3f}", ""],
-        [f"F1 dt {fine_dt:g} vs {coarse_dt:g}: final xy diff (mm)", f"{1e3 * dxy[-1]:.3f}", ""],
+        [f"{what} settled height diff (mm)", f"{1e3 * dz[-1]:.3f}", "~0.1"],
+        [f"{what} max height diff (mm, t >= {SETTLE:g} s)", f"{1e3 * dz[coarse['time'] >= SETTLE].max():.3f}", ""],
+        [f"{what} final xy diff (mm)", f"{1e3 * dxy[-1]:.3f}", ""],
     ]
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--only", nargs="+", choices=("F1", "F2", "F3"), default=("F1", "F2", "F3"), help="scenarios to run")
+    scenarios = ("F1", "F2", "F3")
+    parser.add_argument("--only", nargs="+", choices=scenarios, default=scenarios, help="scenarios to run")
     parser.add_argument("--dt", type=float, default=0.002, help="physics timestep of the reference runs (s)")
-    parser.add_argument("--check-dt", type=float, default=0.0005, help="finer timestep for the F1 convergence check (s)")
+    parser.add_argument("--check-dt", type=float, default=0.0005, help="finer timestep for the F1 dt check (s)")
     parser.add_argument("--out-dir", type=Path, default=common.DATA_DIR, help="where the .npz files go")
     parser.add_argument("--no-write", action="store_true", help="print the summary only")
     args = parser.parse_args()
@@ -190,7 +209,7 @@ def main() -> None:
         try:
             targets, extra = scenario_targets(name)
         except ImportError as exc:
-            print(f"skipping {name}: a1posture.kinematics.posture_ik is not importable ({exc}); build the package first")
+            print(f"skipping {name}: a1posture.kinematics.posture_ik is not importable ({exc}); build a1posture first")
             continue
         traj = simulate(model, targets)
         rows += summarize(name, traj)

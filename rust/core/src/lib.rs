@@ -5,5 +5,7 @@ pub mod error;
 pub mod kinematics;
 pub mod model;
 pub mod sim;
+pub mod task;
+pub mod batch;
 
 pub use error::{Error, Result};

@@ -188,6 +188,7 @@ pub struct Robot {
     links: Vec<RigidBodyHandle>,
     joints: [MultibodyJointHandle; 12],
     feet: [ColliderHandle; 4],
+    trunk_colliders: Vec<ColliderHandle>,
     ground: ColliderHandle,
     efforts: [f64; 12],
     targets: [f64; 12],
@@ -246,7 +247,8 @@ impl Robot {
 
         let mut links = Vec::with_capacity(model.links.len());
         let mut feet = Vec::with_capacity(4);
-        for (link, pose) in model.links.iter().zip(&poses) {
+        let mut trunk_colliders = Vec::new();
+        for (index, (link, pose)) in model.links.iter().zip(&poses).enumerate() {
             let inertia = link.inertial.inertia.map(|v| v as f32);
             let mprops = MassProperties::with_inertia_matrix(
                 to_f32(&link.inertial.com),
@@ -298,6 +300,9 @@ impl Robot {
                 if matches!(col.geometry, Geometry::Sphere { .. }) {
                     feet.push(handle);
                 }
+                if index == 0 {
+                    trunk_colliders.push(handle);
+                }
             }
             links.push(body);
         }
@@ -328,6 +333,7 @@ impl Robot {
             links,
             joints,
             feet,
+            trunk_colliders,
             ground,
             efforts,
             targets: *q,
@@ -421,6 +427,16 @@ impl Robot {
                 .contact_pair(self.ground, foot)
                 .is_some_and(|p| p.has_any_active_contact());
         }
+    }
+
+    /// Whether any collision primitive of the trunk touches the ground.
+    pub fn trunk_touches_ground(&self) -> bool {
+        self.trunk_colliders.iter().any(|&c| {
+            self.world
+                .narrow_phase
+                .contact_pair(self.ground, c)
+                .is_some_and(|p| p.has_any_active_contact())
+        })
     }
 
     /// The measured state.

@@ -1,1 +1,32 @@
+//! Thin pyo3 bindings of the a1posture core: array conversion and error mapping only.
 
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+
+mod env;
+mod kinematics;
+mod sim;
+
+/// Maps the core's error onto Python: every variant is a bad value, so `ValueError`.
+pub(crate) fn to_py(err: a1posture_core::Error) -> PyErr {
+    PyValueError::new_err(err.to_string())
+}
+
+/// Native core of a1posture (Rust, rapier3d). Use the `a1posture` package, not this module.
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("OBS_DIM", a1posture_core::task::OBS_DIM)?;
+    m.add("ACT_DIM", a1posture_core::task::ACT_DIM)?;
+    m.add("REWARD_TERMS", a1posture_core::task::REWARD_TERMS.to_vec())?;
+    m.add("JOINT_NAMES", a1posture_core::model::JOINT_NAMES.to_vec())?;
+    m.add(
+        "OBSERVATION_LAYOUT",
+        a1posture_core::task::observation_layout().to_vec(),
+    )?;
+    m.add("STANDING_POSE", a1posture_core::sim::standing_pose().to_vec())?;
+    m.add_class::<sim::Simulator>()?;
+    m.add_class::<env::NativeEnv>()?;
+    m.add_class::<env::NativeVecEnv>()?;
+    kinematics::register(m)?;
+    Ok(())
+}

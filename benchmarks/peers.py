@@ -1,0 +1,412 @@
+"""W1 stand-and-squat throughput: a1posture against MuJoCo and PyBullet, side by side.
+
+One env step (WORKLOAD.md, W1): set 12 targets (standing pose + 0.1 sin(2 pi
+0.5 t) on the thighs), advance 0.02 s of physics, read the full observation
+(base position, quaternion, linear / angular velocity, joint positions and
+velocities, foot contacts). Reported: env steps per second, median of
+`--repeats` runs of `--seconds` each, every run starting from the W1 start.
+
+Measured in the same invocation:
+
+* MuJoCo, one process, physics dt 0.002 and 0.005 (`mj_step` with nstep);
+* MuJoCo, two processes, each with its own model, run concurrently;
+* `mujoco.rollout` (persistent thread pool), 64 envs, nthread 2, one
+  `rollout` call of 10 (or 4) physics steps per env step, states fed back;
+* PyBullet, DIRECT, POSITION_CONTROL, dt 0.002, one and two processes;
+* a1posture (when importable): `Simulator(num_envs, num_threads)` at
+  N = 1 / 1 thread, N = 64 / 1 thread, N = 64 / 2 threads, at the
+  simulator's default physics dt unless `--ours-physics-dt` is given.
+
+Every measurement runs in freshly spawned worker processes (one, or two for
+the two-process rows). Workers build their env first, then start each run
+together behind a barrier; a run's throughput is all env steps of all
+workers divided by the wall time from the first start to the last stop, and
+the JSON records how much the workers' runs overlapped (1.0 = fully
+concurrent). Ratios are against the MuJoCo rows at dt 0.002 and 0.005, one
+and two processes. The machine is shared: the load average is printed and
+stored, and only ratios from the same run should be compared.
+
+Run:  .venv/bin/python benchmarks/peers.py                 (about 3 s x 3 per row)
+      .venv/bin/python benchmarks/peers.py --quick --only mujoco ours
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing as mp
+import os
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+import common
+
+WARMUP_STEPS = 10
+PERIOD_STEPS = int(round(1.0 / (common.SQUAT_FREQUENCY * common.CONTROL_DT)))  # targets repeat every 2 s
+W1_TARGETS = common.w1_targets(common.CONTROL_DT * np.arange(PERIOD_STEPS))
+
+
+def batched_targets(num_envs: int) -> np.ndarray:
+    """W1 targets for one squat period, the same for every env: (PERIOD_STEPS, num_envs, 12)."""
+    return np.ascontiguousarray(np.broadcast_to(W1_TARGETS[:, None, :], (PERIOD_STEPS, num_envs, 12)))
+
+
+class MujocoEnv:
+    """One MuJoCo model stepped with mj_step."""
+
+    def __init__(self, physics_dt: float):
+        import mujoco
+
+        self.mujoco = mujoco
+        self.model = common.build_mujoco_model(physics_dt)
+        self.data = mujoco.MjData(self.model)
+        self.substeps = int(round(common.CONTROL_DT / physics_dt))
+        self.num_envs = 1
+        self.targets = W1_TARGETS
+
+    def reset(self) -> None:
+        common.mujoco_reset(self.model, self.data)
+
+    def step(self, targets: np.ndarray) -> dict[str, np.ndarray]:
+        self.data.ctrl[:] = targets
+        self.mujoco.mj_step(self.model, self.data, nstep=self.substeps)
+        return common.mujoco_observation(self.data)
+
+    def close(self) -> None:
+        pass
+
+
+class RolloutEnv:
+    """num_envs MuJoCo envs advanced by mujoco.rollout on a persistent thread pool."""
+
+    def __init__(self, physics_dt: float, num_envs: int, nthread: int):
+        import mujoco
+        from mujoco import rollout
+
+        self.mujoco = mujoco
+        self.model = common.build_mujoco_model(physics_dt)
+        self.models = [self.model] * num_envs
+        self.datas = [mujoco.MjData(self.model) for _ in range(nthread)]
+        self.runner = rollout.Rollout(nthread=nthread)
+        self.substeps = int(round(common.CONTROL_DT / physics_dt))
+        self.num_envs = num_envs
+        self.targets = batched_targets(num_envs)
+
+        self.state_spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        nstate = mujoco.mj_stateSize(self.model, self.state_spec)
+        self.state = np.empty((num_envs, nstate))
+        self.control = np.empty((num_envs, self.substeps, self.model.nu))
+        self.trajectory = np.empty((num_envs, self.substeps, nstate))
+        self.sensordata = np.empty((num_envs, self.substeps, self.model.nsensordata))
+        nq, nv = self.model.nq, self.model.nv
+        self.qpos = slice(1, 1 + nq)  # FULLPHYSICS layout: time, qpos, qvel, act, ...
+        self.qvel = slice(1 + nq, 1 + nq + nv)
+
+    def reset(self) -> None:
+        data = self.mujoco.MjData(self.model)
+        common.mujoco_reset(self.model, data)
+        self.mujoco.mj_getState(self.model, data, self.state[0], self.state_spec)
+        self.state[1:] = self.state[0]
+
+    def step(self, targets: np.ndarray) -> dict[str, np.ndarray]:
+        self.control[:] = targets[:, None, :]
+        self.runner.rollout(
+            self.models,
+            self.datas,
+            self.state,
+            self.control,
+            control_spec=self.mujoco.mjtState.mjSTATE_CTRL.value,
+            skip_checks=True,
+            nstep=self.substeps,
+            state=self.trajectory,
+            sensordata=self.sensordata,
+        )
+        self.state[:] = self.trajectory[:, -1]
+        qpos, qvel = self.state[:, self.qpos], self.state[:, self.qvel]
+        return {
+            "base_pos": qpos[:, 0:3].copy(),
+            "base_quat": qpos[:, 3:7].copy(),
+            "base_lin_vel": qvel[:, 0:3].copy(),
+            "base_ang_vel": qvel[:, 3:6].copy(),
+            "joint_pos": qpos[:, 7:19].copy(),
+            "joint_vel": qvel[:, 6:18].copy(),
+            "foot_contact": self.sensordata[:, -1, 0:4] > 0.0,
+        }
+
+    def close(self) -> None:
+        self.runner.close()
+
+
+class PyBulletEnv(common.PyBulletA1):
+    """common.PyBulletA1 with the benchmark's env interface."""
+
+    num_envs = 1
+    targets = W1_TARGETS
+
+
+class OursEnv:
+    """a1posture.Simulator with num_envs envs on num_threads threads."""
+
+    def __init__(self, num_envs: int, num_threads: int, physics_dt: float | None):
+        import a1posture
+
+        kwargs = {"physics_dt": physics_dt} if physics_dt is not None else {}
+        self.sim = a1posture.Simulator(
+            num_envs=num_envs,
+            num_threads=num_threads,
+            control_dt=common.CONTROL_DT,
+            kp=common.KP,
+            kd=common.KD,
+            friction=common.FRICTION,
+            **kwargs,
+        )
+        self.num_envs = num_envs
+        self.targets = batched_targets(num_envs)
+
+    def reset(self) -> None:
+        self.sim.reset(base_height=common.BASE_HEIGHT, joint_pos=common.STAND)
+
+    def step(self, targets: np.ndarray) -> dict[str, np.ndarray]:
+        self.sim.step(targets)
+        return self.sim.state()
+
+    def close(self) -> None:
+        pass
+
+
+ENVS = {"mujoco": MujocoEnv, "rollout": RolloutEnv, "pybullet": PyBulletEnv, "ours": OursEnv}
+
+
+def time_w1(env, seconds: float) -> tuple[int, float, float]:
+    """Reset, warm up, then step W1 for `seconds`; return (env steps, start, stop)."""
+    env.reset()
+    for k in range(WARMUP_STEPS):
+        env.step(env.targets[k % PERIOD_STEPS])
+    k = WARMUP_STEPS
+    start = time.perf_counter()
+    deadline = start + seconds
+    while True:
+        env.step(env.targets[k % PERIOD_STEPS])
+        k += 1
+        now = time.perf_counter()
+        if now >= deadline:
+            return (k - WARMUP_STEPS) * env.num_envs, start, now
+
+
+def _worker(engine: str, kwargs: dict, seconds: float, barrier, go, results) -> None:
+    """Build one env, then run time_w1 each time the parent says go (None = stop)."""
+    try:
+        env = ENVS[engine](**kwargs)
+        results.put(("ready", None))
+        while go.get():
+            barrier.wait(timeout=600)
+            results.put(("done", time_w1(env, seconds)))
+        env.close()
+    except Exception:
+        barrier.abort()
+        results.put(("error", traceback.format_exc()))
+
+
+class Workers:
+    """`processes` spawned workers running the same env; one call of run_once = one synchronised run."""
+
+    def __init__(self, engine: str, kwargs: dict, processes: int, seconds: float):
+        ctx = mp.get_context("spawn")  # clean interpreters: no inherited engine state or thread pools
+        self.timeout = 120 + 10 * seconds
+        self.results = ctx.Queue()
+        self.go = [ctx.Queue() for _ in range(processes)]
+        barrier = ctx.Barrier(processes)
+        self.procs = [
+            ctx.Process(target=_worker, args=(engine, kwargs, seconds, barrier, go, self.results), daemon=True)
+            for go in self.go
+        ]
+        self.overlaps: list[float] = []
+        for proc in self.procs:
+            proc.start()
+        self._collect()
+
+    def _collect(self) -> list:
+        replies = [self.results.get(timeout=self.timeout) for _ in self.procs]
+        errors = [payload for kind, payload in replies if kind == "error"]
+        if errors:
+            self.close()
+            raise RuntimeError(errors[0])
+        return [payload for _, payload in replies]
+
+    def run_once(self) -> float:
+        """Aggregate env steps/s of all workers over the span from first start to last stop."""
+        for go in self.go:
+            go.put(True)
+        runs = self._collect()
+        first_start, last_stop = min(r[1] for r in runs), max(r[2] for r in runs)
+        self.overlaps.append((min(r[2] for r in runs) - max(r[1] for r in runs)) / (last_stop - first_start))
+        return sum(r[0] for r in runs) / (last_stop - first_start)
+
+    def close(self) -> None:
+        for go in self.go:
+            go.put(None)
+        for proc in self.procs:
+            proc.join(timeout=30)
+
+
+@dataclass
+class Case:
+    key: str
+    engine: str
+    setup: str
+    kwargs: dict
+    processes: int = 1
+    threads: int = 1
+    workload_md: float | None = None  # the peer figure quoted in WORKLOAD.md
+    result: dict = field(default_factory=dict)
+
+
+def cases(args: argparse.Namespace) -> list[Case]:
+    n, nthread, ours_dt = args.rollout_envs, args.nthread, args.ours_physics_dt
+    ours = f"dt {ours_dt:g}" if ours_dt else "default dt"
+    all_cases = [
+        Case("mj1_002", "mujoco", "dt 0.002", {"physics_dt": 0.002}, workload_md=7.5e3),
+        Case("mj1_005", "mujoco", "dt 0.005", {"physics_dt": 0.005}, workload_md=16.5e3),
+        Case("mj2_002", "mujoco", "dt 0.002", {"physics_dt": 0.002}, processes=2, workload_md=13.5e3),
+        Case("mj2_005", "mujoco", "dt 0.005", {"physics_dt": 0.005}, processes=2, workload_md=34e3),
+        Case(
+            "rollout_002",
+            "rollout",
+            f"dt 0.002, {n} envs",
+            {"physics_dt": 0.002, "num_envs": n, "nthread": nthread},
+            threads=nthread,
+            workload_md=13.5e3,
+        ),
+        Case(
+            "rollout_005",
+            "rollout",
+            f"dt 0.005, {n} envs",
+            {"physics_dt": 0.005, "num_envs": n, "nthread": nthread},
+            threads=nthread,
+        ),
+        Case("pb1", "pybullet", "dt 0.002", {"physics_dt": 0.002}, workload_md=0.86e3),
+        Case("pb2", "pybullet", "dt 0.002", {"physics_dt": 0.002}, processes=2, workload_md=1.65e3),
+        Case("ours_1x1", "ours", f"{ours}, 1 env", {"num_envs": 1, "num_threads": 1, "physics_dt": ours_dt}),
+        Case("ours_64x1", "ours", f"{ours}, 64 envs", {"num_envs": 64, "num_threads": 1, "physics_dt": ours_dt}),
+        Case(
+            "ours_64x2",
+            "ours",
+            f"{ours}, 64 envs",
+            {"num_envs": 64, "num_threads": 2, "physics_dt": ours_dt},
+            threads=2,
+        ),
+    ]
+    return [c for c in all_cases if c.engine in args.only]
+
+
+def unavailable(engine: str) -> str | None:
+    """Why an engine cannot run here, or None."""
+    try:
+        if engine == "ours":
+            import a1posture
+
+            a1posture.Simulator  # noqa: B018 - the attribute is what the benchmark needs
+        elif engine == "rollout":
+            from mujoco import rollout
+
+            rollout.Rollout  # noqa: B018
+        elif engine == "pybullet":
+            import pybullet  # noqa: F401
+    except (ImportError, AttributeError) as exc:
+        return f"{type(exc).__name__}: {exc}"
+    return None
+
+
+def measure(case: Case, seconds: float, repeats: int) -> None:
+    workers = Workers(case.engine, case.kwargs, case.processes, seconds)
+    try:
+        median, samples = common.median_of(workers.run_once, repeats)
+    finally:
+        workers.close()
+    case.result = {"median": median, "samples": samples, "min_overlap": min(workers.overlaps)}
+    runs = ", ".join(f"{s:,.0f}" for s in samples)
+    print(f"  {case.engine} {case.setup}, {case.processes} proc x {case.threads} thr: {median:,.0f} env steps/s ({runs})")
+
+
+def kilo(rate: float | None) -> str | None:
+    return None if rate is None else f"{rate / 1e3:.3g}k"
+
+
+BASELINES = (("mj1_002", "MJ 1p .002"), ("mj1_005", "MJ 1p .005"), ("mj2_002", "MJ 2p .002"), ("mj2_005", "MJ 2p .005"))
+
+
+def report(measured: dict[str, Case]) -> None:
+    """Print the table and store each case's ratios to the MuJoCo baselines."""
+    headers = ["engine", "setup", "procs x threads", "env steps/s", "WORKLOAD.md"] + [f"/ {n}" for _, n in BASELINES]
+    rows = []
+    for case in measured.values():
+        rate = case.result["median"]
+        ratios = {key: rate / measured[key].result["median"] for key, _ in BASELINES if key in measured}
+        case.result["ratios"] = ratios
+        rows.append(
+            [case.engine, case.setup, f"{case.processes} x {case.threads}", kilo(rate), kilo(case.workload_md)]
+            + [f"{ratios[key]:.2f}" if key in ratios else None for key, _ in BASELINES]
+        )
+    print()
+    common.print_table(headers, rows)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seconds", type=float, default=3.0, help="duration of one timed run (s)")
+    parser.add_argument("--repeats", type=int, default=3, help="timed runs per measurement; the median is reported")
+    parser.add_argument("--quick", action="store_true", help="0.5 s runs (smoke test; numbers are noisier)")
+    parser.add_argument("--only", nargs="+", choices=tuple(ENVS), default=tuple(ENVS), help="engines to measure")
+    parser.add_argument("--rollout-envs", type=int, default=64, help="batch size for mujoco.rollout")
+    parser.add_argument("--nthread", type=int, default=2, help="threads for mujoco.rollout")
+    parser.add_argument(
+        "--ours-physics-dt", type=float, default=None, help="physics dt for a1posture.Simulator (default: its own)"
+    )
+    parser.add_argument("--json", type=Path, default=common.RESULTS_DIR / "peers.json", help="where to write results")
+    args = parser.parse_args()
+    if args.quick:
+        args.seconds = 0.5
+
+    load_before = os.getloadavg()
+    print(f"W1 throughput, {args.repeats} x {args.seconds:g} s per row, load {load_before[0]:.2f} on {os.cpu_count()} CPUs")
+    measured: dict[str, Case] = {}
+    skipped: dict[str, str] = {}
+    for case in cases(args):
+        if case.engine not in skipped and (reason := unavailable(case.engine)):
+            print(f"skipping {case.engine}: {reason}")
+            skipped[case.engine] = reason
+        if case.engine in skipped:
+            continue
+        measure(case, args.seconds, args.repeats)
+        measured[case.key] = case
+    report(measured)
+    common.write_json(
+        args.json,
+        {
+            "workload": "W1",
+            "seconds": args.seconds,
+            "repeats": args.repeats,
+            "load_average_before": load_before,
+            "load_average_after": os.getloadavg(),
+            "results": {
+                key: {
+                    "engine": c.engine,
+                    "setup": c.setup,
+                    "processes": c.processes,
+                    "threads": c.threads,
+                    "kwargs": c.kwargs,
+                    "workload_md": c.workload_md,
+                    **c.result,
+                }
+                for key, c in measured.items()
+            },
+            "skipped": skipped,
+        },
+    )
+
+
+if __name__ == "__main__":
+    main()

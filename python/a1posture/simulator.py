@@ -1,0 +1,101 @@
+"""`Simulator`: N bare A1 robots in rapier3d with PD joint control, stepped in parallel."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import _native
+from ._checks import float_array
+from ._model import model_text
+
+__all__ = ["Simulator"]
+
+
+class Simulator:
+    """N simulated A1 robots on flat ground, each in its own rapier3d world.
+
+    The PD law `tau = kp (q* - q) - kd qdot`, clipped to the URDF efforts, is solved
+    implicitly by rapier's joint motors, so a physics step as long as the control step stays
+    stable. Joints are ordered FR, FL, RR, RL x (hip, thigh, calf).
+
+    Args:
+        num_envs: robots in the batch.
+        num_threads: worker threads stepping them (None: all cores).
+        physics_dt: physics step, s (the control step must be a whole multiple).
+        control_dt: time one `step` advances, s.
+        kp, kd: PD gains, N·m/rad and N·m·s/rad.
+        friction: ground friction coefficient.
+        model_path: a URDF of the same shape as the shipped A1 model (None: the shipped one).
+        **physics: solver_iterations, pgs_iterations, contact_frequency,
+            contact_damping_ratio, coulomb_friction, gravity (see docs/physics.md).
+    """
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        num_threads: int | None = None,
+        physics_dt: float | None = None,
+        control_dt: float | None = None,
+        kp: float | None = None,
+        kd: float | None = None,
+        friction: float | None = None,
+        model_path: str | None = None,
+        **physics,
+    ):
+        allowed = {
+            "solver_iterations",
+            "pgs_iterations",
+            "contact_frequency",
+            "contact_damping_ratio",
+            "coulomb_friction",
+            "gravity",
+        }
+        unknown = sorted(set(physics) - allowed)
+        if unknown:
+            raise TypeError(f"Simulator got unexpected keyword arguments {unknown}; allowed: {sorted(allowed)}")
+        if not isinstance(num_envs, (int, np.integer)) or isinstance(num_envs, bool) or num_envs < 1:
+            raise ValueError(f"num_envs: expected an integer >= 1, got {num_envs!r}")
+        self._sim = _native.Simulator(
+            model_urdf=model_text(model_path),
+            num_envs=int(num_envs),
+            num_threads=num_threads,
+            physics_dt=physics_dt,
+            control_dt=control_dt,
+            kp=kp,
+            kd=kd,
+            friction=friction,
+            **physics,
+        )
+        self.num_envs = int(num_envs)
+
+    @property
+    def num_threads(self) -> int:
+        """Worker threads stepping the batch."""
+        return self._sim.num_threads
+
+    def reset(self, base_height: float = 0.32, joint_pos=None) -> dict[str, np.ndarray]:
+        """Rebuilds every robot at rest and returns the state.
+
+        `base_height` is a scalar or (N,); `joint_pos` is (12,) or (N, 12), default the
+        standing pose (0, 0.83, -1.66) per leg.
+        """
+        if joint_pos is None:
+            joint_pos = np.array(_native.STANDING_POSE)
+        h = float_array("base_height", base_height)
+        q = float_array("joint_pos", joint_pos)
+        self._sim.reset(h, q)
+        return self.state()
+
+    def step(self, joint_targets) -> dict[str, np.ndarray]:
+        """Sets the joint targets, (N, 12) or (12,), advances one control step, returns the state."""
+        self._sim.step(float_array("joint_targets", joint_targets))
+        return self.state()
+
+    def state(self) -> dict[str, np.ndarray]:
+        """Arrays with leading N: base_pos (3), base_quat (4, w x y z), base_linvel, base_angvel
+        (world frame), joint_pos, joint_vel, joint_torque (12), foot_contact (4, bool)."""
+        return self._sim.state()
+
+    def link_poses(self, env: int = 0) -> np.ndarray:
+        """World poses of the 13 links of robot `env`, (13, 7) rows of (x, y, z, qw, qx, qy, qz)."""
+        return self._sim.link_poses(env)

@@ -1,0 +1,357 @@
+//! N independent worlds stepped in parallel over flat, preallocated buffers.
+//!
+//! Each world is owned by exactly one rayon task per step and worlds share nothing, so the
+//! result is bit-identical whatever the number of threads.
+
+use crate::error::{check_finite, Error, Result};
+use crate::model::Model;
+use crate::sim::{Robot, RobotState, SimConfig};
+use crate::task::{Env, StepInfo, StepResult, TaskConfig, ACT_DIM, OBS_DIM};
+use nalgebra::UnitQuaternion;
+use rayon::prelude::*;
+
+/// Builds a rayon pool of `threads` workers (`None`: the available cores).
+pub fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
+    let n = match threads {
+        Some(0) => {
+            return Err(Error::OutOfRange {
+                name: "num_threads".into(),
+                expected: "an integer >= 1, or None for all cores".into(),
+                got: "0".into(),
+            })
+        }
+        Some(n) => n,
+        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+    };
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
+        .thread_name(|i| format!("a1posture-{i}"))
+        .build()
+        .map_err(|e| Error::OutOfRange {
+            name: "num_threads".into(),
+            expected: "a thread count the OS can start".into(),
+            got: format!("{n} ({e})"),
+        })
+}
+
+fn check_num_envs(n: usize) -> Result<()> {
+    if n == 0 || n > 65536 {
+        return Err(Error::OutOfRange {
+            name: "num_envs".into(),
+            expected: "an integer in 1..=65536".into(),
+            got: n.to_string(),
+        });
+    }
+    Ok(())
+}
+
+fn check_rows(name: &str, values: &[f64], rows: usize, cols: usize) -> Result<()> {
+    if values.len() != rows * cols {
+        return Err(Error::Shape {
+            name: name.into(),
+            expected: format!("({rows}, {cols})"),
+            got: format!("{} values", values.len()),
+        });
+    }
+    check_finite(name, values)
+}
+
+/// A batch of bare simulated robots: the report's scripting interface, batched.
+pub struct SimBatch {
+    model: Model,
+    config: SimConfig,
+    robots: Vec<Robot>,
+    states: Vec<RobotState>,
+    pool: rayon::ThreadPool,
+}
+
+impl SimBatch {
+    /// `num_envs` robots standing at 0.32 m in the W1 start pose.
+    pub fn new(model: &Model, config: SimConfig, num_envs: usize, threads: Option<usize>) -> Result<Self> {
+        check_num_envs(num_envs)?;
+        config.validate()?;
+        let stand = crate::sim::standing_pose();
+        let robots = (0..num_envs)
+            .map(|_| Robot::new(model, &config, [0.0, 0.0, 0.32], UnitQuaternion::identity(), &stand))
+            .collect::<Result<Vec<_>>>()?;
+        let states = robots.iter().map(Robot::state).collect();
+        Ok(Self {
+            model: model.clone(),
+            config,
+            robots,
+            states,
+            pool: thread_pool(threads)?,
+        })
+    }
+
+    /// Number of robots.
+    pub fn len(&self) -> usize {
+        self.robots.len()
+    }
+
+    /// Always false: a batch holds at least one robot.
+    pub fn is_empty(&self) -> bool {
+        self.robots.is_empty()
+    }
+
+    /// Worker threads stepping the batch.
+    pub fn num_threads(&self) -> usize {
+        self.pool.current_num_threads()
+    }
+
+    /// Rebuilds every robot at rest: trunk at (0, 0, height), joints at `joint_pos` (N×12).
+    pub fn reset(&mut self, base_height: &[f64], joint_pos: &[f64]) -> Result<()> {
+        let n = self.len();
+        check_rows("base_height", base_height, n, 1)?;
+        check_rows("joint_pos", joint_pos, n, 12)?;
+        let (model, config) = (&self.model, &self.config);
+        let robots = self.pool.install(|| {
+            (0..n)
+                .into_par_iter()
+                .map(|i| {
+                    let q: [f64; 12] = joint_pos[12 * i..12 * i + 12].try_into().expect("12");
+                    Robot::new(model, config, [0.0, 0.0, base_height[i]], UnitQuaternion::identity(), &q)
+                })
+                .collect::<Result<Vec<_>>>()
+        })?;
+        self.robots = robots;
+        for (r, s) in self.robots.iter().zip(&mut self.states) {
+            r.write_state(s);
+        }
+        Ok(())
+    }
+
+    /// Sets joint targets (N×12, row-major) and advances every robot one control step.
+    pub fn step(&mut self, targets: &[f64]) -> Result<()> {
+        check_rows("joint_targets", targets, self.len(), 12)?;
+        let robots = &mut self.robots;
+        let states = &mut self.states;
+        self.pool.install(|| {
+            robots
+                .par_iter_mut()
+                .zip(states.par_iter_mut())
+                .zip(targets.par_chunks_exact(12))
+                .try_for_each(|((robot, state), t)| {
+                    robot.step(t.try_into().expect("chunk of 12"))?;
+                    robot.write_state(state);
+                    Ok(())
+                })
+        })
+    }
+
+    /// States after the last step or reset.
+    pub fn states(&self) -> &[RobotState] {
+        &self.states
+    }
+
+    /// The robots.
+    pub fn robots(&self) -> &[Robot] {
+        &self.robots
+    }
+}
+
+/// A batch of posture-tracking envs with flat output buffers and same-step autoreset.
+pub struct EnvBatch {
+    envs: Vec<Env>,
+    pool: rayon::ThreadPool,
+    /// Observations, N×[`OBS_DIM`].
+    pub obs: Vec<f32>,
+    /// Rewards, N.
+    pub rewards: Vec<f64>,
+    /// Terminated flags, N.
+    pub terminated: Vec<bool>,
+    /// Truncated flags, N.
+    pub truncated: Vec<bool>,
+    /// Per-env info of the last step.
+    pub infos: Vec<StepInfo>,
+}
+
+impl EnvBatch {
+    /// `num_envs` envs; env i is seeded with `seed + i`.
+    pub fn new(model: &Model, config: TaskConfig, num_envs: usize, threads: Option<usize>, seed: u64) -> Result<Self> {
+        check_num_envs(num_envs)?;
+        config.validate()?;
+        let pool = thread_pool(threads)?;
+        let envs = pool.install(|| {
+            (0..num_envs)
+                .into_par_iter()
+                .map(|i| {
+                    let mut env = Env::new(model, config)?;
+                    env.reset(Some(seed.wrapping_add(i as u64)), None)?;
+                    Ok(env)
+                })
+                .collect::<Result<Vec<_>>>()
+        })?;
+        let mut batch = Self {
+            obs: vec![0.0; num_envs * OBS_DIM],
+            rewards: vec![0.0; num_envs],
+            terminated: vec![false; num_envs],
+            truncated: vec![false; num_envs],
+            infos: vec![StepInfo::default(); num_envs],
+            envs,
+            pool,
+        };
+        batch.write_observations();
+        Ok(batch)
+    }
+
+    fn write_observations(&mut self) {
+        for (env, out) in self.envs.iter().zip(self.obs.chunks_exact_mut(OBS_DIM)) {
+            env.write_observation(out);
+        }
+    }
+
+    /// Number of envs.
+    pub fn len(&self) -> usize {
+        self.envs.len()
+    }
+
+    /// Always false: a batch holds at least one env.
+    pub fn is_empty(&self) -> bool {
+        self.envs.is_empty()
+    }
+
+    /// The envs.
+    pub fn envs(&self) -> &[Env] {
+        &self.envs
+    }
+
+    /// Mutable access to env `i`.
+    pub fn env_mut(&mut self, i: usize) -> &mut Env {
+        &mut self.envs[i]
+    }
+
+    /// Resets the envs where `mask` is true (all when `None`); env i gets `seed + i` if seeded.
+    pub fn reset(&mut self, seed: Option<u64>, mask: Option<&[bool]>) -> Result<()> {
+        if let Some(m) = mask {
+            if m.len() != self.len() {
+                return Err(Error::Shape {
+                    name: "reset_mask".into(),
+                    expected: format!("({},)", self.len()),
+                    got: format!("({},)", m.len()),
+                });
+            }
+        }
+        let envs = &mut self.envs;
+        let obs = &mut self.obs;
+        self.pool.install(|| {
+            envs.par_iter_mut()
+                .zip(obs.par_chunks_exact_mut(OBS_DIM))
+                .enumerate()
+                .filter(|(i, _)| mask.is_none_or(|m| m[*i]))
+                .try_for_each(|(i, (env, out))| {
+                    env.reset(seed.map(|s| s.wrapping_add(i as u64)), None)?;
+                    env.write_observation(out);
+                    Ok(())
+                })
+        })
+    }
+
+    /// Steps every env with `actions` (N×12). With `autoreset`, an env that ended is reset in
+    /// the same call: its final observation goes to `final_obs` (when given) and `obs` holds
+    /// the first observation of its next episode.
+    pub fn step(&mut self, actions: &[f64], autoreset: bool, mut final_obs: Option<&mut [f32]>) -> Result<()> {
+        let n = self.len();
+        check_rows("actions", actions, n, ACT_DIM)?;
+        if let Some(f) = final_obs.as_deref() {
+            if f.len() != n * OBS_DIM {
+                return Err(Error::Shape {
+                    name: "final_obs".into(),
+                    expected: format!("({n}, {OBS_DIM})"),
+                    got: format!("{} values", f.len()),
+                });
+            }
+        }
+        let mut scratch = Vec::new();
+        let final_obs: &mut [f32] = match final_obs.as_deref_mut() {
+            Some(f) => f,
+            None => {
+                scratch.resize(if autoreset { n * OBS_DIM } else { 0 }, 0.0);
+                &mut scratch
+            }
+        };
+        let final_chunks: Vec<&mut [f32]> = if final_obs.is_empty() {
+            (0..n).map(|_| &mut [][..]).collect()
+        } else {
+            final_obs.chunks_exact_mut(OBS_DIM).collect()
+        };
+        let Self {
+            envs,
+            pool,
+            obs,
+            rewards,
+            terminated,
+            truncated,
+            infos,
+        } = self;
+        pool.install(|| {
+            envs.par_iter_mut()
+                .zip(obs.par_chunks_exact_mut(OBS_DIM))
+                .zip(actions.par_chunks_exact(ACT_DIM))
+                .zip(rewards.par_iter_mut())
+                .zip(terminated.par_iter_mut())
+                .zip(truncated.par_iter_mut())
+                .zip(infos.par_iter_mut())
+                .zip(final_chunks.into_par_iter())
+                .try_for_each(|(((((((env, out), a), r), term), trunc), info), fin)| {
+                    let StepResult {
+                        reward,
+                        terminated,
+                        truncated,
+                    } = env.step(a.try_into().expect("chunk of 12"), info)?;
+                    *r = reward;
+                    *term = terminated;
+                    *trunc = truncated;
+                    env.write_observation(out);
+                    if autoreset && (terminated || truncated) {
+                        if !fin.is_empty() {
+                            fin.copy_from_slice(out);
+                        }
+                        env.reset(None, None)?;
+                        env.write_observation(out);
+                    }
+                    Ok::<(), Error>(())
+                })
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rollout(threads: usize) -> Vec<u32> {
+        let mut batch = EnvBatch::new(
+            &Model::a1(),
+            TaskConfig {
+                residual: true,
+                episode_seconds: 0.5,
+                ..TaskConfig::default()
+            },
+            4,
+            Some(threads),
+            11,
+        )
+        .unwrap();
+        let mut trace = Vec::new();
+        for k in 0..40 {
+            let actions: Vec<f64> = (0..48).map(|i| ((i * 7 + k) % 13) as f64 / 13.0 - 0.5).collect();
+            batch.step(&actions, true, None).unwrap();
+            trace.extend(batch.obs.iter().map(|v| v.to_bits()));
+        }
+        trace
+    }
+
+    #[test]
+    fn batched_rollouts_are_bit_identical_with_one_and_two_threads() {
+        assert_eq!(rollout(1), rollout(2));
+    }
+
+    #[test]
+    fn sim_batch_checks_shapes() {
+        let mut sim = SimBatch::new(&Model::a1(), SimConfig::default(), 3, Some(1)).unwrap();
+        assert!(matches!(sim.step(&[0.0; 12]), Err(Error::Shape { .. })));
+        assert!(SimBatch::new(&Model::a1(), SimConfig::default(), 0, None).is_err());
+        assert!(thread_pool(Some(0)).is_err());
+    }
+}
