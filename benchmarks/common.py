@@ -61,8 +61,8 @@ import os
 import platform
 import statistics
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Callable, Sequence
 
 import numpy as np
 
@@ -118,7 +118,7 @@ def w1_targets(t: float | np.ndarray) -> np.ndarray:
 
 def f3_commands() -> np.ndarray:
     """F3 schedule: (steps, 4) array of (roll, pitch, yaw, height), one row per 50 Hz step."""
-    per_segment = int(round(F3_HOLD / CONTROL_DT))
+    per_segment = round(F3_HOLD / CONTROL_DT)
     return np.repeat(np.array(F3_SEGMENTS, dtype=np.float64), per_segment, axis=0)
 
 
@@ -230,7 +230,7 @@ class PyBulletA1:
         self.p = pybullet
         self.client = pybullet.connect(pybullet.DIRECT)
         self.physics_dt = physics_dt
-        self.substeps = int(round(CONTROL_DT / physics_dt))
+        self.substeps = round(CONTROL_DT / physics_dt)
         kw = {"physicsClientId": self.client}
         pybullet.setAdditionalSearchPath(pybullet_data.getDataPath(), **kw)
         pybullet.setGravity(0.0, 0.0, -GRAVITY, **kw)
@@ -243,9 +243,14 @@ class PyBulletA1:
             flags=pybullet.URDF_USE_INERTIA_FROM_FILE,
             **kw,
         )
-        infos = [pybullet.getJointInfo(self.robot, j, **kw) for j in range(pybullet.getNumJoints(self.robot, **kw))]
+        infos = [
+            pybullet.getJointInfo(self.robot, j, **kw)
+            for j in range(pybullet.getNumJoints(self.robot, **kw))
+        ]
         joint_index = {info[1].decode(): info[0] for info in infos}
-        link_index = {info[12].decode(): info[0] for info in infos}  # a joint's child link shares its index
+        link_index = {
+            info[12].decode(): info[0] for info in infos
+        }  # a joint's child link shares its index
         self.joints = [joint_index[name] for name in JOINT_NAMES]
         self.feet = [link_index[name] for name in FOOT_BODIES]
         pybullet.changeDynamics(self.plane, -1, lateralFriction=FRICTION, **kw)
@@ -259,7 +264,9 @@ class PyBulletA1:
 
     def reset(self) -> None:
         p, kw = self.p, {"physicsClientId": self.client}
-        p.resetBasePositionAndOrientation(self.robot, [0.0, 0.0, BASE_HEIGHT], [0.0, 0.0, 0.0, 1.0], **kw)
+        p.resetBasePositionAndOrientation(
+            self.robot, [0.0, 0.0, BASE_HEIGHT], [0.0, 0.0, 0.0, 1.0], **kw
+        )
         p.resetBaseVelocity(self.robot, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], **kw)
         for j, q in zip(self.joints, STAND):
             p.resetJointState(self.robot, j, q, 0.0, **kw)

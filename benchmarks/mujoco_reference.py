@@ -57,10 +57,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+import common
 import mujoco
 import numpy as np
-
-import common
 
 SETTLE = 1.0  # seconds after the 3 cm drop from the start height excluded from bands
 SQUAT_PERIOD = 1.0 / common.SQUAT_FREQUENCY  # drift is measured between equal squat phases
@@ -70,7 +69,7 @@ def simulate(model: mujoco.MjModel, targets: np.ndarray) -> dict[str, np.ndarray
     """Run the W1 start through one control step per row of targets (steps, 12)."""
     data = mujoco.MjData(model)
     common.mujoco_reset(model, data)
-    substeps = int(round(common.CONTROL_DT / model.opt.timestep))
+    substeps = round(common.CONTROL_DT / model.opt.timestep)
     feet = [model.body(name).id for name in common.FOOT_BODIES]
     offset = np.array(common.FOOT_OFFSET)
     steps = len(targets)
@@ -95,9 +94,9 @@ def simulate(model: mujoco.MjModel, targets: np.ndarray) -> dict[str, np.ndarray
 def scenario_targets(name: str) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """Joint targets (steps, 12) for a scenario and any extra arrays to store with it."""
     if name == "F1":
-        return np.tile(common.STAND, (int(round(5.0 / common.CONTROL_DT)), 1)), {}
+        return np.tile(common.STAND, (round(5.0 / common.CONTROL_DT), 1)), {}
     if name == "F2":
-        steps = int(round(20.0 / common.CONTROL_DT))
+        steps = round(20.0 / common.CONTROL_DT)
         return common.w1_targets(common.CONTROL_DT * np.arange(steps)), {}
     from a1posture.kinematics import posture_ik
 
@@ -111,11 +110,15 @@ def scenario_targets(name: str) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         )
     if not feasible.all():
         bad = sorted({tuple(c) for c in commands[~feasible]})
-        raise SystemExit(f"F3 schedule has IK-infeasible commands (roll, pitch, yaw, height): {bad}")
+        raise SystemExit(
+            f"F3 schedule has IK-infeasible commands (roll, pitch, yaw, height): {bad}"
+        )
     return q, {"commands": commands, "ik_feasible": feasible}
 
 
-def save(path: Path, traj: dict[str, np.ndarray], extra: dict[str, np.ndarray], physics_dt: float) -> None:
+def save(
+    path: Path, traj: dict[str, np.ndarray], extra: dict[str, np.ndarray], physics_dt: float
+) -> None:
     arrays = {k: v.astype(np.float32) for k, v in traj.items()}
     arrays.update(extra)
     np.savez_compressed(
@@ -148,8 +151,16 @@ def summarize(name: str, traj: dict[str, np.ndarray]) -> list[list[object]]:
         err = traj["joint_pos"][-1, :3] - traj["joint_targets"][-1, :3]
         sink = common.FOOT_RADIUS - traj["foot_pos"][-1, :, 2]
         rows += [
-            ["F1 settled base height (m, last 1 s)", f"{pos[t > t[-1] - 1.0, 2].mean():.4f}", "0.2726"],
-            ["F1 FR joint error hip/thigh/calf (rad)", " ".join(f"{e:+.4f}" for e in err), "-0.027 -0.012 -0.067"],
+            [
+                "F1 settled base height (m, last 1 s)",
+                f"{pos[t > t[-1] - 1.0, 2].mean():.4f}",
+                "0.2726",
+            ],
+            [
+                "F1 FR joint error hip/thigh/calf (rad)",
+                " ".join(f"{e:+.4f}" for e in err),
+                "-0.027 -0.012 -0.067",
+            ],
             ["F1 foot sink (mm)", span(1e3 * sink, ".2f"), "1.8-2.3"],
             ["F1 foot |y| (m)", span(np.abs(traj["foot_pos"][-1, :, 1]), ".4f"), "0.139-0.142"],
         ]
@@ -157,13 +168,21 @@ def summarize(name: str, traj: dict[str, np.ndarray]) -> list[list[object]]:
         tilt = np.abs(rpy[:, :2]).max(axis=0)
         drift = np.linalg.norm(pos[-1, :2] - pos[np.searchsorted(t, SQUAT_PERIOD - 1e-9), :2])
         rows += [
-            [f"F2 base height band (m, t >= {SETTLE:g} s)", span(pos[late, 2], ".4f"), "0.265-0.275"],
+            [
+                f"F2 base height band (m, t >= {SETTLE:g} s)",
+                span(pos[late, 2], ".4f"),
+                "0.265-0.275",
+            ],
             ["F2 max |roll|, |pitch| (rad)", f"{tilt[0]:.4f} {tilt[1]:.4f}", "< 0.05"],
             ["F2 base xy at the end (mm, from the start)", end_xy, ""],
-            [f"F2 horizontal drift (mm, t = {SQUAT_PERIOD:g} s -> end)", f"{1e3 * drift:.2f}", "<= 4"],
+            [
+                f"F2 horizontal drift (mm, t = {SQUAT_PERIOD:g} s -> end)",
+                f"{1e3 * drift:.2f}",
+                "<= 4",
+            ],
         ]
     if name == "F3":
-        hold = int(round(common.F3_HOLD / common.CONTROL_DT))
+        hold = round(common.F3_HOLD / common.CONTROL_DT)
         commands = common.f3_commands()
         for start in range(0, len(t), hold):
             tail = slice(start + hold // 2, start + hold)  # second half of each hold
@@ -188,7 +207,11 @@ def dt_check(coarse: dict[str, np.ndarray], fine_dt: float, coarse_dt: float) ->
     what = f"F1 dt {fine_dt:g} vs {coarse_dt:g}:"
     return [
         [f"{what} settled height diff (mm)", f"{1e3 * dz[-1]:.3f}", "~0.1"],
-        [f"{what} max height diff (mm, t >= {SETTLE:g} s)", f"{1e3 * dz[coarse['time'] >= SETTLE].max():.3f}", ""],
+        [
+            f"{what} max height diff (mm, t >= {SETTLE:g} s)",
+            f"{1e3 * dz[coarse['time'] >= SETTLE].max():.3f}",
+            "",
+        ],
         [f"{what} final xy diff (mm)", f"{1e3 * dxy[-1]:.3f}", ""],
     ]
 
@@ -196,10 +219,18 @@ def dt_check(coarse: dict[str, np.ndarray], fine_dt: float, coarse_dt: float) ->
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     scenarios = ("F1", "F2", "F3")
-    parser.add_argument("--only", nargs="+", choices=scenarios, default=scenarios, help="scenarios to run")
-    parser.add_argument("--dt", type=float, default=0.002, help="physics timestep of the reference runs (s)")
-    parser.add_argument("--check-dt", type=float, default=0.0005, help="finer timestep for the F1 dt check (s)")
-    parser.add_argument("--out-dir", type=Path, default=common.DATA_DIR, help="where the .npz files go")
+    parser.add_argument(
+        "--only", nargs="+", choices=scenarios, default=scenarios, help="scenarios to run"
+    )
+    parser.add_argument(
+        "--dt", type=float, default=0.002, help="physics timestep of the reference runs (s)"
+    )
+    parser.add_argument(
+        "--check-dt", type=float, default=0.0005, help="finer timestep for the F1 dt check (s)"
+    )
+    parser.add_argument(
+        "--out-dir", type=Path, default=common.DATA_DIR, help="where the .npz files go"
+    )
     parser.add_argument("--no-write", action="store_true", help="print the summary only")
     args = parser.parse_args()
 
@@ -209,7 +240,9 @@ def main() -> None:
         try:
             targets, extra = scenario_targets(name)
         except ImportError as exc:
-            print(f"skipping {name}: a1posture.kinematics.posture_ik is not importable ({exc}); build a1posture first")
+            print(
+                f"skipping {name}: a1posture.kinematics.posture_ik is not importable ({exc}); build a1posture first"
+            )
             continue
         traj = simulate(model, targets)
         rows += summarize(name, traj)
@@ -218,7 +251,9 @@ def main() -> None:
         if not args.no_write:
             args.out_dir.mkdir(parents=True, exist_ok=True)
             save(args.out_dir / f"mujoco_{name.lower()}.npz", traj, extra, args.dt)
-    print(f"\nMuJoCo {mujoco.__version__} reference, physics dt {args.dt:g} s, control dt {common.CONTROL_DT:g} s")
+    print(
+        f"\nMuJoCo {mujoco.__version__} reference, physics dt {args.dt:g} s, control dt {common.CONTROL_DT:g} s"
+    )
     common.print_table(["quantity", "MuJoCo (this run)", "WORKLOAD.md"], rows)
 
 

@@ -40,18 +40,19 @@ import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import common
 import numpy as np
 
-import common
-
 WARMUP_STEPS = 10
-PERIOD_STEPS = int(round(1.0 / (common.SQUAT_FREQUENCY * common.CONTROL_DT)))  # targets repeat every 2 s
+PERIOD_STEPS = round(1.0 / (common.SQUAT_FREQUENCY * common.CONTROL_DT))  # targets repeat every 2 s
 W1_TARGETS = common.w1_targets(common.CONTROL_DT * np.arange(PERIOD_STEPS))
 
 
 def batched_targets(num_envs: int) -> np.ndarray:
     """W1 targets for one squat period, the same for every env: (PERIOD_STEPS, num_envs, 12)."""
-    return np.ascontiguousarray(np.broadcast_to(W1_TARGETS[:, None, :], (PERIOD_STEPS, num_envs, 12)))
+    return np.ascontiguousarray(
+        np.broadcast_to(W1_TARGETS[:, None, :], (PERIOD_STEPS, num_envs, 12))
+    )
 
 
 class MujocoEnv:
@@ -63,7 +64,7 @@ class MujocoEnv:
         self.mujoco = mujoco
         self.model = common.build_mujoco_model(physics_dt)
         self.data = mujoco.MjData(self.model)
-        self.substeps = int(round(common.CONTROL_DT / physics_dt))
+        self.substeps = round(common.CONTROL_DT / physics_dt)
         self.num_envs = 1
         self.targets = W1_TARGETS
 
@@ -91,7 +92,7 @@ class RolloutEnv:
         self.models = [self.model] * num_envs
         self.datas = [mujoco.MjData(self.model) for _ in range(nthread)]
         self.runner = rollout.Rollout(nthread=nthread)
-        self.substeps = int(round(common.CONTROL_DT / physics_dt))
+        self.substeps = round(common.CONTROL_DT / physics_dt)
         self.num_envs = num_envs
         self.targets = batched_targets(num_envs)
 
@@ -205,7 +206,7 @@ def _worker(engine: str, kwargs: dict, seconds: float, barrier, go, results) -> 
             barrier.wait(timeout=600)
             results.put(("done", time_w1(env, seconds)))
         env.close()
-    except Exception:
+    except Exception:  # noqa: BLE001 - whatever fails must reach the parent, not hang it
         barrier.abort()
         results.put(("error", traceback.format_exc()))
 
@@ -214,13 +215,19 @@ class Workers:
     """`processes` spawned workers running the same env; one call of run_once = one synchronised run."""
 
     def __init__(self, engine: str, kwargs: dict, processes: int, seconds: float):
-        ctx = mp.get_context("spawn")  # clean interpreters: no inherited engine state or thread pools
+        ctx = mp.get_context(
+            "spawn"
+        )  # clean interpreters: no inherited engine state or thread pools
         self.timeout = 120 + 10 * seconds
         self.results = ctx.Queue()
         self.go = [ctx.Queue() for _ in range(processes)]
         barrier = ctx.Barrier(processes)
         self.procs = [
-            ctx.Process(target=_worker, args=(engine, kwargs, seconds, barrier, go, self.results), daemon=True)
+            ctx.Process(
+                target=_worker,
+                args=(engine, kwargs, seconds, barrier, go, self.results),
+                daemon=True,
+            )
             for go in self.go
         ]
         self.overlaps: list[float] = []
@@ -242,7 +249,9 @@ class Workers:
             go.put(True)
         runs = self._collect()
         first_start, last_stop = min(r[1] for r in runs), max(r[2] for r in runs)
-        self.overlaps.append((min(r[2] for r in runs) - max(r[1] for r in runs)) / (last_stop - first_start))
+        self.overlaps.append(
+            (min(r[2] for r in runs) - max(r[1] for r in runs)) / (last_stop - first_start)
+        )
         return sum(r[0] for r in runs) / (last_stop - first_start)
 
     def close(self) -> None:
@@ -270,7 +279,9 @@ def cases(args: argparse.Namespace) -> list[Case]:
     all_cases = [
         Case("mj1_002", "mujoco", "dt 0.002", {"physics_dt": 0.002}, workload_md=7.5e3),
         Case("mj1_005", "mujoco", "dt 0.005", {"physics_dt": 0.005}, workload_md=16.5e3),
-        Case("mj2_002", "mujoco", "dt 0.002", {"physics_dt": 0.002}, processes=2, workload_md=13.5e3),
+        Case(
+            "mj2_002", "mujoco", "dt 0.002", {"physics_dt": 0.002}, processes=2, workload_md=13.5e3
+        ),
         Case("mj2_005", "mujoco", "dt 0.005", {"physics_dt": 0.005}, processes=2, workload_md=34e3),
         Case(
             "rollout_002",
@@ -289,8 +300,18 @@ def cases(args: argparse.Namespace) -> list[Case]:
         ),
         Case("pb1", "pybullet", "dt 0.002", {"physics_dt": 0.002}, workload_md=0.86e3),
         Case("pb2", "pybullet", "dt 0.002", {"physics_dt": 0.002}, processes=2, workload_md=1.65e3),
-        Case("ours_1x1", "ours", f"{ours}, 1 env", {"num_envs": 1, "num_threads": 1, "physics_dt": ours_dt}),
-        Case("ours_64x1", "ours", f"{ours}, 64 envs", {"num_envs": 64, "num_threads": 1, "physics_dt": ours_dt}),
+        Case(
+            "ours_1x1",
+            "ours",
+            f"{ours}, 1 env",
+            {"num_envs": 1, "num_threads": 1, "physics_dt": ours_dt},
+        ),
+        Case(
+            "ours_64x1",
+            "ours",
+            f"{ours}, 64 envs",
+            {"num_envs": 64, "num_threads": 1, "physics_dt": ours_dt},
+        ),
         Case(
             "ours_64x2",
             "ours",
@@ -328,26 +349,43 @@ def measure(case: Case, seconds: float, repeats: int) -> None:
         workers.close()
     case.result = {"median": median, "samples": samples, "min_overlap": min(workers.overlaps)}
     runs = ", ".join(f"{s:,.0f}" for s in samples)
-    print(f"  {case.engine} {case.setup}, {case.processes} proc x {case.threads} thr: {median:,.0f} env steps/s ({runs})")
+    print(
+        f"  {case.engine} {case.setup}, {case.processes} proc x {case.threads} thr: {median:,.0f} env steps/s ({runs})"
+    )
 
 
 def kilo(rate: float | None) -> str | None:
     return None if rate is None else f"{rate / 1e3:.3g}k"
 
 
-BASELINES = (("mj1_002", "MJ 1p .002"), ("mj1_005", "MJ 1p .005"), ("mj2_002", "MJ 2p .002"), ("mj2_005", "MJ 2p .005"))
+BASELINES = (
+    ("mj1_002", "MJ 1p .002"),
+    ("mj1_005", "MJ 1p .005"),
+    ("mj2_002", "MJ 2p .002"),
+    ("mj2_005", "MJ 2p .005"),
+)
 
 
 def report(measured: dict[str, Case]) -> None:
     """Print the table and store each case's ratios to the MuJoCo baselines."""
-    headers = ["engine", "setup", "procs x threads", "env steps/s", "WORKLOAD.md"] + [f"/ {n}" for _, n in BASELINES]
+    headers = ["engine", "setup", "procs x threads", "env steps/s", "WORKLOAD.md"] + [
+        f"/ {n}" for _, n in BASELINES
+    ]
     rows = []
     for case in measured.values():
         rate = case.result["median"]
-        ratios = {key: rate / measured[key].result["median"] for key, _ in BASELINES if key in measured}
+        ratios = {
+            key: rate / measured[key].result["median"] for key, _ in BASELINES if key in measured
+        }
         case.result["ratios"] = ratios
         rows.append(
-            [case.engine, case.setup, f"{case.processes} x {case.threads}", kilo(rate), kilo(case.workload_md)]
+            [
+                case.engine,
+                case.setup,
+                f"{case.processes} x {case.threads}",
+                kilo(rate),
+                kilo(case.workload_md),
+            ]
             + [f"{ratios[key]:.2f}" if key in ratios else None for key, _ in BASELINES]
         )
     print()
@@ -357,21 +395,39 @@ def report(measured: dict[str, Case]) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=3.0, help="duration of one timed run (s)")
-    parser.add_argument("--repeats", type=int, default=3, help="timed runs per measurement; the median is reported")
-    parser.add_argument("--quick", action="store_true", help="0.5 s runs (smoke test; numbers are noisier)")
-    parser.add_argument("--only", nargs="+", choices=tuple(ENVS), default=tuple(ENVS), help="engines to measure")
-    parser.add_argument("--rollout-envs", type=int, default=64, help="batch size for mujoco.rollout")
+    parser.add_argument(
+        "--repeats", type=int, default=3, help="timed runs per measurement; the median is reported"
+    )
+    parser.add_argument(
+        "--quick", action="store_true", help="0.5 s runs (smoke test; numbers are noisier)"
+    )
+    parser.add_argument(
+        "--only", nargs="+", choices=tuple(ENVS), default=tuple(ENVS), help="engines to measure"
+    )
+    parser.add_argument(
+        "--rollout-envs", type=int, default=64, help="batch size for mujoco.rollout"
+    )
     parser.add_argument("--nthread", type=int, default=2, help="threads for mujoco.rollout")
     parser.add_argument(
-        "--ours-physics-dt", type=float, default=None, help="physics dt for a1posture.Simulator (default: its own)"
+        "--ours-physics-dt",
+        type=float,
+        default=None,
+        help="physics dt for a1posture.Simulator (default: its own)",
     )
-    parser.add_argument("--json", type=Path, default=common.RESULTS_DIR / "peers.json", help="where to write results")
+    parser.add_argument(
+        "--json",
+        type=Path,
+        default=common.RESULTS_DIR / "peers.json",
+        help="where to write results",
+    )
     args = parser.parse_args()
     if args.quick:
         args.seconds = 0.5
 
     load_before = os.getloadavg()
-    print(f"W1 throughput, {args.repeats} x {args.seconds:g} s per row, load {load_before[0]:.2f} on {os.cpu_count()} CPUs")
+    print(
+        f"W1 throughput, {args.repeats} x {args.seconds:g} s per row, load {load_before[0]:.2f} on {os.cpu_count()} CPUs"
+    )
     measured: dict[str, Case] = {}
     skipped: dict[str, str] = {}
     for case in cases(args):

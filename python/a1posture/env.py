@@ -19,11 +19,11 @@ ENV_KWARGS: dict[str, Any] = dict(_native.NativeEnv(model_text()).config())
 
 def check_kwargs(kwargs: dict[str, Any], owner: str = "A1PostureEnv") -> dict[str, Any]:
     """Raises TypeError naming any keyword argument the env does not know."""
-    unknown = sorted(set(kwargs) - set(ENV_KWARGS) - {"model_path", "render_mode", "render_width", "render_height", "camera_view"})
+    unknown = sorted(set(kwargs) - set(ENV_KWARGS))
     if unknown:
         raise TypeError(
             f"{owner} got unexpected keyword arguments {unknown}; "
-            f"allowed: {sorted(ENV_KWARGS) + ['camera_view', 'model_path', 'render_height', 'render_mode', 'render_width']}"
+            f"allowed: {sorted(ENV_KWARGS) + ['model_path', 'render_mode']}"
         )
     return kwargs
 
@@ -56,7 +56,7 @@ class A1PostureEnv(gym.Env):
     `residual=False` the joint targets are `standing_pose + action_scale * a` (standing pose
     (0, 0.83, -1.66) rad per leg); with `residual=True` they are `ik(command) + action_scale * a`,
     so a zero action is exactly the IK baseline. Actions are clipped to [-1, 1] and targets
-    to the joint limits. Default `action_scale`: 0.5 rad (absolute), 0.1 rad (residual).
+    to the joint limits. Default `action_scale`: 1.0 rad (absolute), 0.1 rad (residual).
 
     ## Observation Space
     `Box(-inf, inf, (48,), float32)`:
@@ -114,7 +114,7 @@ class A1PostureEnv(gym.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode: expected one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         if "action_scale" not in kwargs:
-            kwargs["action_scale"] = 0.1 if kwargs.get("residual", False) else 0.5
+            kwargs["action_scale"] = 0.1 if kwargs.get("residual", False) else 1.0
         self.render_mode = render_mode
         self._native = _native.NativeEnv(model_text(model_path), **kwargs)
         self.config: dict[str, Any] = dict(self._native.config())

@@ -249,10 +249,26 @@ impl EnvBatch {
 
     /// Steps every env with `actions` (N×12). With `autoreset`, an env that ended is reset in
     /// the same call: its final observation goes to `final_obs` (when given) and `obs` holds
-    /// the first observation of its next episode.
-    pub fn step(&mut self, actions: &[f64], autoreset: bool, mut final_obs: Option<&mut [f32]>) -> Result<()> {
+    /// the first observation of its next episode. Envs whose `active` entry is false are left
+    /// untouched (reward 0, not done), which is how next-step autoreset skips a reset env.
+    pub fn step(
+        &mut self,
+        actions: &[f64],
+        autoreset: bool,
+        mut final_obs: Option<&mut [f32]>,
+        active: Option<&[bool]>,
+    ) -> Result<()> {
         let n = self.len();
         check_rows("actions", actions, n, ACT_DIM)?;
+        if let Some(m) = active {
+            if m.len() != n {
+                return Err(Error::Shape {
+                    name: "active".into(),
+                    expected: format!("({n},)"),
+                    got: format!("({},)", m.len()),
+                });
+            }
+        }
         if let Some(f) = final_obs.as_deref() {
             if f.len() != n * OBS_DIM {
                 return Err(Error::Shape {
@@ -293,7 +309,14 @@ impl EnvBatch {
                 .zip(truncated.par_iter_mut())
                 .zip(infos.par_iter_mut())
                 .zip(final_chunks.into_par_iter())
-                .try_for_each(|(((((((env, out), a), r), term), trunc), info), fin)| {
+                .enumerate()
+                .try_for_each(|(i, (((((((env, out), a), r), term), trunc), info), fin))| {
+                    if active.is_some_and(|m| !m[i]) {
+                        *r = 0.0;
+                        *term = false;
+                        *trunc = false;
+                        return Ok(());
+                    }
                     let StepResult {
                         reward,
                         terminated,
@@ -336,7 +359,7 @@ mod tests {
         let mut trace = Vec::new();
         for k in 0..40 {
             let actions: Vec<f64> = (0..48).map(|i| ((i * 7 + k) % 13) as f64 / 13.0 - 0.5).collect();
-            batch.step(&actions, true, None).unwrap();
+            batch.step(&actions, true, None, None).unwrap();
             trace.extend(batch.obs.iter().map(|v| v.to_bits()));
         }
         trace

@@ -59,7 +59,7 @@ impl Default for TaskConfig {
             sim: SimConfig::default(),
             episode_seconds: 10.0,
             residual: false,
-            action_scale: 0.5,
+            action_scale: 1.0,
             w_orientation: 1.0,
             w_height: 1.0,
             w_action_rate: 0.01,

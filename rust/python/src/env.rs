@@ -200,7 +200,7 @@ impl NativeEnv {
             return Err(PyValueError::new_err(format!("action: expected shape (12,), got ({},)", a.len())));
         }
         let batch = &mut self.batch;
-        py.detach(|| batch.step(&a, false, None)).map_err(to_py)?;
+        py.detach(|| batch.step(&a, false, None, None)).map_err(to_py)?;
         let info = info_dict(py, &self.batch.infos, true)?;
         Ok((
             PyArray1::from_slice(py, &self.batch.obs),
@@ -326,11 +326,13 @@ impl NativeVecEnv {
     /// in the same call and their last observations are returned as `final_obs`.
     /// Returns (obs, rewards, terminated, truncated, info, final_obs or None).
     #[allow(clippy::type_complexity)]
+    #[pyo3(signature = (actions, autoreset, active=None))]
     fn step<'py>(
         &mut self,
         py: Python<'py>,
         actions: PyReadonlyArrayDyn<'_, f64>,
         autoreset: bool,
+        active: Option<PyReadonlyArray1<'_, bool>>,
     ) -> PyResult<(
         Bound<'py, PyAny>,
         Bound<'py, PyArray1<f64>>,
@@ -343,8 +345,11 @@ impl NativeVecEnv {
         let a = action_rows("actions", &actions, n)?;
         let batch = &mut self.batch;
         let final_obs = &mut self.final_obs;
-        py.detach(|| batch.step(&a, autoreset, if autoreset { Some(final_obs) } else { None }))
-            .map_err(to_py)?;
+        let active: Option<Vec<bool>> = active.map(|m| m.as_array().to_vec());
+        py.detach(|| {
+            batch.step(&a, autoreset, if autoreset { Some(final_obs) } else { None }, active.as_deref())
+        })
+        .map_err(to_py)?;
         let info = info_dict(py, &self.batch.infos, false)?;
         let final_obs = if autoreset {
             Some(PyArray1::from_slice(py, &self.final_obs).reshape([n, OBS_DIM])?.into_any())

@@ -1,0 +1,43 @@
+"""a1posture: the Unitree A1 adjusting its body posture in rapier3d, for RL.
+
+`import a1posture` registers `A1Posture-v0`:
+
+    import gymnasium as gym
+    env = gym.make("A1Posture-v0", residual=True)
+    envs = gym.make_vec("A1Posture-v0", num_envs=64)
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+
+from . import kinematics
+from ._model import model_path
+from .env import ENV_KWARGS, A1PostureEnv
+from .simulator import Simulator
+from .vector import A1PostureVectorEnv
+
+__all__ = [
+    "ENV_KWARGS",
+    "A1PostureEnv",
+    "A1PostureVectorEnv",
+    "Simulator",
+    "kinematics",
+    "model_path",
+]
+
+__version__ = "0.1.0"
+
+
+def _make_vec(num_envs: int = 1, **kwargs):
+    kwargs.pop("vector_kwargs", None)
+    return A1PostureVectorEnv(num_envs=num_envs, **kwargs)
+
+
+if "A1Posture-v0" not in gym.registry:
+    gym.register(
+        id="A1Posture-v0",
+        entry_point="a1posture.env:A1PostureEnv",
+        vector_entry_point="a1posture:_make_vec",
+        disable_env_checker=False,
+    )

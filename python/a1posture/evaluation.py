@@ -1,0 +1,242 @@
+"""The fixed evaluation set and its metrics: how well a policy tracks posture commands.
+
+The set is seeded random schedules (as the env draws them) plus named scenarios: holds,
+steps, slow sweeps, combined roll+pitch+yaw+height motion and fast drags. `evaluate` runs a
+policy on every schedule in one native vector env and returns per-episode metrics:
+
+- RMS and max |error| of roll, pitch, yaw (deg), RMS height error (mm), over the episode;
+- fell: the episode terminated (trunk on the ground or tilted past `max_tilt`);
+- foot slip (mm): horizontal travel of the feet while touching the ground, summed over the
+  four feet and the episode;
+- mean |torque| (N·m) over joints and steps.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+from .kinematics import nominal_posture, project
+from .vector import A1PostureVectorEnv
+
+__all__ = ["EpisodeMetrics", "evaluate", "evaluation_set", "named_scenarios", "summarize", "episode_metrics"]
+
+DT = 0.02
+
+
+def _hold(p, seconds: float) -> np.ndarray:
+    return np.repeat(np.asarray(p, dtype=np.float64)[None], int(round(seconds / DT)), axis=0)
+
+
+def _ramp(a, b, seconds: float) -> np.ndarray:
+    n = max(1, int(round(seconds / DT)))
+    s = 0.5 - 0.5 * np.cos(np.pi * np.arange(1, n + 1) / n)
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return a[None] + s[:, None] * (b - a)[None]
+
+
+def _offsets(*pairs) -> list[np.ndarray]:
+    nom = nominal_posture()
+    out = []
+    for axis, value in pairs:
+        p = nom.copy()
+        p[axis] += value
+        out.append(p)
+    return out
+
+
+def named_scenarios() -> dict[str, np.ndarray]:
+    """The named command schedules (T, 4), 10 s each at 50 Hz, all inside the feasible set."""
+    nom = nominal_posture()
+    t = np.arange(500) * DT
+    targets = _offsets((0, 0.3), (0, -0.3), (1, 0.25), (1, -0.25), (2, 0.4), (2, -0.4), (3, -0.06), (3, 0.05))
+    steps = [_hold(nom, 1.0)]
+    for p in targets[:9]:
+        steps.append(_hold(p, 1.0))
+    steps = np.concatenate(steps)[:500]
+    sweep = np.repeat(nom[None], 500, axis=0)
+    sweep[:, 0] = 0.3 * np.sin(2 * np.pi * 0.2 * t)
+    sweep[:, 1] = 0.2 * np.sin(2 * np.pi * 0.1 * t)
+    combined = np.repeat(nom[None], 500, axis=0)
+    combined[:, 0] = 0.2 * np.sin(2 * np.pi * 0.25 * t)
+    combined[:, 1] = 0.15 * np.sin(2 * np.pi * 0.17 * t + 1.0)
+    combined[:, 2] = 0.3 * np.sin(2 * np.pi * 0.13 * t + 2.0)
+    combined[:, 3] = nom[3] + 0.04 * np.sin(2 * np.pi * 0.21 * t)
+    drag = [_hold(nom, 1.0)]
+    prev = nom
+    for p in _offsets((0, 0.35), (0, -0.35), (1, 0.3), (3, -0.08), (2, 0.5), (1, -0.3), (3, 0.06)):
+        drag += [_ramp(prev, p, 0.2), _hold(p, 1.0)]
+        prev = p
+    drag = np.concatenate(drag)
+    drag = np.concatenate([drag, _hold(prev, 10.0)])[:500]
+    raw = {
+        "hold": _hold(nom, 10.0),
+        "steps": steps,
+        "sweep": sweep,
+        "combined": combined,
+        "fast_drag": drag,
+    }
+    out = {}
+    for name, s in raw.items():
+        p, _ = project(s[:, 0], s[:, 1], s[:, 2], s[:, 3])
+        out[name] = p
+    return out
+
+
+def evaluation_set(random_episodes: int = 8, seed: int = 12345) -> dict[str, np.ndarray | None]:
+    """Named scenarios plus `random_episodes` seeded random schedules (None: drawn by the env)."""
+    out: dict[str, np.ndarray | None] = dict(named_scenarios())
+    for i in range(random_episodes):
+        out[f"random_{seed + i}"] = None
+    return out
+
+
+@dataclass
+class EpisodeMetrics:
+    """Tracking metrics of one episode."""
+
+    name: str
+    steps: int
+    rms_roll_deg: float
+    rms_pitch_deg: float
+    rms_yaw_deg: float
+    max_roll_deg: float
+    max_pitch_deg: float
+    max_yaw_deg: float
+    rms_height_mm: float
+    fell: bool
+    foot_slip_mm: float
+    mean_torque_nm: float
+    clamped_steps: int
+
+    @property
+    def rms_orientation_deg(self) -> float:
+        """RMS of the three angle errors together."""
+        return float(np.sqrt((self.rms_roll_deg**2 + self.rms_pitch_deg**2 + self.rms_yaw_deg**2) / 3.0))
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+def episode_metrics(
+    name: str,
+    posture: np.ndarray,
+    command: np.ndarray,
+    foot_slip: np.ndarray,
+    torque: np.ndarray,
+    fell: bool,
+    clamped: np.ndarray | None = None,
+) -> EpisodeMetrics:
+    """Metrics from per-step records: posture, command (T, 4), foot_slip (T, 4) m, torque (T, 12)."""
+    e = np.empty_like(posture)
+    e[:, :3] = _wrap(posture[:, :3] - command[:, :3])
+    e[:, 3] = posture[:, 3] - command[:, 3]
+    deg = np.degrees(e[:, :3])
+    rms = np.sqrt(np.mean(deg**2, axis=0))
+    mx = np.max(np.abs(deg), axis=0)
+    return EpisodeMetrics(
+        name=name,
+        steps=int(len(posture)),
+        rms_roll_deg=float(rms[0]),
+        rms_pitch_deg=float(rms[1]),
+        rms_yaw_deg=float(rms[2]),
+        max_roll_deg=float(mx[0]),
+        max_pitch_deg=float(mx[1]),
+        max_yaw_deg=float(mx[2]),
+        rms_height_mm=float(1000 * np.sqrt(np.mean(e[:, 3] ** 2))),
+        fell=bool(fell),
+        foot_slip_mm=float(1000 * np.sum(foot_slip)),
+        mean_torque_nm=float(np.mean(np.abs(torque))),
+        clamped_steps=int(0 if clamped is None else np.sum(clamped)),
+    )
+
+
+PolicyFn = Callable[[np.ndarray], np.ndarray]
+
+
+def evaluate(
+    policy: Any,
+    env_kwargs: dict[str, Any] | None = None,
+    schedules: dict[str, np.ndarray | None] | None = None,
+    seed: int = 12345,
+    num_threads: int | None = None,
+    record: str | None = None,
+) -> tuple[list[EpisodeMetrics], dict[str, np.ndarray]]:
+    """Runs `policy` (an object with SB3's `predict`, or None for the zero action) on every
+    schedule at once. Returns the metrics per episode and, for the episode named `record`,
+    its per-step `posture` and `command` arrays (for plots)."""
+    schedules = evaluation_set(seed=seed) if schedules is None else schedules
+    names = list(schedules)
+    env = A1PostureVectorEnv(num_envs=len(names), num_threads=num_threads, **(env_kwargs or {}))
+    obs, _ = env.reset(seed=seed)
+    for i, name in enumerate(names):
+        s = schedules[name]
+        if s is not None:
+            obs[i] = env.set_command_schedule(i, s, seed + i)
+    live = np.ones(len(names), dtype=bool)
+    records: dict[str, list] = {k: [[] for _ in names] for k in ("posture", "command", "foot_slip", "torque", "clamped")}
+    fell = np.zeros(len(names), dtype=bool)
+    while live.any():
+        if policy is None:
+            actions = np.zeros((len(names), 12), np.float32)
+        else:
+            actions, _ = policy.predict(obs, deterministic=True)
+        obs, _, term, trunc, info = env.step(np.asarray(actions, dtype=np.float32))
+        for i in np.flatnonzero(live):
+            records["posture"][i].append(info["posture"][i])
+            records["command"][i].append(info["command"][i])
+            records["foot_slip"][i].append(info["foot_slip"][i])
+            records["torque"][i].append(info["joint_torque"][i])
+            records["clamped"][i].append(info["command_clamped"][i])
+        fell |= live & term
+        live &= ~(term | trunc)
+    env.close()
+    metrics = [
+        episode_metrics(
+            name,
+            np.array(records["posture"][i]),
+            np.array(records["command"][i]),
+            np.array(records["foot_slip"][i]),
+            np.array(records["torque"][i]),
+            bool(fell[i]),
+            np.array(records["clamped"][i]),
+        )
+        for i, name in enumerate(names)
+    ]
+    trace = {}
+    if record is not None and record in names:
+        i = names.index(record)
+        trace = {"posture": np.array(records["posture"][i]), "command": np.array(records["command"][i])}
+    return metrics, trace
+
+
+def summarize(metrics: list[EpisodeMetrics]) -> dict[str, float]:
+    """Aggregates over episodes: RMS errors pooled over episodes, max of maxima, fall rate."""
+
+    def pooled(attr: str) -> float:
+        v = np.array([getattr(m, attr) for m in metrics])
+        w = np.array([m.steps for m in metrics], dtype=float)
+        return float(np.sqrt(np.sum(w * v**2) / np.sum(w)))
+
+    return {
+        "episodes": len(metrics),
+        "rms_roll_deg": pooled("rms_roll_deg"),
+        "rms_pitch_deg": pooled("rms_pitch_deg"),
+        "rms_yaw_deg": pooled("rms_yaw_deg"),
+        "rms_orientation_deg": pooled("rms_orientation_deg"),
+        "max_roll_deg": max(m.max_roll_deg for m in metrics),
+        "max_pitch_deg": max(m.max_pitch_deg for m in metrics),
+        "max_yaw_deg": max(m.max_yaw_deg for m in metrics),
+        "rms_height_mm": pooled("rms_height_mm"),
+        "fall_rate": float(np.mean([m.fell for m in metrics])),
+        "foot_slip_mm": float(np.mean([m.foot_slip_mm for m in metrics])),
+        "mean_torque_nm": float(np.mean([m.mean_torque_nm for m in metrics])),
+    }
+
+
+def to_json(metrics: list[EpisodeMetrics]) -> list[dict[str, Any]]:
+    """Episode metrics as plain dicts."""
+    return [asdict(m) for m in metrics]

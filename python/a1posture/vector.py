@@ -1,0 +1,150 @@
+"""A native Gymnasium `VectorEnv` of A1Posture: N envs stepped in parallel inside Rust."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode
+from gymnasium.vector.utils import batch_space
+
+from . import _native
+from ._checks import float_array
+from ._model import model_text
+from .env import check_kwargs
+
+__all__ = ["A1PostureVectorEnv"]
+
+
+class A1PostureVectorEnv(gym.vector.VectorEnv):
+    """`num_envs` A1Posture envs in one native batch; not a Sync/AsyncVectorEnv.
+
+    The worlds are stepped by a rayon pool of `num_threads` (default: all cores) with the GIL
+    released. `reset(seed=s)` seeds env i with s + i; `reset(options={"reset_mask": m})`
+    resets only the envs where m is True. Infos are dicts of arrays with `_key` masks.
+
+    Autoreset: `autoreset_mode="next_step"` (default, Gymnasium's NEXT_STEP) resets an env on
+    the step after it ended, ignoring that step's action; `"same_step"` resets it within the
+    step that ended it and puts the last observation in `info["final_obs"]` and its info in
+    `info["final_info"]`, with masks `_final_obs` and `_final_info`.
+
+    Keyword arguments are those of `A1PostureEnv` (see `a1posture.ENV_KWARGS`).
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": [], "render_fps": 50}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        num_threads: int | None = None,
+        autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
+        render_mode: str | None = None,
+        model_path: str | None = None,
+        **kwargs: Any,
+    ):
+        check_kwargs(kwargs, "A1PostureVectorEnv")
+        if not isinstance(num_envs, (int, np.integer)) or isinstance(num_envs, bool) or num_envs < 1:
+            raise ValueError(f"num_envs: expected an integer >= 1, got {num_envs!r}")
+        mode = AutoresetMode(autoreset_mode) if not isinstance(autoreset_mode, str) else {
+            "next_step": AutoresetMode.NEXT_STEP,
+            "nextstep": AutoresetMode.NEXT_STEP,
+            "same_step": AutoresetMode.SAME_STEP,
+            "samestep": AutoresetMode.SAME_STEP,
+        }.get(autoreset_mode.lower().replace("-", "_"))
+        if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
+            raise ValueError(f"autoreset_mode: expected 'next_step' or 'same_step', got {autoreset_mode!r}")
+        if render_mode is not None:
+            raise ValueError(f"render_mode: expected None, got {render_mode!r}")
+        if "action_scale" not in kwargs:
+            kwargs["action_scale"] = 0.1 if kwargs.get("residual", False) else 1.0
+        self.num_envs = int(num_envs)
+        self.render_mode = render_mode
+        self.metadata = dict(self.metadata, autoreset_mode=mode)
+        self._native = _native.NativeVecEnv(model_text(model_path), self.num_envs, num_threads, 0, **kwargs)
+        self.config: dict[str, Any] = dict(self._native.config())
+        self.single_action_space = gym.spaces.Box(-1.0, 1.0, (12,), np.float32)
+        self.single_observation_space = gym.spaces.Box(-np.inf, np.inf, (_native.OBS_DIM,), np.float32)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self._needs_reset = np.zeros(self.num_envs, dtype=bool)
+
+    @property
+    def autoreset_mode(self) -> AutoresetMode:
+        return self.metadata["autoreset_mode"]
+
+    def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None):
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
+        if options:
+            raise ValueError(f"options: expected only 'reset_mask', got {sorted(options)}")
+        if mask is not None:
+            mask = np.asarray(mask)
+            if mask.dtype != np.bool_ or mask.shape != (self.num_envs,):
+                raise ValueError(
+                    f"reset_mask: expected a bool array of shape ({self.num_envs},), got {mask.dtype} {mask.shape}"
+                )
+        if isinstance(seed, (list, tuple, np.ndarray)):
+            raise ValueError("seed: expected one integer (env i gets seed + i) or None, got a sequence")
+        if seed is not None and (not isinstance(seed, (int, np.integer)) or seed < 0):
+            raise ValueError(f"seed: expected a non-negative integer, got {seed!r}")
+        if seed is not None:
+            self._np_random, self._np_random_seed = gym.utils.seeding.np_random(int(seed))
+        obs = self._native.reset(None if seed is None else int(seed), mask)
+        if mask is None:
+            self._needs_reset[:] = False
+        else:
+            self._needs_reset[mask] = False
+        return obs, {}
+
+    def step(self, actions):
+        a = np.asarray(actions)
+        if a.dtype.kind != "f":
+            raise TypeError(f"actions: expected a float32 or float64 array of shape ({self.num_envs}, 12), got dtype {a.dtype}")
+        a = float_array("actions", a, (self.num_envs, 12))
+        if self.autoreset_mode == AutoresetMode.SAME_STEP:
+            obs, rew, term, trunc, info, final_obs = self._native.step(a, True)
+            done = term | trunc
+            info = _with_masks(info, np.ones(self.num_envs, dtype=bool))
+            if done.any():
+                objs = np.empty(self.num_envs, dtype=object)
+                for i in np.flatnonzero(done):
+                    objs[i] = final_obs[i].copy()
+                info["final_obs"] = objs
+                info["_final_obs"] = done.copy()
+                info["final_info"] = {k: v for k, v in info.items() if not k.startswith("final")}
+                info["final_info"] = _with_masks(
+                    {k: v for k, v in info["final_info"].items() if not k.startswith("_")}, done
+                )
+                info["_final_info"] = done.copy()
+            return obs, rew, term, trunc, info
+
+        resetting = self._needs_reset.copy()
+        if resetting.any():
+            self._native.reset(None, resetting)
+        obs, rew, term, trunc, info, _ = self._native.step(a, False, ~resetting)
+        info = _with_masks(info, ~resetting)
+        self._needs_reset = term | trunc
+        return obs, rew, term, trunc, info
+
+    def ik_targets(self) -> np.ndarray:
+        """The IK controller's joint targets for each env's current command, (N, 12)."""
+        return self._native.ik_targets()
+
+    def set_command_schedule(self, index: int, schedule, seed: int | None = None) -> np.ndarray:
+        """Resets env `index` with a fixed (T, 4) command schedule; returns its observation."""
+        s = float_array("command_schedule", schedule)
+        if s.ndim != 2 or s.shape[1] != 4 or s.shape[0] < 1:
+            raise ValueError(f"command_schedule: expected shape (T, 4), got {s.shape}")
+        self._needs_reset[index] = False
+        return self._native.reset_one(int(index), s, seed)
+
+    def close_extras(self, **kwargs):
+        self._native = None
+
+
+def _with_masks(info: dict[str, Any], mask: np.ndarray) -> dict[str, Any]:
+    out = dict(info)
+    for k in list(info):
+        out["_" + k] = mask.copy()
+    return out
