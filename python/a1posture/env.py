@@ -23,7 +23,7 @@ def check_kwargs(kwargs: dict[str, Any], owner: str = "A1PostureEnv") -> dict[st
     if unknown:
         raise TypeError(
             f"{owner} got unexpected keyword arguments {unknown}; "
-            f"allowed: {sorted(ENV_KWARGS) + ['model_path', 'render_mode']}"
+            f"allowed: {sorted(ENV_KWARGS) + ['camera_distance', 'camera_view', 'model_path', 'render_height', 'render_mode', 'render_width']}"
         )
     return kwargs
 
@@ -100,19 +100,32 @@ class A1PostureEnv(gym.Env):
     reward weights and sigmas above, `max_tilt`, `reset_noise_scale`, physics settings
     (`physics_dt`, `control_dt` 0.02, `kp` 60, `kd` 2, `friction` 1.0, `gravity`,
     `solver_iterations`, `pgs_iterations`, `contact_frequency`, `contact_damping_ratio`,
-    `coulomb_friction`), `model_path` (a URDF shaped like the shipped one) and `render_mode`.
+    `coulomb_friction`), `model_path` (a URDF shaped like the shipped one), `render_mode`
+    ("rgb_array" or "human"), `render_width` (640), `render_height` (480), `camera_view`
+    ("follow", "side", "front", "rear", "top", "bottom") and `camera_distance` (1.2 m).
     `ENV_KWARGS` lists them with defaults; an unknown one raises TypeError.
 
     ## Version History
     - v0: initial release.
     """
 
-    metadata = {"render_modes": [], "render_fps": 50}
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 50}
 
-    def __init__(self, render_mode: str | None = None, model_path: str | None = None, **kwargs: Any):
+    def __init__(
+        self,
+        render_mode: str | None = None,
+        model_path: str | None = None,
+        render_width: int = 640,
+        render_height: int = 480,
+        camera_view: str = "follow",
+        camera_distance: float = 1.2,
+        **kwargs: Any,
+    ):
         check_kwargs(kwargs)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode: expected one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        self._camera = dict(width=int(render_width), height=int(render_height), view=str(camera_view), distance=float(camera_distance))
+        self._window = None
         if "action_scale" not in kwargs:
             kwargs["action_scale"] = 0.1 if kwargs.get("residual", False) else 1.0
         self.render_mode = render_mode
@@ -153,6 +166,38 @@ class A1PostureEnv(gym.Env):
     def ik_targets(self) -> np.ndarray:
         """The analytic IK controller's joint targets for the current command, (12,)."""
         return self._native.ik_targets()
+
+    def render(self):
+        """`rgb_array`: an (H, W, 3) uint8 frame from the CPU renderer (no GPU, no display).
+        `human`: shows that frame in a matplotlib window."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called without render_mode; pass render_mode='rgb_array' to gym.make")
+            return None
+        frame = self.frame()
+        if self.render_mode == "rgb_array":
+            return frame
+        from ._viewer import Window
+
+        if self._window is None:
+            self._window = Window("A1Posture-v0")
+        self._window.show(frame)
+        return None
+
+    def frame(self, view: str | None = None, width: int | None = None, height: int | None = None,
+              distance: float | None = None) -> np.ndarray:
+        """An (H, W, 3) uint8 frame with the env's camera, any setting overridden.
+
+        Views: follow (3/4 chase), side, front, rear, top, bottom (through the floor).
+        """
+        c = self._camera
+        return self._native.render(
+            int(width or c["width"]), int(height or c["height"]), view or c["view"], float(distance or c["distance"])
+        )
+
+    def close(self):
+        if self._window is not None:
+            self._window.close()
+            self._window = None
 
     def link_poses(self) -> np.ndarray:
         """World poses of the 13 links, (13, 7) rows of (x, y, z, qw, qx, qy, qz)."""

@@ -32,7 +32,7 @@ class A1PostureVectorEnv(gym.vector.VectorEnv):
     Keyword arguments are those of `A1PostureEnv` (see `a1posture.ENV_KWARGS`).
     """
 
-    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": [], "render_fps": 50}
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array"], "render_fps": 50}
 
     def __init__(
         self,
@@ -41,9 +41,14 @@ class A1PostureVectorEnv(gym.vector.VectorEnv):
         autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
         render_mode: str | None = None,
         model_path: str | None = None,
+        render_width: int = 320,
+        render_height: int = 240,
+        camera_view: str = "follow",
+        camera_distance: float = 1.2,
         **kwargs: Any,
     ):
         check_kwargs(kwargs, "A1PostureVectorEnv")
+        self._camera = (int(render_width), int(render_height), str(camera_view), float(camera_distance))
         if not isinstance(num_envs, (int, np.integer)) or isinstance(num_envs, bool) or num_envs < 1:
             raise ValueError(f"num_envs: expected an integer >= 1, got {num_envs!r}")
         mode = AutoresetMode(autoreset_mode) if not isinstance(autoreset_mode, str) else {
@@ -54,8 +59,8 @@ class A1PostureVectorEnv(gym.vector.VectorEnv):
         }.get(autoreset_mode.lower().replace("-", "_"))
         if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
             raise ValueError(f"autoreset_mode: expected 'next_step' or 'same_step', got {autoreset_mode!r}")
-        if render_mode is not None:
-            raise ValueError(f"render_mode: expected None, got {render_mode!r}")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode: expected 'rgb_array' or None, got {render_mode!r}")
         if "action_scale" not in kwargs:
             kwargs["action_scale"] = 0.1 if kwargs.get("residual", False) else 1.0
         self.num_envs = int(num_envs)
@@ -138,6 +143,18 @@ class A1PostureVectorEnv(gym.vector.VectorEnv):
             raise ValueError(f"command_schedule: expected shape (T, 4), got {s.shape}")
         self._needs_reset[index] = False
         return self._native.reset_one(int(index), s, seed)
+
+    def render(self):
+        """With render_mode 'rgb_array': a tuple of one (H, W, 3) uint8 frame per env."""
+        if self.render_mode != "rgb_array":
+            gym.logger.warn("render() needs render_mode='rgb_array'")
+            return None
+        return tuple(self.frame(i) for i in range(self.num_envs))
+
+    def frame(self, index: int, view: str | None = None) -> np.ndarray:
+        """An (H, W, 3) uint8 frame of env `index` (view: follow, side, front, rear, top, bottom)."""
+        w, h, v, d = self._camera
+        return self._native.render(int(index), w, h, view or v, d)
 
     def close_extras(self, **kwargs):
         self._native = None

@@ -7,5 +7,6 @@ pub mod model;
 pub mod sim;
 pub mod task;
 pub mod batch;
+pub mod render;
 
 pub use error::{Error, Result};

@@ -466,6 +466,44 @@ impl Robot {
     pub fn model(&self) -> &Model {
         &self.model
     }
+
+    /// The robot's collision primitives in the world, coloured for the renderer: orange
+    /// trunk and hips, dark grey thighs and calves, black feet.
+    pub fn render_primitives(&self, out: &mut Vec<crate::render::Primitive>) {
+        use crate::render::{Primitive, Shape};
+        out.clear();
+        let poses = self.link_poses();
+        for (index, (link, pose)) in self.model.links.iter().zip(&poses).enumerate() {
+            for col in &link.collisions {
+                let local = Isometry3::from_parts(
+                    Translation3::from(col.xyz),
+                    UnitQuaternion::from_rotation_matrix(&col.rotation),
+                );
+                let world = (pose * local).cast::<f32>();
+                let (shape, color) = match col.geometry {
+                    Geometry::Box { size } => (
+                        Shape::Box {
+                            half_extents: (size / 2.0).cast::<f32>(),
+                        },
+                        if index == 0 { [235, 110, 25] } else { [55, 58, 64] },
+                    ),
+                    Geometry::Cylinder { radius, length } => (
+                        Shape::Cylinder {
+                            radius: radius as f32,
+                            half_height: length as f32 / 2.0,
+                        },
+                        [225, 100, 20],
+                    ),
+                    Geometry::Sphere { radius } => (Shape::Sphere { radius: radius as f32 }, [25, 25, 28]),
+                };
+                out.push(Primitive {
+                    shape,
+                    pose: world,
+                    color,
+                });
+            }
+        }
+    }
 }
 
 /// Checks a (12,) slice and copies it into an array.

@@ -1,5 +1,6 @@
 //! `NativeEnv` and `NativeVecEnv`: the posture task, one env or a batch stepped in parallel.
 
+use crate::render::FrameMaker;
 use crate::to_py;
 use a1posture_core::batch::EnvBatch;
 use a1posture_core::model::Model;
@@ -153,6 +154,7 @@ fn action_rows(name: &str, a: &PyReadonlyArrayDyn<'_, f64>, rows: usize) -> PyRe
 #[pyclass(module = "a1posture._native")]
 pub struct NativeEnv {
     batch: EnvBatch,
+    frames: FrameMaker,
 }
 
 #[pymethods]
@@ -164,6 +166,7 @@ impl NativeEnv {
         let model = Model::from_urdf_str(model_urdf).map_err(to_py)?;
         Ok(Self {
             batch: EnvBatch::new(&model, config, 1, Some(1), 0).map_err(to_py)?,
+            frames: FrameMaker::default(),
         })
     }
 
@@ -239,6 +242,12 @@ impl NativeEnv {
     fn link_poses<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         link_pose_rows(py, &self.batch, 0)
     }
+
+    /// An RGB frame (height, width, 3) uint8 from the software renderer.
+    #[pyo3(signature = (width=640, height=480, view="follow", distance=1.2))]
+    fn render<'py>(&mut self, py: Python<'py>, width: usize, height: usize, view: &str, distance: f32) -> PyResult<Bound<'py, PyAny>> {
+        self.frames.frame(py, self.batch.envs()[0].robot(), width, height, view, distance)
+    }
 }
 
 fn link_pose_rows<'py>(py: Python<'py>, batch: &EnvBatch, env: usize) -> PyResult<Bound<'py, PyAny>> {
@@ -264,6 +273,7 @@ fn link_pose_rows<'py>(py: Python<'py>, batch: &EnvBatch, env: usize) -> PyResul
 pub struct NativeVecEnv {
     batch: EnvBatch,
     final_obs: Vec<f32>,
+    frames: FrameMaker,
 }
 
 #[pymethods]
@@ -286,6 +296,7 @@ impl NativeVecEnv {
         Ok(Self {
             final_obs: vec![0.0; num_envs * OBS_DIM],
             batch,
+            frames: FrameMaker::default(),
         })
     }
 
@@ -396,5 +407,25 @@ impl NativeVecEnv {
     /// World poses of the 13 links of env `index` as (13, 7) rows.
     fn link_poses<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, PyAny>> {
         link_pose_rows(py, &self.batch, index)
+    }
+
+    /// An RGB frame (height, width, 3) uint8 of env `index`.
+    #[pyo3(signature = (index, width=640, height=480, view="follow", distance=1.2))]
+    fn render<'py>(
+        &mut self,
+        py: Python<'py>,
+        index: usize,
+        width: usize,
+        height: usize,
+        view: &str,
+        distance: f32,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let robot = self
+            .batch
+            .envs()
+            .get(index)
+            .ok_or_else(|| PyValueError::new_err(format!("index: expected 0..{}, got {index}", self.batch.len())))?
+            .robot();
+        self.frames.frame(py, robot, width, height, view, distance)
     }
 }

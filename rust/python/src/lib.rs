@@ -5,6 +5,7 @@ use pyo3::prelude::*;
 
 mod env;
 mod kinematics;
+mod render;
 mod sim;
 
 /// Maps the core's error onto Python: every variant is a bad value, so `ValueError`.

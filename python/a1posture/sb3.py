@@ -1,0 +1,277 @@
+"""A stable-baselines3 `VecEnv` over the native A1Posture batch: no subprocesses, no pickling.
+
+    from a1posture.sb3 import make_vec_env
+    venv = make_vec_env(64, num_threads=2, seed=0, residual=True)
+    model = stable_baselines3.PPO("MlpPolicy", venv)
+
+All N worlds are stepped in one call into Rust (rayon pool of `num_threads`, GIL released)
+and finished envs are reset inside that same call (SB3's same-step autoreset): the returned
+observation of a done env is the first one of its next episode, and
+`infos[i]["terminal_observation"]` holds the observation before the reset.
+`infos[i]["TimeLimit.truncated"]` is True when env i ran out of time without terminating.
+
+Every info dict also carries the env's per-step scalars: the unweighted reward terms
+(`reward_orientation`, ...), `posture` and `command` (roll, pitch, yaw, height),
+`command_clamped`, `foot_slip` (4,), `trunk_contact`.
+
+stable-baselines3 is imported when this module is imported, never by `import a1posture`.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Iterable, Sequence
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
+
+from . import _native
+from ._checks import float_array
+from ._model import model_text
+from .env import check_kwargs
+
+__all__ = ["A1PostureSB3VecEnv", "make_vec_env"]
+
+# Per-env entries copied from the native info arrays into each SB3 info dict.
+_SCALAR_INFO = tuple(f"reward_{t}" for t in _native.REWARD_TERMS) + ("command_clamped", "trunk_contact")
+_ROW_INFO = ("posture", "command", "foot_slip")
+
+
+class _EnvView:
+    """What `get_attr`/`set_attr`/`env_method` see as env i of the batch.
+
+    Attributes set with `set_attr` are stored here (per env); they do not reach the physics,
+    whose settings are fixed at construction (`config`).
+    """
+
+    def __init__(self, owner: "A1PostureSB3VecEnv", index: int):
+        self._owner = owner
+        self._index = index
+        self.render_mode = None
+
+    # attributes every env has
+    @property
+    def config(self) -> dict[str, Any]:
+        return dict(self._owner.config)
+
+    @property
+    def observation_space(self) -> gym.spaces.Box:
+        return self._owner.observation_space
+
+    @property
+    def action_space(self) -> gym.spaces.Box:
+        return self._owner.action_space
+
+    @property
+    def metadata(self) -> dict[str, Any]:
+        return {"render_modes": [], "render_fps": 50}
+
+    @property
+    def unwrapped(self) -> "_EnvView":
+        return self
+
+    # methods
+    def ik_targets(self) -> np.ndarray:
+        """The IK controller's joint targets for this env's current command, (12,)."""
+        return self._owner._live().ik_targets()[self._index].copy()
+
+    def link_poses(self) -> np.ndarray:
+        """World poses of the 13 links of this env, (13, 7)."""
+        return self._owner._live().link_poses(self._index)
+
+    def reset(self, seed: int | None = None, options: dict[str, Any] | None = None):
+        """Resets this env only (optionally with `options={"command_schedule": S}`); (obs, {})."""
+        return self._owner._reset_one(self._index, seed, dict(options or {})), {}
+
+    def set_command_schedule(self, schedule, seed: int | None = None) -> np.ndarray:
+        """Resets this env with a fixed (T, 4) command schedule; returns its observation."""
+        return self._owner._reset_one(self._index, seed, {"command_schedule": schedule})
+
+    def get_wrapper_attr(self, name: str) -> Any:
+        return getattr(self, name)
+
+    def __repr__(self) -> str:
+        return f"<A1Posture env {self._index} of {self._owner.num_envs}>"
+
+
+class A1PostureSB3VecEnv(VecEnv):
+    """`num_envs` A1Posture envs in one native batch, as a stable-baselines3 `VecEnv`.
+
+    Args:
+        num_envs: batch size N >= 1.
+        num_threads: rayon worker threads (default: all cores).
+        seed: seed of the first `reset()` (env i gets seed + i); `seed(s)` changes it for the
+            next reset, as in SB3.
+        model_path: a URDF shaped like the shipped one (default: the shipped A1).
+        **env_kwargs: those of `A1PostureEnv` (see `a1posture.ENV_KWARGS`); `action_scale`
+            defaults to 0.1 with `residual=True`, else 1.0.
+    """
+
+    def __init__(
+        self,
+        num_envs: int,
+        num_threads: int | None = None,
+        seed: int | None = 0,
+        model_path: str | None = None,
+        **env_kwargs: Any,
+    ):
+        check_kwargs(env_kwargs, "a1posture.sb3.make_vec_env")
+        if not isinstance(num_envs, (int, np.integer)) or isinstance(num_envs, bool) or num_envs < 1:
+            raise ValueError(f"num_envs: expected an integer >= 1, got {num_envs!r}")
+        if num_threads is not None and (
+            not isinstance(num_threads, (int, np.integer)) or isinstance(num_threads, bool) or num_threads < 1
+        ):
+            raise ValueError(f"num_threads: expected None or an integer >= 1, got {num_threads!r}")
+        if seed is not None and (not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0):
+            raise ValueError(f"seed: expected None or a non-negative integer, got {seed!r}")
+        env_kwargs = dict(env_kwargs)
+        if "action_scale" not in env_kwargs:
+            env_kwargs["action_scale"] = 0.1 if env_kwargs.get("residual", False) else 1.0
+        n = int(num_envs)
+        self._native = _native.NativeVecEnv(
+            model_text(model_path), n, num_threads, 0 if seed is None else int(seed), **env_kwargs
+        )
+        self.config: dict[str, Any] = dict(self._native.config())
+        #: The keyword arguments this batch was built with (what `gym.make` needs to rebuild one env).
+        self.env_kwargs: dict[str, Any] = dict(env_kwargs)
+        if model_path is not None:
+            self.env_kwargs["model_path"] = str(model_path)
+        self._views = [_EnvView(self, i) for i in range(n)]
+        super().__init__(
+            n,
+            gym.spaces.Box(-np.inf, np.inf, (_native.OBS_DIM,), np.float32),
+            gym.spaces.Box(-1.0, 1.0, (_native.ACT_DIM,), np.float32),
+        )
+        self.metadata = {"render_modes": [], "render_fps": 50}
+        self._actions: np.ndarray | None = None
+        if seed is not None:
+            VecEnv.seed(self, int(seed))
+
+    # -- core API -------------------------------------------------------------------------
+    def reset(self) -> np.ndarray:
+        native = self._live()
+        seeds, options = self._seeds, self._options
+        self._reset_seeds()
+        self._reset_options()
+        if all(s is None for s in seeds):
+            obs = native.reset(None, None)
+        elif all(s is not None for s in seeds) and all(int(s) - i == int(seeds[0]) for i, s in enumerate(seeds)):
+            obs = native.reset(int(seeds[0]), None)
+        else:  # arbitrary per-env seeds: one masked reset per env (env i gets base + i)
+            obs = native.reset(None, None)
+            for i, s in enumerate(seeds):
+                if s is not None:
+                    obs[i] = self._reset_one(i, int(s), {})
+        for i, opt in enumerate(options):
+            if opt:
+                obs[i] = self._reset_one(i, seeds[i], dict(opt))
+        self.reset_infos = [{} for _ in range(self.num_envs)]
+        self._actions = None
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        a = np.asarray(actions)
+        if a.dtype.kind != "f":
+            raise TypeError(
+                f"actions: expected a float32 or float64 array of shape ({self.num_envs}, 12), got dtype {a.dtype}"
+            )
+        if a.shape != (self.num_envs, _native.ACT_DIM):
+            if a.shape == (self.num_envs * _native.ACT_DIM,) or (self.num_envs == 1 and a.shape == (_native.ACT_DIM,)):
+                a = a.reshape(self.num_envs, _native.ACT_DIM)
+            else:
+                raise ValueError(f"actions: expected shape ({self.num_envs}, 12) (one row per env), got {a.shape}")
+        self._actions = float_array("actions", a, (self.num_envs, _native.ACT_DIM))
+
+    def step_wait(self) -> VecEnvStepReturn:
+        if self._actions is None:
+            raise RuntimeError("step_wait: call step_async(actions) first")
+        actions, self._actions = self._actions, None
+        obs, rew, term, trunc, info, final_obs = self._live().step(actions, True)
+        dones = term | trunc
+        infos = self._infos(info)
+        for i in np.flatnonzero(dones):
+            infos[i]["terminal_observation"] = final_obs[i].copy()
+            infos[i]["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
+        return obs, rew.astype(np.float32), dones, infos
+
+    def close(self) -> None:
+        self._native = None
+
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        """Seeds for the next `reset()`: env i gets seed + i (a random seed when None)."""
+        return VecEnv.seed(self, seed)
+
+    # -- per-env access -------------------------------------------------------------------
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        out = []
+        for i in self._get_indices(indices):
+            out.append(getattr(self._view(i), attr_name))
+        return out
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        for i in self._get_indices(indices):
+            setattr(self._view(i), attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs) -> list[Any]:
+        out = []
+        for i in self._get_indices(indices):
+            fn = getattr(self._view(i), method_name)
+            if not callable(fn):
+                raise AttributeError(f"env_method: {method_name!r} is not a method of the A1Posture env")
+            out.append(fn(*method_args, **method_kwargs))
+        return out
+
+    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
+        return [False for _ in self._get_indices(indices)]
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        return [None for _ in range(self.num_envs)]
+
+    def ik_targets(self) -> np.ndarray:
+        """The IK controller's joint targets for each env's current command, (N, 12)."""
+        return self._live().ik_targets()
+
+    # -- helpers --------------------------------------------------------------------------
+    def _live(self):
+        if self._native is None:
+            raise RuntimeError("the env is closed")
+        return self._native
+
+    def _get_indices(self, indices: VecEnvIndices) -> Iterable[int]:
+        idx = list(super()._get_indices(indices))
+        for i in idx:
+            if not isinstance(i, (int, np.integer)) or not -self.num_envs <= i < self.num_envs:
+                raise IndexError(f"indices: expected env indices in [0, {self.num_envs}), got {i!r}")
+        return [int(i) % self.num_envs for i in idx]
+
+    def _view(self, i: int) -> _EnvView:
+        return self._views[i]
+
+    def _reset_one(self, index: int, seed: int | None, options: dict[str, Any]) -> np.ndarray:
+        schedule = options.pop("command_schedule", None)
+        if options:
+            raise ValueError(f"options: expected only 'command_schedule', got {sorted(options)}")
+        if seed is not None and (not isinstance(seed, (int, np.integer)) or seed < 0):
+            raise ValueError(f"seed: expected a non-negative integer, got {seed!r}")
+        if schedule is not None:
+            s = float_array("command_schedule", schedule)
+            if s.ndim != 2 or s.shape[1] != 4 or s.shape[0] < 1:
+                raise ValueError(f"command_schedule: expected shape (T, 4) of (roll, pitch, yaw, height), got {s.shape}")
+            return self._live().reset_one(int(index), s, None if seed is None else int(seed))
+        return self._live().reset_one(int(index), None, None if seed is None else int(seed))
+
+    def _infos(self, info: dict[str, np.ndarray]) -> list[dict[str, Any]]:
+        keys = [k for k in _SCALAR_INFO if k in info]
+        cols = [info[k].tolist() for k in keys]
+        rows = [k for k in _ROW_INFO if k in info]
+        infos = [dict(zip(keys, vals)) for vals in zip(*cols)] if keys else [{} for _ in range(self.num_envs)]
+        for k in rows:
+            arr = info[k]
+            for i, d in enumerate(infos):
+                d[k] = arr[i]
+        return infos
+
+
+def make_vec_env(num_envs: int, num_threads: int | None = None, seed: int | None = 0, **env_kwargs: Any) -> A1PostureSB3VecEnv:
+    """An SB3 `VecEnv` of `num_envs` A1Posture envs in one native batch (see the module doc)."""
+    return A1PostureSB3VecEnv(num_envs, num_threads=num_threads, seed=seed, **env_kwargs)
