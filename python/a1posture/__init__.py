@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import gymnasium as gym
 
-from . import kinematics
+from . import evaluation, kinematics
 from ._model import model_path
 from .env import ENV_KWARGS, A1PostureEnv
 from .simulator import Simulator
@@ -22,6 +22,7 @@ __all__ = [
     "A1PostureEnv",
     "A1PostureVectorEnv",
     "Simulator",
+    "evaluation",
     "kinematics",
     "model_path",
 ]

@@ -1,0 +1,61 @@
+"""The bare Simulator: W1 stand and squat figures, state layout, batching, bad input."""
+
+import numpy as np
+import pytest
+
+import a1posture
+
+STAND = np.tile([0.0, 0.83, -1.66], 4)
+
+
+def test_state_layout_and_dtypes():
+    sim = a1posture.Simulator(num_envs=3, num_threads=1)
+    s = sim.reset(base_height=0.32, joint_pos=STAND)
+    shapes = {"base_pos": 3, "base_quat": 4, "base_linvel": 3, "base_angvel": 3, "joint_pos": 12, "joint_vel": 12, "foot_contact": 4}
+    for key, k in shapes.items():
+        assert s[key].shape == (3, k), key
+    assert s["foot_contact"].dtype == bool
+    np.testing.assert_allclose(s["base_quat"], [[1, 0, 0, 0]] * 3, atol=1e-7)
+    np.testing.assert_allclose(s["joint_pos"], np.tile(STAND, (3, 1)), atol=1e-6)
+
+
+def test_static_stand_height_and_sag_are_close_to_mujoco():
+    """WORKLOAD.md F1: MuJoCo settles at 0.2726 m with FR joint errors (-0.027, -0.012, -0.067)."""
+    sim = a1posture.Simulator()
+    sim.reset(0.32, STAND)
+    for _ in range(250):
+        s = sim.step(STAND)
+    assert s["foot_contact"].all()
+    assert abs(s["base_pos"][0, 2] - 0.2726) < 0.006
+    sag = s["joint_pos"][0, :3] - STAND[:3]
+    assert abs(sag[2] - (-0.067)) < 0.01 and abs(sag[1] - (-0.012)) < 0.01
+
+
+def test_batched_robots_with_different_starts_evolve_independently():
+    sim = a1posture.Simulator(num_envs=2, num_threads=2)
+    q = np.stack([STAND, STAND + 0.1])
+    sim.reset(np.array([0.32, 0.40]), q)
+    for _ in range(5):
+        s = sim.step(q)
+    assert s["base_pos"][1, 2] > s["base_pos"][0, 2]
+    one = a1posture.Simulator(num_envs=1)
+    one.reset(0.32, STAND)
+    for _ in range(5):
+        s1 = one.step(STAND)
+    np.testing.assert_array_equal(s1["base_pos"][0], s["base_pos"][0])
+
+
+def test_bad_input_raises():
+    with pytest.raises(TypeError, match="unexpected keyword"):
+        a1posture.Simulator(stiffness=3)
+    with pytest.raises(ValueError, match="num_envs"):
+        a1posture.Simulator(num_envs=0)
+    with pytest.raises(ValueError, match="kp"):
+        a1posture.Simulator(kp=float("nan"))
+    sim = a1posture.Simulator(num_envs=2)
+    with pytest.raises(ValueError, match=r"joint_targets: expected shape \(2, 12\)"):
+        sim.step(np.zeros((3, 12)))
+    with pytest.raises(ValueError, match="finite"):
+        sim.step(np.full(12, np.nan))
+    with pytest.raises(TypeError, match="numeric"):
+        sim.step("x")
