@@ -157,6 +157,8 @@ pub struct RobotState {
 }
 
 const ROBOT_GROUP: Group = Group::GROUP_1;
+/// Margin, rad, inside which a joint limit is handed to the solver (see [`Robot::step`]).
+const LIMIT_GUARD: f64 = 0.05;
 const GROUND_GROUP: Group = Group::GROUP_2;
 
 fn to_f32(v: &Vector3<f64>) -> Vector {
@@ -191,6 +193,8 @@ pub struct Robot {
     trunk_colliders: Vec<ColliderHandle>,
     ground: ColliderHandle,
     efforts: [f64; 12],
+    lower: [f64; 12],
+    upper: [f64; 12],
     targets: [f64; 12],
     config: SimConfig,
     substeps: usize,
@@ -336,6 +340,8 @@ impl Robot {
             trunk_colliders,
             ground,
             efforts,
+            lower: std::array::from_fn(|i| model.joints[i].lower),
+            upper: std::array::from_fn(|i| model.joints[i].upper),
             targets: *q,
             config: *config,
             substeps,
@@ -377,10 +383,17 @@ impl Robot {
         self.targets = *targets;
         let kp = self.config.kp as f32;
         let kd = self.config.kd as f32;
+        let (q, qd) = self.joint_state();
         for (i, &h) in self.joints.iter().enumerate() {
             let (mb, link_id) = self.world.multibody_joints.get_mut(h).expect("joint exists");
-            let link = mb.link_mut(link_id).expect("link exists");
-            link.joint.data.set_motor_position(JointAxis::AngX, targets[i] as f32, kp, kd);
+            let data = &mut mb.link_mut(link_id).expect("link exists").joint.data;
+            data.set_motor_position(JointAxis::AngX, targets[i] as f32, kp, kd);
+            // rapier solves a full multibody system for every limit constraint, active or
+            // not, so a limit is only handed to the solver when the joint could reach it
+            // within this control step.
+            let reach = qd[i].abs() * self.config.control_dt + LIMIT_GUARD;
+            let near = q[i] - self.lower[i] < reach || self.upper[i] - q[i] < reach;
+            data.limit_axes.set(JointAxesMask::ANG_X, near);
         }
         for _ in 0..self.substeps {
             self.world.step();
