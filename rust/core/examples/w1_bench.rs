@@ -7,7 +7,10 @@ use nalgebra::UnitQuaternion;
 use std::time::Instant;
 
 fn main() {
-    let args: Vec<usize> = std::env::args().skip(1).map(|a| a.parse().expect("integer")).collect();
+    let args: Vec<usize> = std::env::args()
+        .skip(1)
+        .map(|a| a.parse().expect("integer"))
+        .collect();
     let steps = args.first().copied().unwrap_or(5000);
     let repeats = args.get(1).copied().unwrap_or(5);
     let model = Model::a1();
@@ -15,7 +18,8 @@ fn main() {
     let stand = standing_pose();
     let mut rates = Vec::new();
     for _ in 0..repeats {
-        let mut robot = Robot::new(&model, &cfg, [0.0, 0.0, 0.32], UnitQuaternion::identity(), &stand).unwrap();
+        let mut robot =
+            Robot::new(&model, &cfg, [0.0, 0.0, 0.32], UnitQuaternion::identity(), &stand).unwrap();
         let mut state = RobotState::default();
         let t0 = Instant::now();
         for k in 0..steps {
@@ -30,5 +34,8 @@ fn main() {
         rates.push(steps as f64 / t0.elapsed().as_secs_f64());
     }
     rates.sort_by(f64::total_cmp);
-    println!("W1 one env one thread: median {:.0} env steps/s over {repeats} x {steps} steps (all: {rates:.0?})", rates[repeats / 2]);
+    println!(
+        "W1 one env one thread: median {:.0} env steps/s over {repeats} x {steps} steps (all: {rates:.0?})",
+        rates[repeats / 2]
+    );
 }

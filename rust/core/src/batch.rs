@@ -72,7 +72,15 @@ impl SimBatch {
         config.validate()?;
         let stand = crate::sim::standing_pose();
         let robots = (0..num_envs)
-            .map(|_| Robot::new(model, &config, [0.0, 0.0, 0.32], UnitQuaternion::identity(), &stand))
+            .map(|_| {
+                Robot::new(
+                    model,
+                    &config,
+                    [0.0, 0.0, 0.32],
+                    UnitQuaternion::identity(),
+                    &stand,
+                )
+            })
             .collect::<Result<Vec<_>>>()?;
         let states = robots.iter().map(Robot::state).collect();
         Ok(Self {
@@ -110,7 +118,13 @@ impl SimBatch {
                 .into_par_iter()
                 .map(|i| {
                     let q: [f64; 12] = joint_pos[12 * i..12 * i + 12].try_into().expect("12");
-                    Robot::new(model, config, [0.0, 0.0, base_height[i]], UnitQuaternion::identity(), &q)
+                    Robot::new(
+                        model,
+                        config,
+                        [0.0, 0.0, base_height[i]],
+                        UnitQuaternion::identity(),
+                        &q,
+                    )
                 })
                 .collect::<Result<Vec<_>>>()
         })?;
@@ -168,7 +182,13 @@ pub struct EnvBatch {
 
 impl EnvBatch {
     /// `num_envs` envs; env i is seeded with `seed + i`.
-    pub fn new(model: &Model, config: TaskConfig, num_envs: usize, threads: Option<usize>, seed: u64) -> Result<Self> {
+    pub fn new(
+        model: &Model,
+        config: TaskConfig,
+        num_envs: usize,
+        threads: Option<usize>,
+        seed: u64,
+    ) -> Result<Self> {
         check_num_envs(num_envs)?;
         config.validate()?;
         let pool = thread_pool(threads)?;
@@ -255,7 +275,7 @@ impl EnvBatch {
         &mut self,
         actions: &[f64],
         autoreset: bool,
-        mut final_obs: Option<&mut [f32]>,
+        final_obs: Option<&mut [f32]>,
         active: Option<&[bool]>,
     ) -> Result<()> {
         let n = self.len();
@@ -279,7 +299,7 @@ impl EnvBatch {
             }
         }
         let mut scratch = Vec::new();
-        let final_obs: &mut [f32] = match final_obs.as_deref_mut() {
+        let final_obs: &mut [f32] = match final_obs {
             Some(f) => f,
             None => {
                 scratch.resize(if autoreset { n * OBS_DIM } else { 0 }, 0.0);

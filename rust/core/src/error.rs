@@ -17,11 +17,7 @@ pub enum Error {
     },
     /// A value was NaN or infinite where a finite number is required.
     #[error("{name}: expected finite values, got {value} at index {index}")]
-    NonFinite {
-        name: String,
-        index: usize,
-        value: f64,
-    },
+    NonFinite { name: String, index: usize, value: f64 },
     /// A setting was outside the range the simulator accepts.
     #[error("{name}: expected {expected}, got {got}")]
     OutOfRange {

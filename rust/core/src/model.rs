@@ -133,7 +133,10 @@ fn parse_scalar(node: roxmltree::Node, attr: &str) -> Result<f64> {
     if v.is_finite() {
         Ok(v)
     } else {
-        Err(model_err(format!("<{}> needs a finite {attr}", node.tag_name().name())))
+        Err(model_err(format!(
+            "<{}> needs a finite {attr}",
+            node.tag_name().name()
+        )))
     }
 }
 
@@ -176,13 +179,18 @@ fn parse_link(node: roxmltree::Node) -> Result<Link> {
     let tensor = Matrix3::new(ixx, ixy, ixz, ixy, iyy, iyz, ixz, iyz, izz);
     let inertia = rot.matrix() * tensor * rot.matrix().transpose();
     if mass <= 0.0 {
-        return Err(model_err(format!("link {name}: mass must be positive, got {mass}")));
+        return Err(model_err(format!(
+            "link {name}: mass must be positive, got {mass}"
+        )));
     }
 
     let mut collisions = Vec::new();
     for col in node.children().filter(|c| c.has_tag_name("collision")) {
         let (xyz, rpy) = match child(col, "origin") {
-            Some(o) => (parse_floats(o, "xyz", [0.0; 3])?, parse_floats(o, "rpy", [0.0; 3])?),
+            Some(o) => (
+                parse_floats(o, "xyz", [0.0; 3])?,
+                parse_floats(o, "rpy", [0.0; 3])?,
+            ),
             None => ([0.0; 3], [0.0; 3]),
         };
         let geometry = required(col, "geometry")?;
@@ -259,10 +267,12 @@ impl Model {
             let origin = required(j, "origin")?;
             let rpy = parse_floats(origin, "rpy", [0.0; 3])?;
             if rpy.iter().any(|v| v.abs() > 1e-12) {
-                return Err(model_err(format!("joint {name}: origin rotation is not supported, got rpy {rpy:?}")));
+                return Err(model_err(format!(
+                    "joint {name}: origin rotation is not supported, got rpy {rpy:?}"
+                )));
             }
             let axis = Vector3::from(parse_floats(required(j, "axis")?, "xyz", [f64::NAN; 3])?);
-            if !(axis.norm() > 0.0) {
+            if axis.norm().is_nan() || axis.norm() == 0.0 {
                 return Err(model_err(format!("joint {name}: axis must be a non-zero vector")));
             }
             let limit = required(j, "limit")?;
@@ -346,10 +356,14 @@ impl Model {
             g.abad_offset = thigh.origin.y.abs();
             g.thigh = calf.origin.norm();
             // The foot is the calf link's sphere; its centre is the foot point.
-            if let Some((xyz, r)) = self.links[calf.child].collisions.iter().find_map(|c| match c.geometry {
-                Geometry::Sphere { radius } => Some((c.xyz, radius)),
-                _ => None,
-            }) {
+            if let Some((xyz, r)) = self.links[calf.child]
+                .collisions
+                .iter()
+                .find_map(|c| match c.geometry {
+                    Geometry::Sphere { radius } => Some((c.xyz, radius)),
+                    _ => None,
+                })
+            {
                 g.calf = xyz.norm();
                 g.foot_radius = r;
             }
@@ -416,6 +430,9 @@ mod tests {
         let err = Model::from_urdf_str(&broken).unwrap_err();
         assert!(err.to_string().contains("FR_lower_joint"), "{err}");
         let mesh = A1_URDF.replacen("<sphere radius=\"0.02\" />", "<mesh filename=\"toe.obj\" />", 1);
-        assert!(Model::from_urdf_str(&mesh).unwrap_err().to_string().contains("mesh"));
+        assert!(Model::from_urdf_str(&mesh)
+            .unwrap_err()
+            .to_string()
+            .contains("mesh"));
     }
 }

@@ -80,25 +80,43 @@ impl TaskConfig {
         self.sim.validate()?;
         self.sim.substeps()?;
         let checks: [(&str, f64, bool); 12] = [
-            ("episode_seconds", self.episode_seconds, self.episode_seconds >= self.sim.control_dt),
+            (
+                "episode_seconds",
+                self.episode_seconds,
+                self.episode_seconds >= self.sim.control_dt,
+            ),
             ("action_scale", self.action_scale, self.action_scale >= 0.0),
             ("w_orientation", self.w_orientation, true),
             ("w_height", self.w_height, true),
             ("w_action_rate", self.w_action_rate, true),
             ("w_torque", self.w_torque, true),
             ("w_joint_limit", self.w_joint_limit, true),
-            ("orientation_sigma", self.orientation_sigma, self.orientation_sigma > 0.0),
+            (
+                "orientation_sigma",
+                self.orientation_sigma,
+                self.orientation_sigma > 0.0,
+            ),
             ("height_sigma", self.height_sigma, self.height_sigma > 0.0),
-            ("joint_limit_margin", self.joint_limit_margin, self.joint_limit_margin > 0.0),
+            (
+                "joint_limit_margin",
+                self.joint_limit_margin,
+                self.joint_limit_margin > 0.0,
+            ),
             ("max_tilt", self.max_tilt, self.max_tilt > 0.0),
-            ("reset_noise_scale", self.reset_noise_scale, self.reset_noise_scale >= 0.0),
+            (
+                "reset_noise_scale",
+                self.reset_noise_scale,
+                self.reset_noise_scale >= 0.0,
+            ),
         ];
         for (name, v, ok) in checks {
             if !(v.is_finite() && ok) {
                 return Err(Error::OutOfRange {
                     name: name.into(),
                     expected: match name {
-                        "episode_seconds" => format!("a finite number >= control_dt ({})", self.sim.control_dt),
+                        "episode_seconds" => {
+                            format!("a finite number >= control_dt ({})", self.sim.control_dt)
+                        }
                         n if n.starts_with("w_") => "a finite number".into(),
                         "action_scale" | "reset_noise_scale" => "a finite number >= 0".into(),
                         _ => "a finite number > 0".into(),
@@ -246,7 +264,13 @@ impl Env {
         config.validate()?;
         let kin = Kinematics::new(model.leg_geometry());
         let stand = standing_pose();
-        let robot = Robot::new(model, &config.sim, [0.0, 0.0, 0.32], UnitQuaternion::identity(), &stand)?;
+        let robot = Robot::new(
+            model,
+            &config.sim,
+            [0.0, 0.0, 0.32],
+            UnitQuaternion::identity(),
+            &stand,
+        )?;
         let lower = std::array::from_fn(|i| model.joints[i].lower);
         let upper = std::array::from_fn(|i| model.joints[i].upper);
         let mut env = Env {
@@ -324,7 +348,12 @@ impl Env {
         }
         self.schedule = match schedule {
             Some(rows) => rows,
-            None => random_schedule(&self.kin, &mut self.rng, self.config.episode_steps(), self.config.sim.control_dt),
+            None => random_schedule(
+                &self.kin,
+                &mut self.rng,
+                self.config.episode_steps(),
+                self.config.sim.control_dt,
+            ),
         };
         self.projected.clear();
         self.clamped.clear();
@@ -340,7 +369,8 @@ impl Env {
         let mut q = self.ik_targets[0];
         for (i, qi) in q.iter_mut().enumerate() {
             let noise = if self.config.reset_noise_scale > 0.0 {
-                self.rng.random_range(-self.config.reset_noise_scale..=self.config.reset_noise_scale)
+                self.rng
+                    .random_range(-self.config.reset_noise_scale..=self.config.reset_noise_scale)
             } else {
                 0.0
             };
@@ -397,7 +427,8 @@ impl Env {
             posture[3] - command[3],
         ];
         let c = &self.config;
-        let orientation = (-(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]) / (c.orientation_sigma * c.orientation_sigma)).exp();
+        let orientation =
+            (-(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]) / (c.orientation_sigma * c.orientation_sigma)).exp();
         let height = (-(e[3] * e[3]) / (c.height_sigma * c.height_sigma)).exp();
         let mut action_rate = 0.0;
         let mut torque = 0.0;
@@ -410,7 +441,13 @@ impl Env {
             joint_limit -= (1.0 - d / c.joint_limit_margin).max(0.0);
         }
         let terms = [orientation, height, action_rate, torque, joint_limit];
-        let weights = [c.w_orientation, c.w_height, c.w_action_rate, c.w_torque, c.w_joint_limit];
+        let weights = [
+            c.w_orientation,
+            c.w_height,
+            c.w_action_rate,
+            c.w_torque,
+            c.w_joint_limit,
+        ];
         let reward = terms.iter().zip(weights).map(|(t, w)| t * w).sum();
 
         let feet = self.robot.foot_positions();
@@ -436,7 +473,9 @@ impl Env {
         info.trunk_contact = trunk_contact;
         Ok(StepResult {
             reward,
-            terminated: trunk_contact || tilt > c.max_tilt || !self.state.base_pos.iter().all(|v| v.is_finite()),
+            terminated: trunk_contact
+                || tilt > c.max_tilt
+                || !self.state.base_pos.iter().all(|v| v.is_finite()),
             truncated: self.t >= self.schedule.len(),
         })
     }
@@ -513,7 +552,10 @@ mod tests {
             let a = k as f64 * 0.7;
             let w = wrap_angle(a);
             assert!(w > -std::f64::consts::PI - 1e-12 && w <= std::f64::consts::PI + 1e-12);
-            assert!(((a - w) / (2.0 * std::f64::consts::PI)).fract().abs() < 1e-9 || ((a - w) / (2.0 * std::f64::consts::PI)).fract().abs() > 1.0 - 1e-9);
+            assert!(
+                ((a - w) / (2.0 * std::f64::consts::PI)).fract().abs() < 1e-9
+                    || ((a - w) / (2.0 * std::f64::consts::PI)).fract().abs() > 1.0 - 1e-9
+            );
         }
     }
 
@@ -530,12 +572,25 @@ mod tests {
 
     #[test]
     fn reward_is_the_weighted_sum_of_its_terms() {
-        let mut env = Env::new(&Model::a1(), TaskConfig { residual: true, ..TaskConfig::default() }).unwrap();
+        let mut env = Env::new(
+            &Model::a1(),
+            TaskConfig {
+                residual: true,
+                ..TaskConfig::default()
+            },
+        )
+        .unwrap();
         let mut info = StepInfo::default();
         let c = *env.config();
         for _ in 0..20 {
             let r = env.step(&[0.1; 12], &mut info).unwrap();
-            let w = [c.w_orientation, c.w_height, c.w_action_rate, c.w_torque, c.w_joint_limit];
+            let w = [
+                c.w_orientation,
+                c.w_height,
+                c.w_action_rate,
+                c.w_torque,
+                c.w_joint_limit,
+            ];
             let sum: f64 = info.reward_terms.iter().zip(w).map(|(t, w)| t * w).sum();
             assert!((r.reward - sum).abs() < 1e-12);
         }
@@ -544,7 +599,14 @@ mod tests {
     #[test]
     fn same_seed_gives_bit_identical_episodes() {
         let run = |seed| {
-            let mut env = Env::new(&Model::a1(), TaskConfig { residual: true, ..TaskConfig::default() }).unwrap();
+            let mut env = Env::new(
+                &Model::a1(),
+                TaskConfig {
+                    residual: true,
+                    ..TaskConfig::default()
+                },
+            )
+            .unwrap();
             env.reset(Some(seed), None).unwrap();
             let mut info = StepInfo::default();
             let mut obs = vec![0.0f32; OBS_DIM];
@@ -564,7 +626,14 @@ mod tests {
     fn ik_controller_holds_the_nominal_posture() {
         let kin = Kinematics::a1();
         let hold = vec![kin.nominal_posture().to_array(); 150];
-        let mut env = Env::new(&Model::a1(), TaskConfig { residual: true, ..TaskConfig::default() }).unwrap();
+        let mut env = Env::new(
+            &Model::a1(),
+            TaskConfig {
+                residual: true,
+                ..TaskConfig::default()
+            },
+        )
+        .unwrap();
         env.reset(Some(0), Some(hold)).unwrap();
         let mut info = StepInfo::default();
         let mut last = None;
@@ -573,8 +642,16 @@ mod tests {
             assert!(!last.unwrap().terminated);
         }
         assert!(last.unwrap().truncated);
-        assert!(info.posture[0].abs() < 0.05 && info.posture[1].abs() < 0.05, "{:?}", info.posture);
-        assert!((info.posture[3] - kin.nominal_posture().height).abs() < 0.03, "{:?}", info.posture);
+        assert!(
+            info.posture[0].abs() < 0.05 && info.posture[1].abs() < 0.05,
+            "{:?}",
+            info.posture
+        );
+        assert!(
+            (info.posture[3] - kin.nominal_posture().height).abs() < 0.03,
+            "{:?}",
+            info.posture
+        );
     }
 
     #[test]

@@ -9,7 +9,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 fn multiple_of(name: &str, v: &[f64], k: usize) -> PyResult<usize> {
-    if v.len() % k != 0 {
+    if !v.len().is_multiple_of(k) {
         return Err(PyValueError::new_err(format!(
             "{name}: expected a multiple of {k} values, got {}",
             v.len()
@@ -35,7 +35,11 @@ impl Kinematics {
     }
 
     /// Joint angles (n·12) → foot centres relative to each hip joint (n·12).
-    fn leg_fk<'py>(&self, py: Python<'py>, q: PyReadonlyArray1<'_, f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn leg_fk<'py>(
+        &self,
+        py: Python<'py>,
+        q: PyReadonlyArray1<'_, f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let q = q.as_slice()?;
         multiple_of("q", q, 12)?;
         let mut out = vec![0.0; q.len()];
@@ -83,7 +87,9 @@ impl Kinematics {
         let mut q = Vec::with_capacity(12 * n);
         let mut ok = Vec::with_capacity(n);
         for row in p.chunks_exact(4) {
-            let (angles, feasible) = self.kin.posture_ik(&Posture::from_array(row.try_into().expect("4")));
+            let (angles, feasible) = self
+                .kin
+                .posture_ik(&Posture::from_array(row.try_into().expect("4")));
             q.extend_from_slice(&angles);
             ok.push(feasible);
         }
@@ -125,7 +131,9 @@ impl Kinematics {
         let mut lo = Vec::with_capacity(n);
         let mut hi = Vec::with_capacity(n);
         for row in p.chunks_exact(4) {
-            let r = self.kin.feasible_range(axis, &Posture::from_array(row.try_into().expect("4")));
+            let r = self
+                .kin
+                .feasible_range(axis, &Posture::from_array(row.try_into().expect("4")));
             let (a, b) = r.unwrap_or((f64::NAN, f64::NAN));
             lo.push(a);
             hi.push(b);

@@ -56,6 +56,8 @@ impl FrameMaker {
         let (renderer, primitives) = (&mut self.renderer, &self.primitives);
         py.detach(|| renderer.render(&camera, target, primitives, &mut out))
             .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        Ok(PyArray1::from_vec(py, out).reshape([height, width, 3])?.into_any())
+        Ok(PyArray1::from_vec(py, out)
+            .reshape([height, width, 3])?
+            .into_any())
     }
 }
