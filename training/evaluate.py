@@ -7,7 +7,10 @@
 value is a checkpoint loaded with `a1posture.policies.load_policy`, run in the env it was
 trained in. Prints a table (one row per policy, pooled over the set), writes JSON with the
 per-episode metrics and a PNG of command against measured posture for one episode per
-policy.
+policy. `--video out.mp4` (or `.gif`) also records that episode of each policy, replayed in a
+rendering env (needs the render extra: imageio, imageio-ffmpeg):
+
+    python training/evaluate.py --policy baseline --video runs/eval/combined.mp4
 """
 
 from __future__ import annotations
@@ -81,6 +84,33 @@ def plot(traces: dict[str, dict[str, np.ndarray]], episode: str, path: Path) -> 
     plt.close(fig)
 
 
+def record_video(args, schedules, label, policy, env_kwargs, trace, n_policies: int) -> Path:
+    """Replays the --episode episode of one policy in a rendering env and writes its video."""
+    from a1posture.video import record_episode
+
+    path = args.video
+    if n_policies > 1:
+        slug = "".join(c if c.isalnum() else "-" for c in label).strip("-").lower()
+        path = path.with_name(f"{path.stem}-{slug}{path.suffix}")
+        taken = vars(args).setdefault("_videos", set())
+        k, stem = 2, path.stem
+        while path in taken:
+            path, k = path.with_name(f"{stem}-{k}{path.suffix}"), k + 1
+        taken.add(path)
+    gif = path.suffix.lower() == ".gif"
+    w, h = map(int, (args.video_size or ("320x240" if gif else "640x480")).lower().split("x"))
+    every = args.video_every or (3 if gif else 1)
+    # The seed and schedule the evaluation gave this episode (env i of the batch: seed + i).
+    seed = args.seed + list(schedules).index(args.episode)
+    rec = record_episode(path, policy, env_kwargs, schedules[args.episode], seed, view=args.video_view,
+                         width=w, height=h, every=every, label=f"{label}: {args.episode}")
+    n = min(len(rec["posture"]), len(trace.get("posture", [])))
+    dev = float(np.max(np.abs(rec["posture"][:n] - trace["posture"][:n]))) if n else float("nan")
+    print(f"wrote {path} ({len(rec['posture'])} steps, every {every}, {w}x{h}; "
+          f"max |posture - evaluated posture| {dev:.2g})", file=sys.stderr)
+    return path
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--policy", action="append", help="'baseline' or a checkpoint path; repeat to compare")
@@ -91,10 +121,28 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--plot", type=Path, default=Path("runs/eval/evaluation.png"), help="where to write the PNG")
     ap.add_argument("--threads", type=int, default=None, help="worker threads (default: all cores)")
     ap.add_argument("--per-episode", action="store_true", help="also print one row per episode")
+    ap.add_argument("--video", type=Path, default=None,
+                    help="record the --episode episode of each policy to this .mp4 or .gif "
+                         "(several policies: one file each, named <stem>-<policy><suffix>)")
+    ap.add_argument("--video-view", default="follow", choices=["follow", "side", "front", "rear", "top", "bottom"],
+                    help="camera of the video (default follow)")
+    ap.add_argument("--video-size", default=None, help="WxH (default 640x480 for MP4, 320x240 for GIF)")
+    ap.add_argument("--video-every", type=int, default=None,
+                    help="keep every n-th control step as a frame (default 1 for MP4, 3 for GIF)")
     args = ap.parse_args(argv)
     specs = args.policy or ["baseline"]
     if args.episodes < 0:
         ap.error(f"--episodes: expected >= 0, got {args.episodes}")
+    if args.video is not None:
+        from a1posture.video import FFMPEG_SUFFIXES, GIF_SUFFIXES
+
+        if args.video.suffix.lower() not in FFMPEG_SUFFIXES + GIF_SUFFIXES:
+            ap.error(f"--video: expected a path ending in .mp4 or .gif, got {str(args.video)!r}")
+        size = (args.video_size or "640x480").lower().split("x")
+        if len(size) != 2 or not all(v.isdigit() and 16 <= int(v) <= 4096 for v in size):
+            ap.error(f"--video-size: expected WxH within 16-4096, e.g. 320x240, got {args.video_size!r}")
+        if args.video_every is not None and args.video_every < 1:
+            ap.error(f"--video-every: expected >= 1, got {args.video_every}")
 
     schedules = evaluation.evaluation_set(args.episodes, args.seed)
     if args.episode not in schedules:
@@ -117,6 +165,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.per_episode:
             print(table([(f"{label}:{m.name}", evaluation.summarize([m])) for m in metrics]))
             print()
+        if args.video is not None:
+            record_video(args, schedules, label, policy, env_kwargs, trace, len(specs))
 
     print(f"A1Posture-v0 evaluation set: {len(schedules)} episodes ({', '.join(evaluation.named_scenarios())}"
           f" + {args.episodes} random, seed {args.seed})")

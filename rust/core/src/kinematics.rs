@@ -451,9 +451,7 @@ impl Kinematics {
         if reach.is_none() && !(q2 >= g.lower[2] && q2 <= g.upper[2]) {
             q2 = q2.clamp(g.lower[2], g.upper[2]);
             // Leg length the clamped knee gives; keep the target's direction in the leg plane.
-            let rc = (l1 * l1 + l2 * l2 + 2.0 * l1 * l2 * q2.cos())
-                .max(0.0)
-                .sqrt();
+            let rc = (l1 * l1 + l2 * l2 + 2.0 * l1 * l2 * q2.cos()).max(0.0).sqrt();
             let r = x.hypot(h);
             if r > 0.0 {
                 x = x / r * rc;
@@ -556,12 +554,10 @@ impl Kinematics {
             let hh = sign * h;
             // (cos q0, sin q0) * rho²: rotation taking (d, -hh) onto (y, z).
             let (c0, s0) = (d * y - hh * z, d * z + hh * y);
-            let hip_ok =
-                c0 * lim.hip_mid.0 + s0 * lim.hip_mid.1 >= (lim.hip_cos_half - COS_TOL) * rho2;
+            let hip_ok = c0 * lim.hip_mid.0 + s0 * lim.hip_mid.1 >= (lim.hip_cos_half - COS_TOL) * rho2;
             // (cos q1, sin q1) * r²: direction (hh, -x) turned back by the knee's (a, b).
             let (c1, s1) = (hh * a - x * b, -x * a - hh * b);
-            let thigh_ok =
-                c1 * lim.thigh_mid.0 + s1 * lim.thigh_mid.1 >= (lim.thigh_cos_half - COS_TOL) * r2;
+            let thigh_ok = c1 * lim.thigh_mid.0 + s1 * lim.thigh_mid.1 >= (lim.thigh_cos_half - COS_TOL) * r2;
             if hip_ok && thigh_ok {
                 return Some(sign);
             }
@@ -587,8 +583,7 @@ impl Kinematics {
         let r = posture.rotation();
         let centre = Vector3::new(0.0, 0.0, posture.height);
         std::array::from_fn(|i| {
-            r.inverse_transform_vector(&(self.nominal_feet[i] - centre))
-                - self.geometry.hip_positions[i]
+            r.inverse_transform_vector(&(self.nominal_feet[i] - centre)) - self.geometry.hip_positions[i]
         })
     }
 
@@ -1169,10 +1164,8 @@ mod tests {
     fn leg_ik_projects_unreachable_targets() {
         let k = kin();
         let g = &k.geometry;
-        let rmax =
-            (2.0 * g.thigh * g.calf * g.upper[2].cos() + g.thigh.powi(2) + g.calf.powi(2)).sqrt();
-        let rmin =
-            (2.0 * g.thigh * g.calf * g.lower[2].cos() + g.thigh.powi(2) + g.calf.powi(2)).sqrt();
+        let rmax = (2.0 * g.thigh * g.calf * g.upper[2].cos() + g.thigh.powi(2) + g.calf.powi(2)).sqrt();
+        let rmin = (2.0 * g.thigh * g.calf * g.lower[2].cos() + g.thigh.powi(2) + g.calf.powi(2)).sqrt();
         for leg in Leg::ALL {
             let d = g.signed_abad_offset(leg);
             // Straight down, too far: the foot ends at full (limit) extension on the same line.
@@ -1229,10 +1222,7 @@ mod tests {
     fn project_clamps_out_of_box_and_non_finite() {
         let k = kin();
         let n = k.nominal_posture();
-        assert_eq!(
-            k.project(&Posture::new(f64::NAN, 0.0, 0.0, 0.28)),
-            (n, true)
-        );
+        assert_eq!(k.project(&Posture::new(f64::NAN, 0.0, 0.0, 0.28)), (n, true));
         let (p, changed) = k.project(&n.with(PostureAxis::Yaw, 3.0));
         assert!(changed && k.is_feasible(&p));
         assert!((p.yaw - k.limits.upper.yaw).abs() < 1e-12, "{p:?}");
@@ -1315,8 +1305,7 @@ mod tests {
         let (lo, hi) = (k.limits.lower.to_array(), k.limits.upper.to_array());
         let mut samples = Vec::new();
         for _ in 0..4000 {
-            let p =
-                Posture::from_array(std::array::from_fn(|i| lo[i] + uniform() * (hi[i] - lo[i])));
+            let p = Posture::from_array(std::array::from_fn(|i| lo[i] + uniform() * (hi[i] - lo[i])));
             for axis in PostureAxis::ALL {
                 let t = Instant::now();
                 black_box(k.feasible_range(axis, black_box(&p)));
@@ -1326,8 +1315,7 @@ mod tests {
         samples.sort_by(f64::total_cmp);
         let mut project_us = Vec::new();
         for _ in 0..2000 {
-            let p =
-                Posture::from_array(std::array::from_fn(|i| lo[i] + uniform() * (hi[i] - lo[i])));
+            let p = Posture::from_array(std::array::from_fn(|i| lo[i] + uniform() * (hi[i] - lo[i])));
             if !k.is_feasible(&p) {
                 let t = Instant::now();
                 black_box(k.project(black_box(&p)));
@@ -1370,9 +1358,6 @@ mod tests {
         );
         let t = Instant::now();
         black_box(Kinematics::a1());
-        println!(
-            "Kinematics::a1(): {:.1} us",
-            t.elapsed().as_secs_f64() * 1e6
-        );
+        println!("Kinematics::a1(): {:.1} us", t.elapsed().as_secs_f64() * 1e6);
     }
 }

@@ -384,11 +384,7 @@ impl Mesh {
             let theta = PI * j as f32 / stacks as f32;
             for i in 0..=slices {
                 let phi = 2.0 * PI * i as f32 / slices as f32;
-                let p = Vector3::new(
-                    theta.sin() * phi.cos(),
-                    theta.sin() * phi.sin(),
-                    theta.cos(),
-                );
+                let p = Vector3::new(theta.sin() * phi.cos(), theta.sin() * phi.sin(), theta.cos());
                 mesh.push_vertex(p, p);
             }
         }
@@ -460,8 +456,7 @@ impl Frame {
         let forward = -dir;
         let right = forward.cross(&up_hint).normalize();
         let up = right.cross(&forward);
-        let world_to_cam =
-            Matrix3::from_rows(&[right.transpose(), up.transpose(), -forward.transpose()]);
+        let world_to_cam = Matrix3::from_rows(&[right.transpose(), up.transpose(), -forward.transpose()]);
         let focal = 0.5 * camera.height as f32 / (0.5 * camera.fov_y_deg.to_radians()).tan();
         Frame {
             eye,
@@ -494,13 +489,7 @@ impl Frame {
     /// rectangle centred on (`x`, `y`) with half sizes `rx`, `ry`, or the
     /// whole screen if a corner is too close to the camera to project, or
     /// `None` when the rectangle is off screen.
-    fn floor_rect_bounds(
-        &self,
-        x: f32,
-        y: f32,
-        rx: f32,
-        ry: f32,
-    ) -> Option<(usize, usize, usize, usize)> {
+    fn floor_rect_bounds(&self, x: f32, y: f32, rx: f32, ry: f32) -> Option<(usize, usize, usize, usize)> {
         let (mut min_x, mut max_x) = (f32::INFINITY, f32::NEG_INFINITY);
         let (mut min_y, mut max_y) = (f32::INFINITY, f32::NEG_INFINITY);
         for (dx, dy) in [(-rx, -ry), (rx, -ry), (rx, ry), (-rx, ry)] {
@@ -541,10 +530,7 @@ fn pixel_span(lo: f32, hi: f32, len: usize) -> Option<(usize, usize)> {
 fn primitive_scale(prim: &Primitive) -> Option<Vector3<f32>> {
     let scale = match prim.shape {
         Shape::Box { half_extents } => half_extents,
-        Shape::Cylinder {
-            radius,
-            half_height,
-        } => Vector3::new(radius, radius, half_height),
+        Shape::Cylinder { radius, half_height } => Vector3::new(radius, radius, half_height),
         Shape::Sphere { radius } => Vector3::repeat(radius),
     };
     let pose_ok = prim.pose.translation.vector.iter().all(|v| v.is_finite())
@@ -850,13 +836,7 @@ fn gradient(v: [f32; 3], dx: [f32; 2], dy: [f32; 2], inv_area: f32) -> (f32, f32
 
 /// Rasterises one triangle whose vertices are all in front of the near
 /// plane, with a depth test on 1/w and perspective-correct colour.
-fn raster_triangle(
-    frame: &Frame,
-    targets: &mut Targets<'_>,
-    v0: &CamVertex,
-    v1: &CamVertex,
-    v2: &CamVertex,
-) {
+fn raster_triangle(frame: &Frame, targets: &mut Targets<'_>, v0: &CamVertex, v1: &CamVertex, v2: &CamVertex) {
     let verts = [v0, v1, v2];
     let iw = verts.map(|v| 1.0 / -v.pos.z);
     let sx = [0, 1, 2].map(|k| frame.cx + frame.focal * verts[k].pos.x * iw[k]);
@@ -904,8 +884,7 @@ fn raster_triangle(
         let px = x0 as f32 + 0.5 - sx[0];
         // Row start from the plane equations (not accumulated across rows),
         // so error cannot build up down tall triangles.
-        let mut val =
-            [0usize, 1, 2, 3, 4, 5].map(|k| planes[k][0] + grads[k].0 * px + grads[k].1 * py);
+        let mut val = [0usize, 1, 2, 3, 4, 5].map(|k| planes[k][0] + grads[k].0 * px + grads[k].1 * py);
         let step = grads.map(|g| g.0);
         let row = y * width;
         let depth_row = &mut targets.depth[row + x0..=row + x1];
@@ -991,8 +970,8 @@ fn tri(x: f32) -> f32 {
 /// the average coverage, which removes moire towards the horizon.
 fn line_coverage(u: f32, half_width: f32, footprint: f32, inv_footprint: f32) -> f32 {
     let visible_half = max(half_width, 0.5 * footprint);
-    let coverage = saturate(0.5 + (visible_half - tri(u)) * inv_footprint)
-        * min(2.0 * half_width * inv_footprint, 1.0);
+    let coverage =
+        saturate(0.5 + (visible_half - tri(u)) * inv_footprint) * min(2.0 * half_width * inv_footprint, 1.0);
     coverage + (2.0 * half_width - coverage) * smoothstep(0.25, 0.75, footprint)
 }
 
@@ -1352,11 +1331,7 @@ mod tests {
         let img = render(&cam, target, &prims);
         assert_eq!(img.len(), 120 * 160 * 3);
         let distinct: std::collections::HashSet<&[u8]> = img.chunks_exact(3).collect();
-        assert!(
-            distinct.len() > 200,
-            "only {} distinct colours",
-            distinct.len()
-        );
+        assert!(distinct.len() > 200, "only {} distinct colours", distinct.len());
 
         let empty = render(&cam, target, &[]);
         let differing = img
@@ -1407,10 +1382,7 @@ mod tests {
             cam.width,
             is_red,
         );
-        assert!(
-            xb > xa + 10.0,
-            "+y should move right in Front: {xa} -> {xb}"
-        );
+        assert!(xb > xa + 10.0, "+y should move right in Front: {xa} -> {xb}");
     }
 
     #[test]
@@ -1525,17 +1497,11 @@ mod tests {
             };
             assert_eq!(
                 r.render(&bad, target, &[], &mut out),
-                Err(RenderError::InvalidDimensions {
-                    width: w,
-                    height: h
-                })
+                Err(RenderError::InvalidDimensions { width: w, height: h })
             );
         }
         for bad in [
-            Camera {
-                distance: 0.0,
-                ..cam
-            },
+            Camera { distance: 0.0, ..cam },
             Camera {
                 distance: f32::NAN,
                 ..cam
