@@ -6,7 +6,7 @@ STAMP   := $(VENV)/.installed
 EXTRAS  ?= test,render
 CARGO_TEST ?= cargo test --release --workspace --exclude a1posture-python
 
-.PHONY: help run test test-rust test-python build lint bench reference train clean
+.PHONY: help run test test-rust test-python build xvfb lint bench reference train clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-12s %s\n", $$1, $$2}'
@@ -30,8 +30,13 @@ test: test-rust test-python  ## every test: cargo tests, then pytest
 test-rust:  ## Rust unit and property tests of the core
 	$(CARGO_TEST)
 
-test-python: build  ## pytest suites
+test-python: build xvfb  ## pytest suites
 	$(VPY) -m pytest -q tests
+
+xvfb:  # the demo's window test runs under Xvfb; without it (and without root) that test skips
+	@command -v Xvfb >/dev/null 2>&1 || { [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1 && \
+	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq xvfb >/dev/null); } || \
+	  echo "Xvfb not installed: the demo window test will skip"
 
 lint: $(STAMP)  ## rustfmt, clippy, ruff
 	cargo fmt --all --check
@@ -39,9 +44,9 @@ lint: $(STAMP)  ## rustfmt, clippy, ruff
 	$(VPY) -m pip install --quiet ruff
 	$(VPY) -m ruff check python tests training benchmarks tools
 
-bench: build  ## throughput against MuJoCo and PyBullet (installs the bench extra)
+bench: build  ## throughput, scaling, overhead and memory against MuJoCo and PyBullet (BENCH_ARGS=--quick)
 	$(VPY) -m pip install --quiet mujoco pybullet
-	$(VPY) benchmarks/peers.py
+	$(VPY) benchmarks/throughput.py $(BENCH_ARGS)
 
 reference: build  ## regenerate the MuJoCo reference trajectories in tests/data
 	$(VPY) -m pip install --quiet mujoco
