@@ -73,6 +73,8 @@ class A1PostureVectorEnv(gym.vector.VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
+        self._all = np.ones(self.num_envs, dtype=bool)
+        self._all.flags.writeable = False
 
     @property
     def autoreset_mode(self) -> AutoresetMode:
@@ -106,11 +108,15 @@ class A1PostureVectorEnv(gym.vector.VectorEnv):
         a = np.asarray(actions)
         if a.dtype.kind != "f":
             raise TypeError(f"actions: expected a float32 or float64 array of shape ({self.num_envs}, 12), got dtype {a.dtype}")
-        a = float_array("actions", a, (self.num_envs, 12))
+        if a.shape != (self.num_envs, 12):
+            raise ValueError(f"actions: expected shape ({self.num_envs}, 12), got {a.shape}")
+        # NaN and inf are rejected by the core ("actions: expected finite values ...") before
+        # any env moves, so the hot path only converts.
+        a = np.ascontiguousarray(a, dtype=np.float64)
         if self.autoreset_mode == AutoresetMode.SAME_STEP:
             obs, rew, term, trunc, info, final_obs = self._native.step(a, True)
             done = term | trunc
-            info = _with_masks(info, np.ones(self.num_envs, dtype=bool))
+            info = _with_masks(info, self._all)
             if done.any():
                 objs = np.empty(self.num_envs, dtype=object)
                 for i in np.flatnonzero(done):
@@ -124,11 +130,15 @@ class A1PostureVectorEnv(gym.vector.VectorEnv):
                 info["_final_info"] = done.copy()
             return obs, rew, term, trunc, info
 
-        resetting = self._needs_reset.copy()
+        resetting = self._needs_reset
         if resetting.any():
             self._native.reset(None, resetting)
-        obs, rew, term, trunc, info, _ = self._native.step(a, False, ~resetting)
-        info = _with_masks(info, ~resetting)
+            active = ~resetting
+            obs, rew, term, trunc, info, _ = self._native.step(a, False, active)
+        else:
+            active = self._all
+            obs, rew, term, trunc, info, _ = self._native.step(a, False)
+        info = _with_masks(info, active)
         self._needs_reset = term | trunc
         return obs, rew, term, trunc, info
 
@@ -161,7 +171,10 @@ class A1PostureVectorEnv(gym.vector.VectorEnv):
 
 
 def _with_masks(info: dict[str, Any], mask: np.ndarray) -> dict[str, Any]:
+    """Adds Gymnasium's `_key` masks; every key of one step shares one read-only mask."""
+    if mask.flags.writeable:
+        mask = mask.copy()
+        mask.flags.writeable = False
     out = dict(info)
-    for k in list(info):
-        out["_" + k] = mask.copy()
+    out.update({"_" + k: mask for k in info})
     return out
