@@ -17,14 +17,19 @@ Measured in the same invocation:
   N = 1 / 1 thread, N = 64 / 1 thread, N = 64 / 2 threads, at the
   simulator's default physics dt unless `--ours-physics-dt` is given.
 
-Every measurement runs in freshly spawned worker processes (one, or two for
-the two-process rows). Workers build their env first, then start each run
-together behind a barrier; a run's throughput is all env steps of all
-workers divided by the wall time from the first start to the last stop, and
-the JSON records how much the workers' runs overlapped (1.0 = fully
-concurrent). Ratios are against the MuJoCo rows at dt 0.002 and 0.005, one
-and two processes. The machine is shared: the load average is printed and
-stored, and only ratios from the same run should be compared.
+Every row runs in its own spawned worker processes (one, or two for the
+two-process rows), all started up front; each worker builds its env once.
+The repeats go round-robin (repeat 1 of every row, then repeat 2, ...), so a
+busy spell on the shared machine hits all rows alike rather than a few. In a
+run, a row's workers start together behind a barrier; its throughput is all
+env steps of all its workers over the wall time from the first start to the
+last stop, and the JSON records how much the workers' runs overlapped (1.0 =
+fully concurrent). "per CPU-s" divides the same env steps by the CPU time
+the workers got (all their threads): it shows efficiency and is much less
+sensitive to other load than the wall-clock figure, but cannot show how well
+two processes or threads scale. Ratios (wall clock) are against the MuJoCo rows at dt 0.002 and 0.005,
+one and two processes. The load average before and after is printed and
+stored; compare ratios from one run, not absolute figures across runs.
 
 Run:  .venv/bin/python benchmarks/peers.py                 (about 3 s x 3 per row)
       .venv/bin/python benchmarks/peers.py --quick --only mujoco ours
@@ -154,15 +159,14 @@ class OursEnv:
     def __init__(self, num_envs: int, num_threads: int, physics_dt: float | None):
         import a1posture
 
-        kwargs = {"physics_dt": physics_dt} if physics_dt is not None else {}
         self.sim = a1posture.Simulator(
             num_envs=num_envs,
             num_threads=num_threads,
+            physics_dt=physics_dt,  # None: the simulator's default
             control_dt=common.CONTROL_DT,
             kp=common.KP,
             kd=common.KD,
             friction=common.FRICTION,
-            **kwargs,
         )
         self.num_envs = num_envs
         self.targets = batched_targets(num_envs)
@@ -181,12 +185,16 @@ class OursEnv:
 ENVS = {"mujoco": MujocoEnv, "rollout": RolloutEnv, "pybullet": PyBulletEnv, "ours": OursEnv}
 
 
-def time_w1(env, seconds: float) -> tuple[int, float, float]:
-    """Reset, warm up, then step W1 for `seconds`; return (env steps, start, stop)."""
+def time_w1(env, seconds: float) -> tuple[int, float, float, float]:
+    """Reset, warm up, then step W1 for `seconds`.
+
+    Returns (env steps, wall start, wall stop, CPU seconds of this process, all threads).
+    """
     env.reset()
     for k in range(WARMUP_STEPS):
         env.step(env.targets[k % PERIOD_STEPS])
     k = WARMUP_STEPS
+    cpu = time.process_time()
     start = time.perf_counter()
     deadline = start + seconds
     while True:
@@ -194,13 +202,16 @@ def time_w1(env, seconds: float) -> tuple[int, float, float]:
         k += 1
         now = time.perf_counter()
         if now >= deadline:
-            return (k - WARMUP_STEPS) * env.num_envs, start, now
+            return (k - WARMUP_STEPS) * env.num_envs, start, now, time.process_time() - cpu
 
 
-def _worker(engine: str, kwargs: dict, seconds: float, barrier, go, results) -> None:
-    """Build one env, then run time_w1 each time the parent says go (None = stop)."""
+def _worker(engine, kwargs: dict, seconds: float, barrier, go, results) -> None:
+    """Build one env, then run time_w1 each time the parent says go (None = stop).
+
+    `engine` is a key of ENVS or an env class (picklable: defined at module level).
+    """
     try:
-        env = ENVS[engine](**kwargs)
+        env = (ENVS[engine] if isinstance(engine, str) else engine)(**kwargs)
         results.put(("ready", None))
         while go.get():
             barrier.wait(timeout=600)
@@ -214,7 +225,7 @@ def _worker(engine: str, kwargs: dict, seconds: float, barrier, go, results) -> 
 class Workers:
     """`processes` spawned workers running the same env; one call of run_once = one synchronised run."""
 
-    def __init__(self, engine: str, kwargs: dict, processes: int, seconds: float):
+    def __init__(self, engine, kwargs: dict, processes: int, seconds: float):
         ctx = mp.get_context(
             "spawn"
         )  # clean interpreters: no inherited engine state or thread pools
@@ -231,6 +242,7 @@ class Workers:
             for go in self.go
         ]
         self.overlaps: list[float] = []
+        self.cpu_rates: list[float] = []
         for proc in self.procs:
             proc.start()
         self._collect()
@@ -249,10 +261,12 @@ class Workers:
             go.put(True)
         runs = self._collect()
         first_start, last_stop = min(r[1] for r in runs), max(r[2] for r in runs)
+        steps = sum(r[0] for r in runs)
         self.overlaps.append(
             (min(r[2] for r in runs) - max(r[1] for r in runs)) / (last_stop - first_start)
         )
-        return sum(r[0] for r in runs) / (last_stop - first_start)
+        self.cpu_rates.append(steps / sum(r[3] for r in runs))
+        return steps / (last_stop - first_start)
 
     def close(self) -> None:
         for go in self.go:
@@ -334,24 +348,58 @@ def unavailable(engine: str) -> str | None:
             from mujoco import rollout
 
             rollout.Rollout  # noqa: B018
+        elif engine == "mujoco":
+            import mujoco
         elif engine == "pybullet":
+            import mujoco  # noqa: F401 - the PD gain mapping uses MuJoCo's mass matrix
             import pybullet  # noqa: F401
     except (ImportError, AttributeError) as exc:
         return f"{type(exc).__name__}: {exc}"
     return None
 
 
-def measure(case: Case, seconds: float, repeats: int) -> None:
-    workers = Workers(case.engine, case.kwargs, case.processes, seconds)
+def measure(
+    runnable: list[Case], seconds: float, repeats: int, factories: dict | None = None
+) -> list[tuple[float, float, float]]:
+    """Time all cases round-robin: repeat r of every case runs before repeat r + 1 of any.
+
+    Interleaving spreads slow phases of a shared machine over all rows instead of a few.
+    `factories` maps a case's engine to its env class (default: ENVS). Returns the load
+    average at the start of each round.
+    """
+    factories = ENVS if factories is None else factories
+    pools = []
+    loads: list[tuple[float, float, float]] = []
     try:
-        median, samples = common.median_of(workers.run_once, repeats)
+        for case in runnable:
+            pools.append(Workers(factories[case.engine], case.kwargs, case.processes, seconds))
+        rounds = iter(range(1, repeats + 1))
+
+        def one_round() -> np.ndarray:
+            loads.append(os.getloadavg())
+            print(f"round {next(rounds)}/{repeats} (load {loads[-1][0]:.2f}):")
+            rates = []
+            for case, pool in zip(runnable, pools):
+                rates.append(pool.run_once())
+                print(f"  {label(case)}: {rates[-1]:,.0f} env steps/s")
+            return np.array(rates)
+
+        medians, samples = common.median_of(one_round, repeats)
     finally:
-        workers.close()
-    case.result = {"median": median, "samples": samples, "min_overlap": min(workers.overlaps)}
-    runs = ", ".join(f"{s:,.0f}" for s in samples)
-    print(
-        f"  {case.engine} {case.setup}, {case.processes} proc x {case.threads} thr: {median:,.0f} env steps/s ({runs})"
-    )
+        for pool in pools:
+            pool.close()
+    for i, (case, pool) in enumerate(zip(runnable, pools)):
+        case.result = {
+            "median": float(medians[i]),
+            "samples": samples[:, i].tolist(),
+            "per_cpu_second": float(np.median(pool.cpu_rates)),
+            "min_overlap": min(pool.overlaps),
+        }
+    return loads
+
+
+def label(case: Case) -> str:
+    return f"{case.engine} {case.setup}, {case.processes} proc x {case.threads} thr"
 
 
 def kilo(rate: float | None) -> str | None:
@@ -368,9 +416,8 @@ BASELINES = (
 
 def report(measured: dict[str, Case]) -> None:
     """Print the table and store each case's ratios to the MuJoCo baselines."""
-    headers = ["engine", "setup", "procs x threads", "env steps/s", "WORKLOAD.md"] + [
-        f"/ {n}" for _, n in BASELINES
-    ]
+    headers = ["engine", "setup", "procs x threads", "env steps/s", "per CPU-s", "WORKLOAD.md"]
+    headers += [f"/ {n}" for _, n in BASELINES]
     rows = []
     for case in measured.values():
         rate = case.result["median"]
@@ -384,6 +431,7 @@ def report(measured: dict[str, Case]) -> None:
                 case.setup,
                 f"{case.processes} x {case.threads}",
                 kilo(rate),
+                kilo(case.result["per_cpu_second"]),
                 kilo(case.workload_md),
             ]
             + [f"{ratios[key]:.2f}" if key in ratios else None for key, _ in BASELINES]
@@ -428,16 +476,16 @@ def main() -> None:
     print(
         f"W1 throughput, {args.repeats} x {args.seconds:g} s per row, load {load_before[0]:.2f} on {os.cpu_count()} CPUs"
     )
-    measured: dict[str, Case] = {}
     skipped: dict[str, str] = {}
+    runnable = []
     for case in cases(args):
         if case.engine not in skipped and (reason := unavailable(case.engine)):
             print(f"skipping {case.engine}: {reason}")
             skipped[case.engine] = reason
-        if case.engine in skipped:
-            continue
-        measure(case, args.seconds, args.repeats)
-        measured[case.key] = case
+        if case.engine not in skipped:
+            runnable.append(case)
+    measure(runnable, args.seconds, args.repeats)
+    measured = {case.key: case for case in runnable}
     report(measured)
     common.write_json(
         args.json,
