@@ -3,6 +3,11 @@
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
+// Every episode reset builds a fresh rapier world on a pool thread; glibc keeps the freed
+// memory in per-thread arenas and the resident size creeps up, mimalloc returns it.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 mod env;
 mod kinematics;
 mod render;
