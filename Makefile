@@ -3,6 +3,8 @@ PY      ?= python3
 VENV    ?= .venv
 VPY     := $(VENV)/bin/python
 STAMP   := $(VENV)/.installed
+TSTAMP  := $(VENV)/.installed-training
+POLICY  ?= training/checkpoints/residual_ppo
 EXTRAS  ?= test,render
 CARGO_TEST ?= cargo test --release --workspace --exclude a1posture-python
 
@@ -19,18 +21,22 @@ $(STAMP): pyproject.toml | $(VPY)
 	$(VPY) -m pip install --quiet "maturin>=1.5,<2" numpy "gymnasium>=1.0" pytest matplotlib imageio imageio-ffmpeg tqdm
 	touch $(STAMP)
 
+$(TSTAMP): pyproject.toml | $(STAMP)
+	$(VPY) -m pip install --quiet stable-baselines3 torch pyyaml tensorboard rich
+	touch $(TSTAMP)
+
 build: $(STAMP)  ## build the extension in release mode into the venv
 	VIRTUAL_ENV=$(abspath $(VENV)) PATH=$(abspath $(VENV))/bin:$$PATH $(VENV)/bin/maturin develop --release --quiet
 
-run: build  ## build, then evaluate on the default task and print the table
-	$(VPY) training/evaluate.py --policy baseline $(RUN_ARGS)
+run: build  ## build, then evaluate the IK controller against the shipped residual policy
+	$(VPY) training/evaluate.py --policy baseline --policy $(POLICY) $(RUN_ARGS)
 
 test: test-rust test-python  ## every test: cargo tests, then pytest
 
 test-rust:  ## Rust unit and property tests of the core
 	$(CARGO_TEST)
 
-test-python: build xvfb  ## pytest suites
+test-python: build xvfb $(TSTAMP)  ## pytest suites (the training smoke tests need the training extra)
 	$(VPY) -m pytest -q tests
 
 xvfb:  # the demo's window test runs under Xvfb; without it (and without root) that test skips
@@ -52,8 +58,7 @@ reference: build  ## regenerate the MuJoCo reference trajectories in tests/data
 	$(VPY) -m pip install --quiet mujoco
 	$(VPY) benchmarks/mujoco_reference.py
 
-train: build  ## train the shipped residual policy (installs the training extra)
-	$(VPY) -m pip install --quiet -e ".[training]"
+train: build $(TSTAMP)  ## train the shipped residual policy
 	$(VPY) training/train.py --config training/configs/residual_ppo.yaml
 
 clean:  ## remove build products and the venv
