@@ -59,7 +59,6 @@ import hashlib
 import json
 import os
 import platform
-import statistics
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -90,7 +89,8 @@ THIGH = np.array([1, 4, 7, 10])
 SQUAT_AMPLITUDE = 0.1
 SQUAT_FREQUENCY = 0.5
 
-# F3 posture steps: (roll, pitch, yaw, height) held for F3_HOLD seconds each.
+# F3 posture steps: (roll, pitch, yaw, height) held for F3_HOLD seconds each. Each hold
+# starts with an instant jump of the IK targets straight from the previous hold.
 NOMINAL_HEIGHT = 0.28
 F3_HOLD = 2.0
 F3_SEGMENTS = (
@@ -138,8 +138,42 @@ def model_sha256() -> str:
 # ---------------------------------------------------------------- MuJoCo
 
 
-def build_mujoco_model(timestep: float = 0.002):
-    """The A1 in MuJoCo: free-floating trunk, floor, PD position actuators, foot touch sensors."""
+# MuJoCo contact settings. "workload" is WORKLOAD.md's setup (MuJoCo defaults: pyramidal
+# cone, impratio 1, no noslip pass, solref 0.02) and what peers.py times. "rigid" is the
+# fidelity reference (mujoco_reference.py): an elliptic cone with impratio 100 and a noslip
+# pass remove the soft-contact creep (feet sliding under a tangential load well inside the
+# friction cone), and a 5 ms contact time constant at dt 0.0005 makes the contact ~16x
+# stiffer (foot sink 0.1 mm instead of 1-2 mm). docs/physics.md has the study behind it.
+MUJOCO_CONTACT: dict[str, dict[str, object]] = {
+    "workload": {
+        "timestep": 0.002,
+        "cone": "pyramidal",
+        "impratio": 1.0,
+        "noslip_iterations": 0,
+        "solref": (0.02, 1.0),
+    },
+    "rigid": {
+        "timestep": 0.0005,
+        "cone": "elliptic",
+        "impratio": 100.0,
+        "noslip_iterations": 20,
+        "solref": (0.005, 1.0),
+    },
+}
+
+
+def build_mujoco_model(
+    timestep: float = 0.002,
+    cone: str = "pyramidal",
+    impratio: float = 1.0,
+    noslip_iterations: int = 0,
+    solref: tuple[float, float] = (0.02, 1.0),
+):
+    """The A1 in MuJoCo: free-floating trunk, floor, PD position actuators, foot touch sensors.
+
+    The defaults are WORKLOAD.md's setup (MuJoCo's own defaults); `MUJOCO_CONTACT` names
+    the variants. `solref` (time constant s, damping ratio) goes on every geom.
+    """
     import mujoco
 
     spec = mujoco.MjSpec.from_file(str(MODEL_PATH))
@@ -147,11 +181,18 @@ def build_mujoco_model(timestep: float = 0.002):
     spec.option.timestep = timestep
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.gravity = [0.0, 0.0, -GRAVITY]
+    spec.option.cone = {
+        "pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL,
+        "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC,
+    }[cone]
+    spec.option.impratio = impratio
+    spec.option.noslip_iterations = noslip_iterations
 
     spec.body("trunk").add_freejoint(name="base")
     for geom in spec.geoms:
         geom.contype, geom.conaffinity = 2, 1
         geom.friction = [FRICTION, 0.005, 0.0001]
+        geom.solref = list(solref)
     spec.worldbody.add_geom(
         name="floor",
         type=mujoco.mjtGeom.mjGEOM_PLANE,
@@ -159,6 +200,7 @@ def build_mujoco_model(timestep: float = 0.002):
         contype=1,
         conaffinity=2,
         friction=[FRICTION, 0.005, 0.0001],
+        solref=list(solref),
     )
     for body in FOOT_BODIES:
         site = spec.body(body).add_site(
@@ -307,10 +349,13 @@ class PyBulletA1:
 # ---------------------------------------------------------------- reporting
 
 
-def median_of(fn: Callable[[], float], repeats: int) -> tuple[float, list[float]]:
-    """Call fn (which returns a rate) `repeats` times; return (median, all samples)."""
-    samples = [fn() for _ in range(repeats)]
-    return statistics.median(samples), samples
+def median_of(fn: Callable[[], np.ndarray], repeats: int) -> tuple[np.ndarray, np.ndarray]:
+    """Call fn (returning a rate, or an array of rates) `repeats` times.
+
+    Returns (element-wise median, all samples stacked along axis 0).
+    """
+    samples = np.array([fn() for _ in range(repeats)], dtype=np.float64)
+    return np.median(samples, axis=0), samples
 
 
 def print_table(headers: Sequence[str], rows: Sequence[Sequence[object]]) -> None:
@@ -330,17 +375,21 @@ def print_table(headers: Sequence[str], rows: Sequence[Sequence[object]]) -> Non
 
 
 def machine_info() -> dict[str, object]:
-    import mujoco
-
+    """Time, platform, CPU count and the versions of the engines that are installed."""
     info: dict[str, object] = {
         "time": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         "platform": platform.platform(),
         "python": platform.python_version(),
         "cpus": os.cpu_count(),
         "numpy": np.__version__,
-        "mujoco": mujoco.__version__,
         "model_sha256": model_sha256(),
     }
+    try:
+        import mujoco
+
+        info["mujoco"] = mujoco.__version__
+    except ImportError:
+        pass
     try:
         import pybullet
 

@@ -1,7 +1,10 @@
 """Replay MuJoCo reference trajectories in our simulator and measure the differences.
 
 The references (tests/data/mujoco_f{1,2,3}.npz, made by `make reference`) hold, per 50 Hz
-control step, the joint targets MuJoCo was given and the state after the step. `replay`
+control step, the joint targets MuJoCo was given and the state after the step. They are the
+converged, creep-free MuJoCo setting ("rigid": elliptic cone, impratio 100, noslip, solref
+0.005, dt 0.0005); tests/data/mujoco_workload_f*.npz hold WORKLOAD.md's own MuJoCo setup,
+whose soft contacts creep (docs/physics.md). `replay`
 feeds the same targets to `Simulator` with the given physics settings; `compare` gives the
 errors WORKLOAD.md sets tolerances on:
 

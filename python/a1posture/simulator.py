@@ -27,7 +27,8 @@ class Simulator:
         friction: ground friction coefficient.
         model_path: a URDF of the same shape as the shipped A1 model (None: the shipped one).
         **physics: solver_iterations, pgs_iterations, contact_frequency,
-            contact_damping_ratio, coulomb_friction, gravity (see docs/physics.md).
+            contact_damping_ratio, coulomb_friction, joint_model ("multibody" or "impulse"),
+            contact_recycling, explicit_pd_spring, gravity (see docs/physics.md).
     """
 
     def __init__(
@@ -48,6 +49,9 @@ class Simulator:
             "contact_frequency",
             "contact_damping_ratio",
             "coulomb_friction",
+            "joint_model",
+            "contact_recycling",
+            "explicit_pd_spring",
             "gravity",
         }
         unknown = sorted(set(physics) - allowed)

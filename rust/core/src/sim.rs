@@ -1,9 +1,14 @@
-//! One rapier3d world per robot: flat ground, the A1 as a multibody, PD position control.
+//! One rapier3d world per robot: flat ground, the A1, PD position control.
 //!
-//! Units: metres, radians, seconds; world frame z up. The twelve joints are rapier multibody
-//! revolute joints whose motors run in `ForceBased` mode, which is an implicit PD law
-//! `τ = kp (q* − q) − kd q̇` solved inside the constraint solver and clipped to the URDF
-//! effort. Being implicit it stays stable at a physics step as large as the control step.
+//! Units: metres, radians, seconds; world frame z up. The twelve joints are rapier revolute
+//! joints, impulse joints between thirteen rigid bodies by default or one reduced-coordinate
+//! multibody ([`JointModel`]). Their motors run in `ForceBased` mode: the PD law
+//! `τ = kp (q* − q) − kd q̇`, solved inside the constraint solver (damping implicit) and
+//! clipped to the URDF effort.
+//!
+//! The default settings are the fastest the sweep (benchmarks/sim_sweep.py) found within
+//! every WORKLOAD.md tolerance of the converged MuJoCo reference; docs/physics.md has the
+//! table, the reasons behind each setting and the profile.
 
 use crate::error::{check_finite, check_len, Error, Result};
 use crate::kinematics::Leg;
@@ -19,10 +24,44 @@ pub fn standing_pose() -> [f64; 12] {
     std::array::from_fn(|i| STANDING_LEG[i % 3])
 }
 
+/// How the twelve joints are simulated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum JointModel {
+    /// Reduced coordinates: one rapier multibody, the joints exact by construction.
+    #[default]
+    Multibody,
+    /// Thirteen free rigid bodies held together by impulse-joint constraints.
+    Impulse,
+}
+
+impl JointModel {
+    /// The name used in configs and keyword arguments.
+    pub fn name(&self) -> &'static str {
+        match self {
+            JointModel::Multibody => "multibody",
+            JointModel::Impulse => "impulse",
+        }
+    }
+
+    /// Parses [`JointModel::name`].
+    pub fn parse(name: &str) -> Result<Self> {
+        match name {
+            "multibody" => Ok(JointModel::Multibody),
+            "impulse" => Ok(JointModel::Impulse),
+            other => Err(Error::OutOfRange {
+                name: "joint_model".into(),
+                expected: "\"multibody\" or \"impulse\"".into(),
+                got: format!("{other:?}"),
+            }),
+        }
+    }
+}
+
 /// Physics and control settings of a simulator.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SimConfig {
-    /// Physics step, s. The control step must be a whole multiple of it.
+    /// Physics step (one collision detection and `solver_iterations` solver substeps), s.
+    /// The control step must be a whole multiple of it.
     pub physics_dt: f64,
     /// Control step, s: one [`Robot::step`] advances this much time.
     pub control_dt: f64,
@@ -34,16 +73,30 @@ pub struct SimConfig {
     pub friction: f64,
     /// Gravity magnitude, m/s², pointing down −z.
     pub gravity: f64,
-    /// rapier `num_solver_iterations`: each one rebuilds the multibody mass matrix.
+    /// rapier `num_solver_iterations`: solver substeps per physics step (each of
+    /// `physics_dt / solver_iterations`; each rebuilds a multibody's mass matrix).
     pub solver_iterations: usize,
-    /// rapier `num_internal_pgs_iterations`: cheap inner iterations of the contact/joint solve.
+    /// rapier `num_internal_pgs_iterations`: PGS sweeps of the contact/joint solve per substep.
     pub pgs_iterations: usize,
     /// Natural frequency of contacts against the ground, Hz (rapier's static contact softness).
     pub contact_frequency: f64,
     /// Damping ratio of contacts against the ground.
     pub contact_damping_ratio: f64,
-    /// Use rapier's full Coulomb friction model instead of its simplified one.
+    /// Use rapier's full Coulomb friction model instead of its simplified one (rigid-body
+    /// contacts only: rapier's multibodies always use Coulomb).
     pub coulomb_friction: bool,
+    /// Multibody (reduced coordinates) or impulse joints.
+    pub joint_model: JointModel,
+    /// rapier's contact recycling: keep a contact pair's points (and frozen lever arms) while
+    /// the pair moved less than 5 cm since its last full narrow-phase update.
+    pub contact_recycling: bool,
+    /// Discretise the PD law as `τ = kp (q* − q_n) − kd q̇_{n+1}`: spring on the measured
+    /// angle, damping implicit (MuJoCo's implicitfast, and a real PD loop, which acts on the
+    /// measured state). rapier's ForceBased motor is backward Euler in both terms,
+    /// `kp (q* − q_{n+1}) − kd q̇_{n+1}` with `q_{n+1} = q_n + h q̇_{n+1}`, i.e. `kd + kp h` of
+    /// damping; with this on rapier is handed `kd − kp h` (h = physics_dt / solver_iterations,
+    /// floored at 0). Off: rapier's motor as is.
+    pub explicit_pd_spring: bool,
 }
 
 impl Default for SimConfig {
@@ -55,11 +108,19 @@ impl Default for SimConfig {
             kd: 2.0,
             friction: 1.0,
             gravity: 9.81,
-            solver_iterations: 1,
+            // One collision detection per control step, eight solver substeps of 2.5 ms.
+            solver_iterations: 8,
             pgs_iterations: 16,
-            contact_frequency: 60.0,
-            contact_damping_ratio: 10.0,
-            coulomb_friction: false,
+            // Stiff, critically damped ground contact (rapier's default is 60 Hz, ζ = 10).
+            contact_frequency: 200.0,
+            contact_damping_ratio: 1.0,
+            // Per-contact-point Coulomb friction: the same trajectories as rapier's simplified
+            // model on the single-point foot contacts, as fast, and per-point friction
+            // impulses to read (foot_contact_forces).
+            coulomb_friction: true,
+            joint_model: JointModel::Impulse,
+            contact_recycling: true,
+            explicit_pd_spring: true,
         }
     }
 }
@@ -78,6 +139,16 @@ impl SimConfig {
             });
         }
         Ok(n as usize)
+    }
+
+    /// The damping handed to rapier's motors (see [`SimConfig::explicit_pd_spring`]).
+    pub fn motor_damping(&self) -> f64 {
+        if self.explicit_pd_spring {
+            let h = self.physics_dt / self.solver_iterations.max(1) as f64;
+            (self.kd - self.kp * h).max(0.0)
+        } else {
+            self.kd
+        }
     }
 
     /// Checks every setting is finite and in its range.
@@ -184,11 +255,22 @@ fn pose_to_iso(pose: &Pose) -> Isometry3<f64> {
     )
 }
 
+/// The joint handles of either joint model.
+enum Joints {
+    Multibody([MultibodyJointHandle; 12]),
+    Impulse([ImpulseJointHandle; 12]),
+}
+
 /// One robot on flat ground in its own rapier world.
 pub struct Robot {
     world: PhysicsWorld,
     links: Vec<RigidBodyHandle>,
-    joints: [MultibodyJointHandle; 12],
+    joints: Joints,
+    /// Parent and child link of each joint, and its axis (the same in both link frames).
+    joint_links: [(usize, usize, Vector); 12],
+    /// Joint angles and velocities after the last step (or construction).
+    q: [f64; 12],
+    qd: [f64; 12],
     feet: [ColliderHandle; 4],
     trunk_colliders: Vec<ColliderHandle>,
     ground: ColliderHandle,
@@ -220,22 +302,31 @@ impl Robot {
         p.dt = config.physics_dt as f32;
         p.num_solver_iterations = config.solver_iterations;
         p.num_internal_pgs_iterations = config.pgs_iterations;
-        p.static_contact_softness =
-            SpringCoefficients::new(config.contact_frequency as f32, config.contact_damping_ratio as f32);
+        p.static_contact_softness = SpringCoefficients::new(
+            config.contact_frequency as f32,
+            config.contact_damping_ratio as f32,
+        );
         p.friction_model = if config.coulomb_friction {
             FrictionModel::Coulomb
         } else {
             FrictionModel::Simplified
         };
+        p.contact_recycling = config.contact_recycling;
         // The robot never moves fast enough to tunnel through a 1 m thick floor.
         p.max_ccd_substeps = 0;
 
         let ground_body = world.bodies.insert(RigidBodyBuilder::fixed());
+        // A 1 m thick slab rather than a halfspace: the same contacts, and 0.6 % fewer
+        // instructions per W1 step (docs/physics.md).
         let ground = world.colliders.insert_with_parent(
             ColliderBuilder::cuboid(50.0, 50.0, 0.5)
                 .translation(Vector::new(0.0, 0.0, -0.5))
                 .friction(config.friction as f32)
-                .collision_groups(InteractionGroups::new(GROUND_GROUP, ROBOT_GROUP, InteractionTestMode::And)),
+                .collision_groups(InteractionGroups::new(
+                    GROUND_GROUP,
+                    ROBOT_GROUP,
+                    InteractionTestMode::And,
+                )),
             ground_body,
             &mut world.bodies,
         );
@@ -273,20 +364,31 @@ impl Robot {
                 RigidBodyBuilder::dynamic()
                     .pose(iso_to_pose(pose))
                     .additional_mass_properties(mprops)
-                    .can_sleep(false),
+                    // Awake always: W1 and the task never rest long, and sleeping saved nothing
+                    // measurable (docs/physics.md).
+                    .can_sleep(false)
+                    // rapier leaves ω × Iω out of free rigid bodies by default; the impulse
+                    // model's links need it (a multibody computes its own).
+                    .gyroscopic_forces_enabled(config.joint_model == JointModel::Impulse),
             );
             for col in &link.collisions {
                 // rapier's cylinder runs along y, URDF's along z.
                 let (builder, shape_rot) = match col.geometry {
                     Geometry::Box { size } => (
-                        ColliderBuilder::cuboid(size.x as f32 / 2.0, size.y as f32 / 2.0, size.z as f32 / 2.0),
+                        ColliderBuilder::cuboid(
+                            size.x as f32 / 2.0,
+                            size.y as f32 / 2.0,
+                            size.z as f32 / 2.0,
+                        ),
                         UnitQuaternion::identity(),
                     ),
                     Geometry::Cylinder { radius, length } => (
                         ColliderBuilder::cylinder(length as f32 / 2.0, radius as f32),
                         UnitQuaternion::from_euler_angles(std::f64::consts::FRAC_PI_2, 0.0, 0.0),
                     ),
-                    Geometry::Sphere { radius } => (ColliderBuilder::ball(radius as f32), UnitQuaternion::identity()),
+                    Geometry::Sphere { radius } => {
+                        (ColliderBuilder::ball(radius as f32), UnitQuaternion::identity())
+                    }
                 };
                 let local = Isometry3::from_parts(
                     Translation3::from(col.xyz),
@@ -297,7 +399,11 @@ impl Robot {
                         .position(iso_to_pose(&local))
                         .density(0.0)
                         .friction(config.friction as f32)
-                        .collision_groups(InteractionGroups::new(ROBOT_GROUP, GROUND_GROUP, InteractionTestMode::And)),
+                        .collision_groups(InteractionGroups::new(
+                            ROBOT_GROUP,
+                            GROUND_GROUP,
+                            InteractionTestMode::And,
+                        )),
                     body,
                     &mut world.bodies,
                 );
@@ -310,32 +416,66 @@ impl Robot {
             }
             links.push(body);
         }
-        let feet: [ColliderHandle; 4] = feet.try_into().map_err(|f: Vec<_>| {
-            Error::Model(format!("expected 4 foot spheres, got {}", f.len()))
-        })?;
+        let feet: [ColliderHandle; 4] = feet
+            .try_into()
+            .map_err(|f: Vec<_>| Error::Model(format!("expected 4 foot spheres, got {}", f.len())))?;
 
         let efforts = model.efforts();
-        let mut joints = Vec::with_capacity(12);
-        for (i, j) in model.joints.iter().enumerate() {
-            let joint = RevoluteJointBuilder::new(to_f32(&j.axis).normalize())
+        let builders = model.joints.iter().enumerate().map(|(i, j)| {
+            RevoluteJointBuilder::new(to_f32(&j.axis).normalize())
                 .local_anchor1(to_f32(&j.origin))
                 .local_anchor2(Vector::ZERO)
                 .limits([j.lower as f32, j.upper as f32])
                 .motor_model(MotorModel::ForceBased)
-                .motor_position(q[i] as f32, config.kp as f32, config.kd as f32)
-                .motor_max_force(efforts[i] as f32);
-            let handle = world
-                .multibody_joints
-                .insert(links[j.parent], links[j.child], joint, true)
-                .ok_or_else(|| Error::Model(format!("joint {} closes a loop", j.name)))?;
-            joints.push(handle);
-        }
-        let joints: [MultibodyJointHandle; 12] = joints.try_into().expect("12 joints");
+                .motor_position(q[i] as f32, config.kp as f32, config.motor_damping() as f32)
+                .motor_max_force(efforts[i] as f32)
+        });
+        let joints = match config.joint_model {
+            JointModel::Multibody => {
+                let mut handles = Vec::with_capacity(12);
+                for (j, joint) in model.joints.iter().zip(builders) {
+                    let handle = world
+                        .multibody_joints
+                        .insert(links[j.parent], links[j.child], joint, true)
+                        .ok_or_else(|| Error::Model(format!("joint {} closes a loop", j.name)))?;
+                    handles.push(handle);
+                }
+                let handles: [MultibodyJointHandle; 12] = handles.try_into().expect("12 joints");
+                // rapier gives every free angular dof of a multibody a default damping of
+                // 0.1 N·m·s/rad: the trunk's three rotations (a drag against the world frame
+                // that no real robot has) and each revolute joint (5 % on top of kd). The
+                // only joint damping wanted is the PD's kd, so all of it goes.
+                let (mb, _) = world.multibody_joints.get_mut(handles[0]).expect("joint exists");
+                mb.damping_mut().fill(0.0);
+                Joints::Multibody(handles)
+            }
+            JointModel::Impulse => {
+                // The bodies already sit where forward kinematics puts them.
+                let handles: Vec<_> = model
+                    .joints
+                    .iter()
+                    .zip(builders)
+                    .map(|(j, joint)| {
+                        world
+                            .impulse_joints
+                            .insert(links[j.parent], links[j.child], joint, true)
+                    })
+                    .collect();
+                Joints::Impulse(handles.try_into().expect("12 joints"))
+            }
+        };
+        let joint_links = std::array::from_fn(|i| {
+            let j = &model.joints[i];
+            (j.parent, j.child, to_f32(&j.axis).normalize())
+        });
 
         let mut robot = Robot {
             world,
             links,
             joints,
+            joint_links,
+            q: *q,
+            qd: [0.0; 12],
             feet,
             trunk_colliders,
             ground,
@@ -348,23 +488,63 @@ impl Robot {
             model: model.clone(),
             time: 0.0,
         };
-        robot.set_joint_coordinates(q);
+        if let Joints::Multibody(handles) = &robot.joints {
+            let handles = *handles;
+            robot.set_joint_coordinates(&handles, q);
+        }
+        robot.update_joint_state();
         Ok(robot)
     }
 
     /// Moves the multibody coordinates to `q` (from zero, as built) and refreshes link poses.
-    fn set_joint_coordinates(&mut self, q: &[f64; 12]) {
-        let (mb, _) = self.world.multibody_joints.get_mut(self.joints[0]).expect("joint exists");
+    fn set_joint_coordinates(&mut self, joints: &[MultibodyJointHandle; 12], q: &[f64; 12]) {
+        let (mb, _) = self
+            .world
+            .multibody_joints
+            .get_mut(joints[0])
+            .expect("joint exists");
         let mut disp = vec![0.0f32; mb.ndofs()];
-        for (i, &h) in self.joints.iter().enumerate() {
+        for (i, &h) in joints.iter().enumerate() {
             let (mb, link_id) = self.world.multibody_joints.get(h).expect("joint exists");
             let link = mb.link(link_id).expect("link exists");
             disp[link.assembly_id()] = q[i] as f32 - link.joint().coords()[3];
         }
-        let (mb, _) = self.world.multibody_joints.get_mut(self.joints[0]).expect("joint exists");
+        let (mb, _) = self
+            .world
+            .multibody_joints
+            .get_mut(joints[0])
+            .expect("joint exists");
         mb.apply_displacements(&disp);
         mb.forward_kinematics(&self.world.bodies, true);
         mb.update_rigid_bodies(&mut self.world.bodies, true);
+    }
+
+    /// Reads the joint angles and velocities out of the world into the cache.
+    fn update_joint_state(&mut self) {
+        match &self.joints {
+            Joints::Multibody(handles) => {
+                for (i, &h) in handles.iter().enumerate() {
+                    let (mb, link_id) = self.world.multibody_joints.get(h).expect("joint exists");
+                    let link = mb.link(link_id).expect("link exists");
+                    self.q[i] = link.joint().coords()[3] as f64;
+                    self.qd[i] = mb.joint_velocity(link)[0] as f64;
+                }
+            }
+            Joints::Impulse(_) => {
+                use std::f64::consts::{PI, TAU};
+                for (i, &(parent, child, axis)) in self.joint_links.iter().enumerate() {
+                    let p = &self.world.bodies[self.links[parent]];
+                    let c = &self.world.bodies[self.links[child]];
+                    let rel = p.rotation().inverse() * *c.rotation();
+                    let s = rel.x * axis.x + rel.y * axis.y + rel.z * axis.z;
+                    // rel and -rel are the same rotation: wrap into [-π, π).
+                    let angle = 2.0 * (s as f64).atan2(rel.w as f64);
+                    self.q[i] = (angle + PI).rem_euclid(TAU) - PI;
+                    let world_axis = *p.rotation() * axis;
+                    self.qd[i] = world_axis.dot(c.angvel() - p.angvel()) as f64;
+                }
+            }
+        }
     }
 
     /// The settings this robot was built with.
@@ -382,37 +562,68 @@ impl Robot {
         check_finite("joint_targets", targets)?;
         self.targets = *targets;
         let kp = self.config.kp as f32;
-        let kd = self.config.kd as f32;
-        let (q, qd) = self.joint_state();
-        for (i, &h) in self.joints.iter().enumerate() {
-            let (mb, link_id) = self.world.multibody_joints.get_mut(h).expect("joint exists");
-            let data = &mut mb.link_mut(link_id).expect("link exists").joint.data;
-            data.set_motor_position(JointAxis::AngX, targets[i] as f32, kp, kd);
-            // rapier solves a full multibody system for every limit constraint, active or
-            // not, so a limit is only handed to the solver when the joint could reach it
-            // within this control step.
-            let reach = qd[i].abs() * self.config.control_dt + LIMIT_GUARD;
-            let near = q[i] - self.lower[i] < reach || self.upper[i] - q[i] < reach;
-            data.limit_axes.set(JointAxesMask::ANG_X, near);
+        let kd = self.config.motor_damping() as f32;
+        match &self.joints {
+            Joints::Multibody(handles) => {
+                for (i, &h) in handles.iter().enumerate() {
+                    let (mb, link_id) = self.world.multibody_joints.get_mut(h).expect("joint exists");
+                    let data = &mut mb.link_mut(link_id).expect("link exists").joint.data;
+                    data.set_motor_position(JointAxis::AngX, targets[i] as f32, kp, kd);
+                    // rapier solves a full multibody system for every limit constraint, active
+                    // or not, so a limit is only handed to the solver when the joint could reach
+                    // it within this control step.
+                    let (q, qd) = (self.q[i], self.qd[i]);
+                    let reach = qd.abs() * self.config.control_dt + LIMIT_GUARD;
+                    let near = q - self.lower[i] < reach || self.upper[i] - q < reach;
+                    data.limit_axes.set(JointAxesMask::ANG_X, near);
+                }
+            }
+            Joints::Impulse(handles) => {
+                for (i, &h) in handles.iter().enumerate() {
+                    let joint = self.world.impulse_joints.get_mut(h, false).expect("joint exists");
+                    joint
+                        .data
+                        .set_motor_position(JointAxis::AngX, targets[i] as f32, kp, kd);
+                    // The same guard: an inactive limit is still a constraint row in every
+                    // PGS sweep.
+                    let (q, qd) = (self.q[i], self.qd[i]);
+                    let reach = qd.abs() * self.config.control_dt + LIMIT_GUARD;
+                    let near = q - self.lower[i] < reach || self.upper[i] - q < reach;
+                    joint.data.limit_axes.set(JointAxesMask::ANG_X, near);
+                }
+            }
         }
         for _ in 0..self.substeps {
             self.world.step();
         }
+        self.update_joint_state();
         self.time += self.config.control_dt;
         Ok(())
     }
 
     /// Joint angles and velocities.
     pub fn joint_state(&self) -> ([f64; 12], [f64; 12]) {
-        let mut q = [0.0; 12];
-        let mut qd = [0.0; 12];
-        for (i, &h) in self.joints.iter().enumerate() {
-            let (mb, link_id) = self.world.multibody_joints.get(h).expect("joint exists");
-            let link = mb.link(link_id).expect("link exists");
-            q[i] = link.joint().coords()[3] as f64;
-            qd[i] = mb.joint_velocity(link)[0] as f64;
-        }
-        (q, qd)
+        (self.q, self.qd)
+    }
+
+    /// Per foot (FR, FL, RR, RL): the normal and the tangential (friction) contact force
+    /// against the ground over the last physics step, N. A diagnostic: their ratio is the
+    /// friction the foot needed.
+    pub fn foot_contact_forces(&self) -> [[f64; 2]; 4] {
+        let inv_dt = 1.0 / self.config.physics_dt;
+        std::array::from_fn(|k| {
+            let mut out = [0.0; 2];
+            let pair = self.world.narrow_phase.contact_pair(self.ground, self.feet[k]);
+            if let Some(rigid) = pair.and_then(|p| p.rigid()) {
+                for m in rigid.solver_manifolds() {
+                    for pt in &m.points {
+                        out[0] += pt.data.impulse as f64 * inv_dt;
+                        out[1] += pt.data.tangent_impulse.norm() as f64 * inv_dt;
+                    }
+                }
+            }
+            out
+        })
     }
 
     /// Writes the measured state into `out`.
@@ -426,7 +637,7 @@ impl Robot {
         out.base_quat = [r.w as f64, r.x as f64, r.y as f64, r.z as f64];
         out.base_linvel = [v.x as f64, v.y as f64, v.z as f64];
         out.base_angvel = [w.x as f64, w.y as f64, w.z as f64];
-        let (q, qd) = self.joint_state();
+        let (q, qd) = (self.q, self.qd);
         out.joint_pos = q;
         out.joint_vel = qd;
         for i in 0..12 {
@@ -461,7 +672,10 @@ impl Robot {
 
     /// World pose of every link (model order, the trunk first).
     pub fn link_poses(&self) -> Vec<Isometry3<f64>> {
-        self.links.iter().map(|&h| pose_to_iso(self.world.bodies[h].position())).collect()
+        self.links
+            .iter()
+            .map(|&h| pose_to_iso(self.world.bodies[h].position()))
+            .collect()
     }
 
     /// World positions of the four foot-sphere centres (FR, FL, RR, RL).
@@ -507,7 +721,12 @@ impl Robot {
                         },
                         [225, 100, 20],
                     ),
-                    Geometry::Sphere { radius } => (Shape::Sphere { radius: radius as f32 }, [25, 25, 28]),
+                    Geometry::Sphere { radius } => (
+                        Shape::Sphere {
+                            radius: radius as f32,
+                        },
+                        [25, 25, 28],
+                    ),
                 };
                 out.push(Primitive {
                     shape,
@@ -561,9 +780,116 @@ mod tests {
         }
         let s = robot.state();
         assert!(s.foot_contact.iter().all(|&c| c), "{:?}", s.foot_contact);
-        // MuJoCo settles at 0.2726 m (WORKLOAD.md F1); the kinematic height is 0.29.
+        // MuJoCo settles at 0.2777 m with rigid, creep-free contacts (tests/data/mujoco_f1.npz)
+        // and at 0.2726 m with WORKLOAD.md's soft ones; the kinematic height is 0.29.
         assert!((s.base_pos[2] - 0.2726).abs() < 0.01, "height {}", s.base_pos[2]);
-        assert!(s.base_pos[..2].iter().all(|v| v.abs() < 0.02), "drift {:?}", s.base_pos);
+        assert!(
+            s.base_pos[..2].iter().all(|v| v.abs() < 0.02),
+            "drift {:?}",
+            s.base_pos
+        );
+    }
+
+    fn robot_with(config: &SimConfig) -> Robot {
+        Robot::new(
+            &Model::a1(),
+            config,
+            [0.0, 0.0, 0.32],
+            UnitQuaternion::identity(),
+            &standing_pose(),
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn both_joint_models_start_at_the_given_angles_and_stand_alike() {
+        let stand = standing_pose();
+        let mut heights = Vec::new();
+        for joint_model in [JointModel::Impulse, JointModel::Multibody] {
+            let mut robot = robot_with(&SimConfig {
+                joint_model,
+                ..SimConfig::default()
+            });
+            let (q, _) = robot.joint_state();
+            assert!(
+                q.iter().zip(&stand).all(|(a, b)| (a - b).abs() < 1e-5),
+                "{joint_model:?} {q:?}"
+            );
+            for _ in 0..150 {
+                robot.step(&stand).unwrap();
+            }
+            let s = robot.state();
+            // The PD sag of a loaded calf (MuJoCo: -0.070 rad front, -0.084 rear).
+            assert!(
+                (s.joint_pos[2] - stand[2] + 0.070).abs() < 0.01,
+                "{joint_model:?} {:?}",
+                s.joint_pos
+            );
+            heights.push(s.base_pos[2]);
+        }
+        assert!((heights[0] - heights[1]).abs() < 0.002, "{heights:?}");
+    }
+
+    #[test]
+    fn standing_feet_carry_the_weight_inside_the_friction_cone() {
+        let mut robot = w1_robot();
+        for _ in 0..100 {
+            robot.step(&standing_pose()).unwrap();
+        }
+        let forces = robot.foot_contact_forces();
+        let weight = Model::a1().links.iter().map(|l| l.inertial.mass).sum::<f64>() * 9.81;
+        let normal: f64 = forces.iter().map(|f| f[0]).sum();
+        assert!((normal - weight).abs() < 0.05 * weight, "{normal} vs {weight}");
+        // The splayed legs push the feet outwards; static friction holds it (MuJoCo's rigid
+        // reference: |Ft|/Fn = 0.20-0.22).
+        assert!(
+            forces.iter().all(|f| f[1] > 0.1 * f[0] && f[1] < 0.4 * f[0]),
+            "{forces:?}"
+        );
+    }
+
+    #[test]
+    fn joint_model_names_and_pd_discretisation() {
+        for m in [JointModel::Multibody, JointModel::Impulse] {
+            assert_eq!(JointModel::parse(m.name()).unwrap(), m);
+        }
+        assert!(JointModel::parse("featherstone").is_err());
+        let c = SimConfig {
+            physics_dt: 0.02,
+            solver_iterations: 8,
+            ..SimConfig::default()
+        };
+        assert!((c.motor_damping() - (2.0 - 60.0 * 0.0025)).abs() < 1e-12);
+        let coarse = SimConfig {
+            solver_iterations: 1,
+            ..c
+        };
+        assert!((coarse.motor_damping() - 0.8).abs() < 1e-12);
+        let floor = SimConfig { kp: 200.0, ..coarse };
+        assert_eq!(floor.motor_damping(), 0.0);
+        let off = SimConfig {
+            explicit_pd_spring: false,
+            ..c
+        };
+        assert_eq!(off.motor_damping(), 2.0);
+    }
+
+    #[test]
+    fn multibody_has_no_hidden_damping() {
+        let robot = robot_with(&SimConfig {
+            joint_model: JointModel::Multibody,
+            ..SimConfig::default()
+        });
+        let Joints::Multibody(handles) = &robot.joints else {
+            panic!("multibody")
+        };
+        let (mb, _) = robot.world.multibody_joints.get(handles[0]).unwrap();
+        assert_eq!(mb.damping().len(), 18);
+        assert!(
+            mb.damping().iter().all(|&d| d == 0.0),
+            "{:?}",
+            mb.damping().as_slice()
+        );
     }
 
     #[test]

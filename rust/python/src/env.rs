@@ -4,7 +4,7 @@ use crate::render::FrameMaker;
 use crate::to_py;
 use a1posture_core::batch::EnvBatch;
 use a1posture_core::model::Model;
-use a1posture_core::sim::SimConfig;
+use a1posture_core::sim::{JointModel, SimConfig};
 use a1posture_core::task::{StepInfo, TaskConfig, OBS_DIM, REWARD_TERMS};
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
@@ -18,9 +18,9 @@ fn task_config(kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<TaskConfig> {
     for (key, value) in kwargs.iter() {
         let key: String = key.extract()?;
         let f = || -> PyResult<f64> {
-            value
-                .extract::<f64>()
-                .map_err(|_| PyTypeError::new_err(format!("{key}: expected a number, got {}", value.get_type())))
+            value.extract::<f64>().map_err(|_| {
+                PyTypeError::new_err(format!("{key}: expected a number, got {}", value.get_type()))
+            })
         };
         let u = || -> PyResult<usize> {
             value
@@ -28,9 +28,9 @@ fn task_config(kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<TaskConfig> {
                 .map_err(|_| PyTypeError::new_err(format!("{key}: expected an integer >= 1, got {value}")))
         };
         let b = || -> PyResult<bool> {
-            value
-                .extract::<bool>()
-                .map_err(|_| PyTypeError::new_err(format!("{key}: expected a bool, got {}", value.get_type())))
+            value.extract::<bool>().map_err(|_| {
+                PyTypeError::new_err(format!("{key}: expected a bool, got {}", value.get_type()))
+            })
         };
         let s: &mut SimConfig = &mut c.sim;
         match key.as_str() {
@@ -45,6 +45,14 @@ fn task_config(kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<TaskConfig> {
             "contact_frequency" => s.contact_frequency = f()?,
             "contact_damping_ratio" => s.contact_damping_ratio = f()?,
             "coulomb_friction" => s.coulomb_friction = b()?,
+            "joint_model" => {
+                let name: String = value.extract().map_err(|_| {
+                    PyTypeError::new_err(format!("{key}: expected a str, got {}", value.get_type()))
+                })?;
+                s.joint_model = JointModel::parse(&name).map_err(to_py)?;
+            }
+            "contact_recycling" => s.contact_recycling = b()?,
+            "explicit_pd_spring" => s.explicit_pd_spring = b()?,
             "episode_seconds" => c.episode_seconds = f()?,
             "residual" => c.residual = b()?,
             "action_scale" => c.action_scale = f()?,
@@ -58,7 +66,11 @@ fn task_config(kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<TaskConfig> {
             "joint_limit_margin" => c.joint_limit_margin = f()?,
             "max_tilt" => c.max_tilt = f()?,
             "reset_noise_scale" => c.reset_noise_scale = f()?,
-            other => return Err(PyTypeError::new_err(format!("unexpected keyword argument {other:?}"))),
+            other => {
+                return Err(PyTypeError::new_err(format!(
+                    "unexpected keyword argument {other:?}"
+                )))
+            }
         }
     }
     c.validate().map_err(to_py)?;
@@ -80,6 +92,9 @@ fn config_dict<'py>(py: Python<'py>, c: &TaskConfig) -> PyResult<Bound<'py, PyDi
     d.set_item("contact_frequency", s.contact_frequency)?;
     d.set_item("contact_damping_ratio", s.contact_damping_ratio)?;
     d.set_item("coulomb_friction", s.coulomb_friction)?;
+    d.set_item("joint_model", s.joint_model.name())?;
+    d.set_item("contact_recycling", s.contact_recycling)?;
+    d.set_item("explicit_pd_spring", s.explicit_pd_spring)?;
     d.set_item("episode_seconds", c.episode_seconds)?;
     d.set_item("residual", c.residual)?;
     d.set_item("action_scale", c.action_scale)?;
@@ -105,7 +120,9 @@ fn schedule_rows(schedule: Option<PyReadonlyArrayDyn<'_, f64>>) -> PyResult<Opti
         )));
     }
     let a = s.as_array();
-    Ok(Some(a.rows().into_iter().map(|r| [r[0], r[1], r[2], r[3]]).collect()))
+    Ok(Some(
+        a.rows().into_iter().map(|r| [r[0], r[1], r[2], r[3]]).collect(),
+    ))
 }
 
 /// Writes the info of the envs in `infos` into a dict of arrays with leading dimension N.
@@ -129,23 +146,61 @@ fn info_dict<'py>(py: Python<'py>, infos: &[StepInfo], squeeze: bool) -> PyResul
         }};
     }
     for (t, name) in REWARD_TERMS.iter().enumerate() {
-        put!(format!("reward_{name}"), infos.iter().map(|i| i.reward_terms[t]).collect::<Vec<_>>(), 1);
+        put!(
+            format!("reward_{name}"),
+            infos.iter().map(|i| i.reward_terms[t]).collect::<Vec<_>>(),
+            1
+        );
     }
-    put!("posture", infos.iter().flat_map(|i| i.posture).collect::<Vec<_>>(), 4);
-    put!("command", infos.iter().flat_map(|i| i.command).collect::<Vec<_>>(), 4);
-    put!("command_clamped", infos.iter().map(|i| i.command_clamped).collect::<Vec<_>>(), 1);
-    put!("joint_targets", infos.iter().flat_map(|i| i.joint_targets).collect::<Vec<_>>(), 12);
-    put!("joint_torque", infos.iter().flat_map(|i| i.joint_torque).collect::<Vec<_>>(), 12);
-    put!("foot_contact", infos.iter().flat_map(|i| i.foot_contact).collect::<Vec<_>>(), 4);
-    put!("foot_slip", infos.iter().flat_map(|i| i.foot_slip).collect::<Vec<_>>(), 4);
-    put!("trunk_contact", infos.iter().map(|i| i.trunk_contact).collect::<Vec<_>>(), 1);
+    put!(
+        "posture",
+        infos.iter().flat_map(|i| i.posture).collect::<Vec<_>>(),
+        4
+    );
+    put!(
+        "command",
+        infos.iter().flat_map(|i| i.command).collect::<Vec<_>>(),
+        4
+    );
+    put!(
+        "command_clamped",
+        infos.iter().map(|i| i.command_clamped).collect::<Vec<_>>(),
+        1
+    );
+    put!(
+        "joint_targets",
+        infos.iter().flat_map(|i| i.joint_targets).collect::<Vec<_>>(),
+        12
+    );
+    put!(
+        "joint_torque",
+        infos.iter().flat_map(|i| i.joint_torque).collect::<Vec<_>>(),
+        12
+    );
+    put!(
+        "foot_contact",
+        infos.iter().flat_map(|i| i.foot_contact).collect::<Vec<_>>(),
+        4
+    );
+    put!(
+        "foot_slip",
+        infos.iter().flat_map(|i| i.foot_slip).collect::<Vec<_>>(),
+        4
+    );
+    put!(
+        "trunk_contact",
+        infos.iter().map(|i| i.trunk_contact).collect::<Vec<_>>(),
+        1
+    );
     Ok(d)
 }
 
 fn action_rows(name: &str, a: &PyReadonlyArrayDyn<'_, f64>, rows: usize) -> PyResult<Vec<f64>> {
     let shape = a.shape().to_vec();
     if shape != [rows, 12] {
-        return Err(PyValueError::new_err(format!("{name}: expected shape ({rows}, 12), got {shape:?}")));
+        return Err(PyValueError::new_err(format!(
+            "{name}: expected shape ({rows}, 12), got {shape:?}"
+        )));
     }
     Ok(a.as_array().iter().copied().collect())
 }
@@ -200,7 +255,10 @@ impl NativeEnv {
     ) -> PyResult<(Bound<'py, PyArray1<f32>>, f64, bool, bool, Bound<'py, PyDict>)> {
         let a: Vec<f64> = action.as_array().iter().copied().collect();
         if a.len() != 12 {
-            return Err(PyValueError::new_err(format!("action: expected shape (12,), got ({},)", a.len())));
+            return Err(PyValueError::new_err(format!(
+                "action: expected shape (12,), got ({},)",
+                a.len()
+            )));
         }
         let batch = &mut self.batch;
         py.detach(|| batch.step(&a, false, None, None)).map_err(to_py)?;
@@ -245,8 +303,16 @@ impl NativeEnv {
 
     /// An RGB frame (height, width, 3) uint8 from the software renderer.
     #[pyo3(signature = (width=640, height=480, view="follow", distance=1.2))]
-    fn render<'py>(&mut self, py: Python<'py>, width: usize, height: usize, view: &str, distance: f32) -> PyResult<Bound<'py, PyAny>> {
-        self.frames.frame(py, self.batch.envs()[0].robot(), width, height, view, distance)
+    fn render<'py>(
+        &mut self,
+        py: Python<'py>,
+        width: usize,
+        height: usize,
+        view: &str,
+        distance: f32,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        self.frames
+            .frame(py, self.batch.envs()[0].robot(), width, height, view, distance)
     }
 }
 
@@ -358,12 +424,21 @@ impl NativeVecEnv {
         let final_obs = &mut self.final_obs;
         let active: Option<Vec<bool>> = active.map(|m| m.as_array().to_vec());
         py.detach(|| {
-            batch.step(&a, autoreset, if autoreset { Some(final_obs) } else { None }, active.as_deref())
+            batch.step(
+                &a,
+                autoreset,
+                if autoreset { Some(final_obs) } else { None },
+                active.as_deref(),
+            )
         })
         .map_err(to_py)?;
         let info = info_dict(py, &self.batch.infos, false)?;
         let final_obs = if autoreset {
-            Some(PyArray1::from_slice(py, &self.final_obs).reshape([n, OBS_DIM])?.into_any())
+            Some(
+                PyArray1::from_slice(py, &self.final_obs)
+                    .reshape([n, OBS_DIM])?
+                    .into_any(),
+            )
         } else {
             None
         };
@@ -380,7 +455,9 @@ impl NativeVecEnv {
     /// The IK controller's joint targets for every env's current command, (N, 12).
     fn ik_targets<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let flat: Vec<f64> = self.batch.envs().iter().flat_map(|e| e.ik_targets()).collect();
-        Ok(PyArray1::from_vec(py, flat).reshape([self.batch.len(), 12])?.into_any())
+        Ok(PyArray1::from_vec(py, flat)
+            .reshape([self.batch.len(), 12])?
+            .into_any())
     }
 
     /// Sets the command schedule of env `index` and resets it; returns its first observation.
@@ -393,7 +470,10 @@ impl NativeVecEnv {
         seed: Option<u64>,
     ) -> PyResult<Bound<'py, PyArray1<f32>>> {
         if index >= self.batch.len() {
-            return Err(PyValueError::new_err(format!("index: expected 0..{}, got {index}", self.batch.len())));
+            return Err(PyValueError::new_err(format!(
+                "index: expected 0..{}, got {index}",
+                self.batch.len()
+            )));
         }
         let schedule = schedule_rows(command_schedule)?;
         let env = self.batch.env_mut(index);
@@ -424,7 +504,9 @@ impl NativeVecEnv {
             .batch
             .envs()
             .get(index)
-            .ok_or_else(|| PyValueError::new_err(format!("index: expected 0..{}, got {index}", self.batch.len())))?
+            .ok_or_else(|| {
+                PyValueError::new_err(format!("index: expected 0..{}, got {index}", self.batch.len()))
+            })?
             .robot();
         self.frames.frame(py, robot, width, height, view, distance)
     }

@@ -3,14 +3,19 @@
 use crate::to_py;
 use a1posture_core::batch::SimBatch;
 use a1posture_core::model::Model;
-use a1posture_core::sim::SimConfig;
+use a1posture_core::sim::{JointModel, SimConfig};
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 /// Reads a float64 array of `rows × cols` values (1-D `(cols,)` is broadcast to every row).
-pub(crate) fn rows_f64(name: &str, a: &PyReadonlyArrayDyn<'_, f64>, rows: usize, cols: usize) -> PyResult<Vec<f64>> {
+pub(crate) fn rows_f64(
+    name: &str,
+    a: &PyReadonlyArrayDyn<'_, f64>,
+    rows: usize,
+    cols: usize,
+) -> PyResult<Vec<f64>> {
     let shape = a.shape().to_vec();
     let values: Vec<f64> = a.as_array().iter().copied().collect();
     let ok_full = shape == [rows, cols] || (cols == 1 && shape == [rows]);
@@ -37,7 +42,8 @@ impl Simulator {
     #[new]
     #[pyo3(signature = (*, model_urdf, num_envs=1, num_threads=None, physics_dt=None, control_dt=None,
         kp=None, kd=None, friction=None, gravity=None, solver_iterations=None, pgs_iterations=None,
-        contact_frequency=None, contact_damping_ratio=None, coulomb_friction=None))]
+        contact_frequency=None, contact_damping_ratio=None, coulomb_friction=None, joint_model=None,
+        contact_recycling=None, explicit_pd_spring=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         model_urdf: &str,
@@ -54,6 +60,9 @@ impl Simulator {
         contact_frequency: Option<f64>,
         contact_damping_ratio: Option<f64>,
         coulomb_friction: Option<bool>,
+        joint_model: Option<&str>,
+        contact_recycling: Option<bool>,
+        explicit_pd_spring: Option<bool>,
     ) -> PyResult<Self> {
         let d = SimConfig::default();
         let config = SimConfig {
@@ -68,6 +77,12 @@ impl Simulator {
             contact_frequency: contact_frequency.unwrap_or(d.contact_frequency),
             contact_damping_ratio: contact_damping_ratio.unwrap_or(d.contact_damping_ratio),
             coulomb_friction: coulomb_friction.unwrap_or(d.coulomb_friction),
+            joint_model: match joint_model {
+                Some(name) => JointModel::parse(name).map_err(to_py)?,
+                None => d.joint_model,
+            },
+            contact_recycling: contact_recycling.unwrap_or(d.contact_recycling),
+            explicit_pd_spring: explicit_pd_spring.unwrap_or(d.explicit_pd_spring),
         };
         let model = Model::from_urdf_str(model_urdf).map_err(to_py)?;
         Ok(Self {
@@ -88,7 +103,12 @@ impl Simulator {
     }
 
     /// Rebuilds every robot at rest with the trunk at `base_height` and joints at `joint_pos`.
-    fn reset(&mut self, py: Python<'_>, base_height: PyReadonlyArrayDyn<'_, f64>, joint_pos: PyReadonlyArrayDyn<'_, f64>) -> PyResult<()> {
+    fn reset(
+        &mut self,
+        py: Python<'_>,
+        base_height: PyReadonlyArrayDyn<'_, f64>,
+        joint_pos: PyReadonlyArrayDyn<'_, f64>,
+    ) -> PyResult<()> {
         let n = self.batch.len();
         let h = rows_f64("base_height", &base_height, n, 1)?;
         let q = rows_f64("joint_pos", &joint_pos, n, 12)?;
@@ -126,11 +146,9 @@ impl Simulator {
 
     /// World poses of the 13 links of robot `env` as (13, 7) rows of (x, y, z, qw, qx, qy, qz).
     fn link_poses<'py>(&self, py: Python<'py>, env: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let robot = self
-            .batch
-            .robots()
-            .get(env)
-            .ok_or_else(|| PyValueError::new_err(format!("env: expected 0..{}, got {env}", self.batch.len())))?;
+        let robot = self.batch.robots().get(env).ok_or_else(|| {
+            PyValueError::new_err(format!("env: expected 0..{}, got {env}", self.batch.len()))
+        })?;
         let rows: Vec<Vec<f64>> = robot
             .link_poses()
             .iter()
