@@ -1,7 +1,9 @@
-"""Policies with stable-baselines3's `predict` interface, starting with the IK baseline."""
+"""Policies with stable-baselines3's `predict` interface: the IK baseline and trained checkpoints."""
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -9,7 +11,7 @@ import numpy as np
 from . import _native
 from .kinematics import posture_ik
 
-__all__ = ["IKBaseline"]
+__all__ = ["IKBaseline", "TrainedPolicy", "load_policy", "posture_head_actions"]
 
 _STAND = np.array(_native.STANDING_POSE)
 
@@ -41,3 +43,266 @@ class IKBaseline:
         q, _ = posture_ik(cmd[..., 0], cmd[..., 1], cmd[..., 2], cmd[..., 3])
         action = np.clip((q - _STAND) / self.action_scale, -1.0, 1.0)
         return action.astype(np.float32), None
+
+
+# --------------------------------------------------------------------------------------------
+# Trained policies: a checkpoint directory holding
+#   policy.json  - format, algorithm, env_kwargs, observation normalisation, training metadata
+#   policy.npz   - the deterministic actor's weights (numpy inference: no torch needed)
+#   model.zip    - the full stable-baselines3 model (to resume or inspect; optional)
+# --------------------------------------------------------------------------------------------
+
+POLICY_FORMAT = "a1posture-policy/1"
+
+
+def posture_head_actions(observation, raw, posture_scale, action_scale: float) -> np.ndarray:
+    """Env actions (N, 12) of a policy with a posture head: `raw` (N, 16) in [-1, 1] holds a
+    posture correction (roll, pitch, yaw, height) = raw[:, :4] * posture_scale added to the
+    command before the IK, plus a joint residual raw[:, 4:]. The result is the residual env's
+    action: (ik(command + correction) - ik(command)) / action_scale + raw[:, 4:], clipped to
+    [-1, 1]. A zero raw action is the zero residual (the IK controller)."""
+    obs = np.asarray(observation, dtype=np.float64).reshape(-1, _native.OBS_DIM)
+    raw = np.clip(np.asarray(raw, dtype=np.float64).reshape(len(obs), 4 + _native.ACT_DIM), -1.0, 1.0)
+    cmd = obs[:, :4]
+    target = cmd + raw[:, :4] * np.asarray(posture_scale, dtype=np.float64)
+    q0, _ = posture_ik(cmd[:, 0], cmd[:, 1], cmd[:, 2], cmd[:, 3])
+    q1, _ = posture_ik(target[:, 0], target[:, 1], target[:, 2], target[:, 3])
+    return np.clip((q1 - q0) / float(action_scale) + raw[:, 4:], -1.0, 1.0).astype(np.float32)
+_ACTIVATIONS = {
+    "Tanh": np.tanh,
+    "ReLU": lambda x: np.maximum(x, 0.0),
+    "ELU": lambda x: np.where(x > 0, x, np.expm1(np.minimum(x, 0.0))),
+    "LeakyReLU": lambda x: np.where(x > 0, x, 0.01 * x),
+    "SiLU": lambda x: x / (1.0 + np.exp(-x)),
+    "Identity": lambda x: x,
+}
+
+
+class TrainedPolicy:
+    """A trained actor with SB3's `predict`, run in numpy; observation normalisation inside.
+
+    `env_kwargs` are the env settings it was trained with:
+    `gym.make("A1Posture-v0", **policy.env_kwargs)` recreates its env. `metadata` holds what
+    training recorded (algorithm, config, seed, timesteps, wall time).
+    """
+
+    def __init__(
+        self,
+        layers: list[tuple[np.ndarray, np.ndarray, str]],
+        env_kwargs: dict[str, Any],
+        obs_mean: np.ndarray | None = None,
+        obs_var: np.ndarray | None = None,
+        clip_obs: float = 10.0,
+        epsilon: float = 1e-8,
+        squash: bool = False,
+        metadata: dict[str, Any] | None = None,
+        posture_scale: Any = None,
+    ):
+        if not layers:
+            raise ValueError("layers: expected at least one (weight, bias, activation) layer")
+        for w, b, act in layers:
+            if w.ndim != 2 or b.shape != (w.shape[0],):
+                raise ValueError(f"layers: weight (out, in) and bias (out,) expected, got {w.shape} and {b.shape}")
+            if act not in _ACTIVATIONS:
+                raise ValueError(f"layers: unknown activation {act!r}; known: {sorted(_ACTIVATIONS)}")
+        n_out = _native.ACT_DIM + (0 if posture_scale is None else 4)
+        if layers[0][0].shape[1] != _native.OBS_DIM or layers[-1][0].shape[0] != n_out:
+            raise ValueError(
+                f"layers: expected {_native.OBS_DIM} inputs and {n_out} outputs, "
+                f"got {layers[0][0].shape[1]} and {layers[-1][0].shape[0]}"
+            )
+        #: (4,) scale of the posture head (roll, pitch, yaw rad, height m), or None (joint actions)
+        self.posture_scale = None if posture_scale is None else np.asarray(posture_scale, np.float64).reshape(4)
+        if self.posture_scale is not None and "action_scale" not in env_kwargs:
+            raise ValueError("env_kwargs: a posture-head policy needs the env's action_scale")
+        self.layers = [(np.asarray(w, np.float32), np.asarray(b, np.float32), act) for w, b, act in layers]
+        self.env_kwargs: dict[str, Any] = dict(env_kwargs)
+        self.obs_mean = None if obs_mean is None else np.asarray(obs_mean, np.float64)
+        self.obs_var = None if obs_var is None else np.asarray(obs_var, np.float64)
+        self.clip_obs = float(clip_obs)
+        self.epsilon = float(epsilon)
+        self.squash = bool(squash)
+        self.metadata: dict[str, Any] = dict(metadata or {})
+
+    def normalize(self, obs: np.ndarray) -> np.ndarray:
+        """VecNormalize's observation transform with the stored statistics (identity if none)."""
+        if self.obs_mean is None:
+            return np.asarray(obs, np.float32)
+        z = (np.asarray(obs, np.float64) - self.obs_mean) / np.sqrt(self.obs_var + self.epsilon)
+        return np.clip(z, -self.clip_obs, self.clip_obs).astype(np.float32)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        """Actions for one observation (48,) or a batch (N, 48); returns (actions, None).
+
+        Always the deterministic action (the mean; tanh-squashed for SAC), clipped to [-1, 1];
+        with a posture head, mapped to the env's 12 joint actions (`posture_head_actions`).
+        """
+        obs = np.asarray(observation)
+        if obs.dtype.kind not in "fiu":
+            raise TypeError(f"observation: expected a numeric array, got dtype {obs.dtype}")
+        if obs.shape[-1:] != (_native.OBS_DIM,) or obs.ndim not in (1, 2):
+            raise ValueError(f"observation: expected shape ({_native.OBS_DIM},) or (N, {_native.OBS_DIM}), got {obs.shape}")
+        actions = self.raw_predict(obs)
+        if self.posture_scale is not None:
+            actions = posture_head_actions(obs.reshape(-1, _native.OBS_DIM), actions, self.posture_scale,
+                                           self.env_kwargs["action_scale"])
+        return (actions[0] if obs.ndim == 1 else actions), None
+
+    def raw_predict(self, observation) -> np.ndarray:
+        """The network's clipped output (N, 12), or (N, 16) with a posture head."""
+        x = self.normalize(np.asarray(observation).reshape(-1, _native.OBS_DIM))
+        for w, b, act in self.layers:
+            x = _ACTIVATIONS[act](x @ w.T + b).astype(np.float32, copy=False)
+        return np.clip(np.tanh(x) if self.squash else x, -1.0, 1.0).astype(np.float32)
+
+    def save(self, path: str | Path, model: Any = None) -> Path:
+        """Writes policy.json + policy.npz (and model.zip when an SB3 `model` is given) into `path`."""
+        out = Path(path)
+        out.mkdir(parents=True, exist_ok=True)
+        arrays: dict[str, np.ndarray] = {}
+        acts = []
+        for k, (w, b, act) in enumerate(self.layers):
+            arrays[f"w{k}"], arrays[f"b{k}"] = w, b
+            acts.append(act)
+        np.savez_compressed(out / "policy.npz", **arrays)
+        meta = {
+            "format": POLICY_FORMAT,
+            "weights": "policy.npz",
+            "activations": acts,
+            "squash": self.squash,
+            "posture_scale": None if self.posture_scale is None else self.posture_scale.tolist(),
+            "env_kwargs": self.env_kwargs,
+            "obs_norm": None
+            if self.obs_mean is None
+            else {
+                "mean": self.obs_mean.tolist(),
+                "var": self.obs_var.tolist(),
+                "clip_obs": self.clip_obs,
+                "epsilon": self.epsilon,
+            },
+            "metadata": self.metadata,
+        }
+        if model is not None:
+            model.save(out / "model.zip")
+            meta["model"] = "model.zip"
+        (out / "policy.json").write_text(json.dumps(meta, indent=2, default=_json_default) + "\n")
+        return out
+
+    @classmethod
+    def from_sb3(
+        cls,
+        model: Any,
+        env_kwargs: dict[str, Any],
+        vec_normalize: Any = None,
+        metadata: dict[str, Any] | None = None,
+        posture_scale: Any = None,
+    ) -> TrainedPolicy:
+        """The deterministic actor of an SB3 PPO/A2C (MlpPolicy) or SAC/TD3 model, with the
+        observation statistics of `vec_normalize` (a VecNormalize with norm_obs, or None).
+        `posture_scale`: the model acts through a posture head (16 outputs, see
+        `posture_head_actions`)."""
+        policy = model.policy
+        squash = False
+        if hasattr(policy, "mlp_extractor") and hasattr(policy, "action_net"):  # PPO / A2C
+            from stable_baselines3.common.distributions import DiagGaussianDistribution
+
+            if not isinstance(policy.action_dist, DiagGaussianDistribution) or policy.squash_output:
+                raise ValueError("from_sb3: only diagonal-Gaussian PPO/A2C policies without gSDE are supported")
+            hidden, head = policy.mlp_extractor.policy_net, policy.action_net
+        elif hasattr(policy, "actor") and hasattr(policy.actor, "mu"):  # SAC / TD3
+            actor = policy.actor
+            hidden = actor.latent_pi if hasattr(actor, "latent_pi") else actor.mu[:-2]
+            head = actor.mu if hasattr(actor, "latent_pi") else actor.mu[-2]
+            squash = True
+            if getattr(actor, "use_sde", False):
+                raise ValueError("from_sb3: SAC with gSDE is not supported")
+        else:
+            raise ValueError(f"from_sb3: unsupported policy {type(policy).__name__}")
+        if not _is_flatten(policy):
+            raise ValueError("from_sb3: only the flat MlpPolicy feature extractor is supported")
+        layers = _linear_stack(list(hidden) + [head])
+        mean = var = None
+        clip_obs, eps = 10.0, 1e-8
+        if vec_normalize is not None and getattr(vec_normalize, "norm_obs", False):
+            mean = np.array(vec_normalize.obs_rms.mean, np.float64)
+            var = np.array(vec_normalize.obs_rms.var, np.float64)
+            clip_obs, eps = float(vec_normalize.clip_obs), float(vec_normalize.epsilon)
+        return cls(layers, env_kwargs, mean, var, clip_obs, eps, squash, metadata, posture_scale)
+
+
+def _is_flatten(policy: Any) -> bool:
+    fe = getattr(policy, "features_extractor", None)
+    if fe is None and hasattr(policy, "actor"):
+        fe = policy.actor.features_extractor
+    return type(fe).__name__ == "FlattenExtractor"
+
+
+def _linear_stack(modules: list[Any]) -> list[tuple[np.ndarray, np.ndarray, str]]:
+    """[(W, b, activation after it)] from an alternating torch Linear / activation sequence."""
+    layers: list[tuple[np.ndarray, np.ndarray, str]] = []
+    for m in modules:
+        name = type(m).__name__
+        if name == "Linear":
+            layers.append((m.weight.detach().cpu().numpy().copy(), m.bias.detach().cpu().numpy().copy(), "Identity"))
+        elif name in _ACTIVATIONS:
+            if not layers or layers[-1][2] != "Identity":
+                raise ValueError(f"unsupported layer sequence: activation {name} not after a Linear")
+            w, b, _ = layers[-1]
+            layers[-1] = (w, b, name)
+        else:
+            raise ValueError(f"unsupported layer {name}; supported: Linear and {sorted(_ACTIVATIONS)}")
+    return layers
+
+
+def _json_default(o: Any):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def _policy_json(path: Path) -> Path:
+    if path.is_dir():
+        p = path / "policy.json"
+    elif path.suffix == ".json":
+        p = path
+    elif path.suffix == ".zip":  # an SB3 zip next to its policy.json (or <stem>.json)
+        p = path.with_suffix(".json")
+        if not p.is_file():
+            p = path.parent / "policy.json"
+    else:
+        p = path
+    if not p.is_file():
+        raise FileNotFoundError(
+            f"policy: expected a checkpoint directory with policy.json (as written by training/train.py), "
+            f"a policy.json file, or an SB3 .zip next to one; got {str(path)!r}"
+        )
+    return p
+
+
+def load_policy(path: str | Path) -> TrainedPolicy:
+    """Loads a checkpoint written by `training/train.py` (`TrainedPolicy.save`).
+
+    `path` is the checkpoint directory, its policy.json, or its model.zip. The returned
+    object has SB3's `predict(obs, state=None, episode_start=None, deterministic=True)` for
+    one observation (48,) or a batch (N, 48), the observation normalisation of training
+    built in, and `env_kwargs`, the settings of the env it was trained in. Inference is
+    numpy only: neither torch nor stable-baselines3 is needed.
+    """
+    meta_path = _policy_json(Path(path))
+    meta = json.loads(meta_path.read_text())
+    if meta.get("format") != POLICY_FORMAT:
+        raise ValueError(f"{meta_path}: expected format {POLICY_FORMAT!r}, got {meta.get('format')!r}")
+    weights = np.load(meta_path.parent / meta.get("weights", "policy.npz"))
+    acts = meta["activations"]
+    layers = [(weights[f"w{k}"], weights[f"b{k}"], act) for k, act in enumerate(acts)]
+    norm = meta.get("obs_norm")
+    kw: dict[str, Any] = {}
+    if norm is not None:
+        kw = dict(obs_mean=np.array(norm["mean"]), obs_var=np.array(norm["var"]),
+                  clip_obs=norm["clip_obs"], epsilon=norm["epsilon"])
+    return TrainedPolicy(layers, meta["env_kwargs"], squash=meta.get("squash", False),
+                         metadata=meta.get("metadata", {}), posture_scale=meta.get("posture_scale"), **kw)

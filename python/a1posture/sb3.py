@@ -19,7 +19,8 @@ stable-baselines3 is imported when this module is imported, never by `import a1p
 
 from __future__ import annotations
 
-from typing import Any, Iterable, Sequence
+from collections.abc import Iterable, Sequence
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -44,7 +45,7 @@ class _EnvView:
     whose settings are fixed at construction (`config`).
     """
 
-    def __init__(self, owner: "A1PostureSB3VecEnv", index: int):
+    def __init__(self, owner: A1PostureSB3VecEnv, index: int):
         self._owner = owner
         self._index = index
         self.render_mode = None
@@ -67,7 +68,7 @@ class _EnvView:
         return {"render_modes": [], "render_fps": 50}
 
     @property
-    def unwrapped(self) -> "_EnvView":
+    def unwrapped(self) -> _EnvView:
         return self
 
     # methods

@@ -1,0 +1,199 @@
+"""Training pipeline: train.py smoke run + evaluate.py on it, load_policy round trip, metrics by hand."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import a1posture  # noqa: F401
+import gymnasium as gym
+import numpy as np
+import pytest
+from a1posture import evaluation
+
+ROOT = Path(__file__).resolve().parents[1]
+TRAIN = ROOT / "training" / "train.py"
+EVALUATE = ROOT / "training" / "evaluate.py"
+
+
+# ------------------------------------------------------------------ metrics by hand (no torch)
+def test_episode_metrics_match_a_hand_computed_case():
+    posture = np.array([[0.1, 0.0, 3.1, 0.27], [0.0, 0.2, -3.1, 0.29]])
+    command = np.array([[0.0, 0.0, -3.1, 0.28], [0.0, 0.0, 3.1, 0.28]])
+    foot_slip = np.array([[0.001, 0.0, 0.0, 0.002], [0.0, 0.0, 0.003, 0.0]])  # m
+    torque = np.array([[1.0] * 12, [-3.0] * 12])
+    m = evaluation.episode_metrics("hand", posture, command, foot_slip, torque, fell=True,
+                                   clamped=np.array([False, True]))
+    d = 180.0 / np.pi
+    yaw = (2 * np.pi - 6.2) * d  # 3.1 - (-3.1) = 6.2 rad wraps to -(2 pi - 6.2); the reverse to +
+    assert m.steps == 2
+    assert m.rms_roll_deg == pytest.approx(0.1 * d / np.sqrt(2))
+    assert m.rms_pitch_deg == pytest.approx(0.2 * d / np.sqrt(2))
+    assert m.rms_yaw_deg == pytest.approx(yaw)
+    assert (m.max_roll_deg, m.max_pitch_deg, m.max_yaw_deg) == pytest.approx((0.1 * d, 0.2 * d, yaw))
+    assert m.rms_height_mm == pytest.approx(10.0)  # errors -10 mm and +10 mm
+    assert m.foot_slip_mm == pytest.approx(6.0)
+    assert m.mean_torque_nm == pytest.approx(2.0)
+    assert m.fell is True and m.clamped_steps == 1
+    assert m.rms_orientation_deg == pytest.approx(np.sqrt((0.005 * d**2 + 0.02 * d**2 + yaw**2) / 3))
+
+    # pooling over episodes weights by steps; fall rate and slip are per episode
+    zeros = np.zeros((6, 4))
+    other = evaluation.episode_metrics("b", zeros + [0, 0, 0, 0.03], zeros, zeros, np.zeros((6, 12)), fell=False)
+    s = evaluation.summarize([m, other])
+    assert s["rms_height_mm"] == pytest.approx(np.sqrt((2 * 10.0**2 + 6 * 30.0**2) / 8))
+    assert s["rms_roll_deg"] == pytest.approx(np.sqrt(2 * m.rms_roll_deg**2 / 8))
+    assert s["fall_rate"] == pytest.approx(0.5)
+    assert s["foot_slip_mm"] == pytest.approx(3.0)
+    assert s["max_pitch_deg"] == pytest.approx(0.2 * d)
+
+
+# ------------------------------------------------------------------ with stable-baselines3
+def _tiny_model(seed=0):
+    from a1posture.sb3 import make_vec_env
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    venv = VecNormalize(make_vec_env(4, num_threads=1, seed=seed, residual=True), norm_reward=False)
+    model = PPO("MlpPolicy", venv, n_steps=32, batch_size=64, n_epochs=1, seed=seed, device="cpu",
+                policy_kwargs=dict(net_arch=[16, 16], log_std_init=-1.5))
+    model.learn(256)
+    return model, venv
+
+
+def test_load_policy_round_trips_a_checkpoint(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    from a1posture.policies import TrainedPolicy, load_policy
+
+    model, venv = _tiny_model()
+    assert np.any(venv.obs_rms.var != 1.0)  # normalisation statistics are not trivial
+    kwargs = {"residual": True, "action_scale": 0.1}
+    policy = TrainedPolicy.from_sb3(model, kwargs, venv, metadata={"seed": 0})
+    obs = venv.get_original_obs()
+    obs = np.concatenate([obs, obs + np.random.default_rng(0).normal(0, 0.3, obs.shape).astype(np.float32)])
+    expected, _ = model.predict(venv.normalize_obs(obs), deterministic=True)
+    before, state = policy.predict(obs)
+    assert state is None and before.shape == (8, 12) and before.dtype == np.float32
+    np.testing.assert_allclose(before, expected, atol=1e-5)
+
+    policy.save(tmp_path / "ck", model)
+    for path in (tmp_path / "ck", tmp_path / "ck" / "policy.json", tmp_path / "ck" / "model.zip"):
+        loaded = load_policy(path)
+        after, _ = loaded.predict(obs)
+        np.testing.assert_array_equal(after, before)
+        single, _ = loaded.predict(obs[3])
+        np.testing.assert_allclose(single, before[3], atol=1e-6)  # one row: other BLAS rounding
+        assert loaded.env_kwargs == kwargs and loaded.metadata == {"seed": 0}
+
+    # the SB3 model in the checkpoint also round-trips
+    from stable_baselines3 import PPO
+
+    again = PPO.load(tmp_path / "ck" / "model.zip", device="cpu")
+    np.testing.assert_allclose(again.predict(venv.normalize_obs(obs), deterministic=True)[0], expected, atol=1e-6)
+
+    # env_kwargs recreate its env, and the policy acts in it
+    env = gym.make("A1Posture-v0", **loaded.env_kwargs)
+    o, _ = env.reset(seed=0)
+    a, _ = loaded.predict(o)
+    env.step(a)
+    assert env.unwrapped.config["action_scale"] == pytest.approx(0.1)
+
+    with pytest.raises(FileNotFoundError, match="policy.json"):
+        load_policy(tmp_path / "nowhere")
+    with pytest.raises(ValueError, match="shape"):
+        loaded.predict(np.zeros(47))
+
+
+def test_train_smoke_then_evaluate(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    pytest.importorskip("yaml")
+    out, logs = tmp_path / "ck", tmp_path / "logs"
+    cmd = [
+        sys.executable, str(TRAIN), "--config", str(ROOT / "training/configs/residual_ppo.yaml"),
+        "--seed", "3", "--timesteps", "2048", "--out", str(out), "--logdir", str(logs), "--no-progress",
+        "--set", "num_envs=8", "--set", "ppo.n_steps=64", "--set", "ppo.batch_size=256", "--set", "ppo.n_epochs=2",
+        "--set", "policy.net_arch=[32,32]", "--set", "eval.every=1024", "--set", "eval.random_episodes=1",
+        "--set", "checkpoint_every=1024",
+    ]
+    r = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    for name in ("policy.json", "policy.npz", "model.zip", "vecnormalize.pkl", "config.yaml",
+                 "learning_curve.csv", "train_info.json"):
+        assert (out / name).is_file(), name
+    assert any((logs / "checkpoints").iterdir())
+    info = json.loads((out / "train_info.json").read_text())
+    assert info["seed"] == 3 and info["timesteps"] >= 2048 and info["timesteps_per_second"] > 0
+    rows = (out / "learning_curve.csv").read_text().strip().splitlines()
+    assert rows[0].startswith("timesteps,") and len(rows) >= 4  # header, step 0, 1024, 2048, final
+
+    # step 0 of the residual policy is exactly the IK controller (zero-initialised mean)
+    from a1posture.policies import load_policy
+
+    first = dict(zip(rows[0].split(","), rows[1].split(",")))
+    base = evaluation.summarize(evaluation.evaluate(None, {"residual": True},
+                                                    evaluation.evaluation_set(1, 777), seed=777)[0])
+    assert float(first["rms_height_mm"]) == pytest.approx(base["rms_height_mm"], rel=1e-9)
+    policy = load_policy(out)
+    train = _train_module()
+    cfg = train.load_config(ROOT / "training/configs/residual_ppo.yaml")
+    assert policy.env_kwargs == train.env_kwargs_of(cfg)
+    assert policy.env_kwargs["residual"] is True
+    env = gym.make("A1Posture-v0", **policy.env_kwargs)
+    o, _ = env.reset(seed=0)
+    assert policy.predict(o)[0].shape == (12,)
+
+    j, png = tmp_path / "eval.json", tmp_path / "eval.png"
+    r = subprocess.run([sys.executable, str(EVALUATE), "--policy", "baseline", "--policy", str(out),
+                        "--episodes", "0", "--json", str(j), "--plot", str(png)],
+                       capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "IK baseline" in r.stdout and "ck" in r.stdout and "lower" in r.stdout
+    report = json.loads(j.read_text())
+    assert set(report) == {"IK baseline", "ck"}
+    assert report["ck"]["env_kwargs"] == policy.env_kwargs
+    assert len(report["ck"]["episodes"]) == len(evaluation.named_scenarios())
+    assert png.stat().st_size > 0
+
+
+def _train_module():
+    sys.path.insert(0, str(ROOT / "training"))
+    try:
+        import train
+    finally:
+        sys.path.pop(0)
+    return train
+
+
+def test_config_overrides_are_checked():
+    pytest.importorskip("yaml")
+    train = _train_module()
+    cfg = train.load_config(ROOT / "training/configs/residual_ppo.yaml", ["ppo.n_steps=64", "env.w_height=2.5"])
+    assert cfg["ppo"]["n_steps"] == 64 and cfg["env"]["w_height"] == 2.5 and cfg["env"]["residual"] is True
+    with pytest.raises(KeyError, match="n_stepz"):
+        train.load_config(ROOT / "training/configs/residual_ppo.yaml", ["ppo.n_stepz=64"])
+    for name in ("residual_ppo", "scratch_ppo"):
+        c = train.load_config(ROOT / f"training/configs/{name}.yaml")
+        assert c["env"]["residual"] is (name == "residual_ppo")
+        assert set(c["env"]) <= set(a1posture.ENV_KWARGS)
+
+
+def test_posture_head_maps_a_posture_correction_through_the_ik():
+    from a1posture.kinematics import posture_ik
+    from a1posture.policies import posture_head_actions
+
+    obs = np.zeros((2, 48), np.float32)
+    obs[:, :4] = [[0.0, 0.0, 0.0, 0.28], [0.1, -0.05, 0.2, 0.25]]
+    zero = posture_head_actions(obs, np.zeros((2, 16)), [0.1, 0.1, 0.3, 0.03], 0.3)
+    np.testing.assert_array_equal(zero, np.zeros((2, 12), np.float32))  # zero action = IK controller
+    raw = np.zeros((2, 16))
+    raw[:, 2] = 0.5  # yaw + 0.15 rad
+    raw[:, 4] = 0.25  # plus a joint residual on FR hip
+    a = posture_head_actions(obs, raw, [0.1, 0.1, 0.3, 0.03], 0.3)
+    cmd = obs[:, :4].astype(np.float64)
+    q0, _ = posture_ik(*cmd.T)
+    q1, _ = posture_ik(cmd[:, 0], cmd[:, 1], cmd[:, 2] + 0.15, cmd[:, 3])
+    expected = np.clip((q1 - q0) / 0.3 + np.eye(12)[0] * 0.25, -1, 1)
+    np.testing.assert_allclose(a, expected, atol=1e-6)
+    assert np.all(np.abs(a) <= 1.0)

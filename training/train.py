@@ -1,0 +1,540 @@
+"""Train a posture-tracking policy on A1Posture-v0 with stable-baselines3.
+
+    python training/train.py --config training/configs/residual_ppo.yaml
+    python training/train.py --config training/configs/scratch_ppo.yaml --seed 1 --timesteps 500000
+    python training/train.py --config training/configs/residual_ppo.yaml --set ppo.learning_rate=1e-4 \
+        --set env.w_height=2.0 --out runs/train/try1
+    python training/train.py --plot-curves docs/learning_curve_residual_ppo.csv \
+        docs/learning_curve_scratch_ppo.csv --plot-out docs/learning_curves.png
+
+PPO by default (`algo: sac` for SAC) on the native SB3 VecEnv (`a1posture.sb3`, no
+subprocesses) wrapped in VecMonitor and VecNormalize. Residual practice: the policy mean
+starts at zero (its last layer zero-initialised, so step 0 is exactly the IK controller),
+the residual is bounded (`env.action_scale`, 0.1 rad), the initial action std is small
+(`policy.log_std_init`).
+
+Every `eval.every` timesteps the current deterministic policy runs on the named scenarios
+plus a few seeded random episodes (a quick `a1posture.evaluation.evaluate`, with a seed
+other than the final evaluation set's) and one row is appended to `learning_curve.csv`:
+pooled RMS errors, fall rate, the training episode return, wall time. The final policy goes
+to `--out` (policy.json + policy.npz for `a1posture.policies.load_policy`, model.zip and
+vecnormalize.pkl for SB3, config.yaml, learning_curve.csv/.png, train_info.json);
+TensorBoard logs (when tensorboard is installed) and periodic checkpoints go to `--logdir`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import csv
+import json
+import math
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: Every config key with its default; a config file overrides any subset.
+DEFAULTS: dict[str, Any] = {
+    "name": None,  # default: the config file's stem
+    "algo": "ppo",  # ppo | sac
+    "seed": 0,
+    "total_timesteps": 2_000_000,
+    "num_envs": 32,
+    "num_threads": 2,  # rayon threads stepping the batch
+    "torch_threads": 1,
+    "out": None,  # default: runs/train/<name>-s<seed>
+    "logdir": None,  # default: runs/train/<name>-s<seed>/logs
+    "env": {"residual": True},  # A1Posture-v0 kwargs (action_scale default: 0.1 residual, 1.0 otherwise)
+    # joint: the policy outputs the env's 12 joint actions. posture: 16 outputs, a posture
+    # correction (roll, pitch, yaw, height) * posture_scale fed to the IK on top of the command,
+    # plus the 12 joint residuals (a1posture.policies.posture_head_actions); residual env only.
+    "action_head": {"type": "joint", "posture_scale": [0.1, 0.1, 0.3, 0.03]},
+    "normalize": {"obs": True, "reward": True, "clip_obs": 10.0, "clip_reward": 10.0, "gamma": None},
+    "policy": {
+        "net_arch": [128, 128],
+        "activation": "tanh",
+        "log_std_init": -1.5,  # PPO: initial action std exp(-1.5) = 0.22 (x action_scale rad)
+        "ortho_init": True,
+        "last_layer_scale": 0.0,  # scale of the policy-mean layer at init: 0 = start exactly at zero action
+    },
+    "ppo": {
+        "n_steps": 128,
+        "batch_size": 1024,
+        "n_epochs": 5,
+        "learning_rate": 3e-4,
+        "lr_schedule": "constant",  # constant | linear
+        "gamma": 0.98,
+        "gae_lambda": 0.95,
+        "clip_range": 0.2,
+        "ent_coef": 0.0,
+        "vf_coef": 0.5,
+        "max_grad_norm": 0.5,
+        "target_kl": None,
+    },
+    "sac": {
+        "learning_rate": 3e-4,
+        "buffer_size": 1_000_000,
+        "learning_starts": 10_000,
+        "batch_size": 256,
+        "tau": 0.005,
+        "gamma": 0.98,
+        "train_freq": 1,
+        "gradient_steps": 2,
+        "ent_coef": "auto",
+        "target_entropy": "auto",
+    },
+    # training-only reward shaping on top of the env's reward (not part of the policy's env_kwargs)
+    "shaping": {
+        "w_foot_slip": 0.0,  # - w * (horizontal foot travel while in contact this step, summed over feet, m)
+        "w_yaw": 0.0,  # + w * exp(-e_yaw^2 / yaw_sigma^2), e_yaw the wrapped yaw error
+        "yaw_sigma": 0.3,
+    },
+    "eval": {"every": 200_000, "random_episodes": 4, "seed": 777, "num_threads": None},
+    "checkpoint_every": 1_000_000,  # periodic checkpoints in logdir (0: none)
+}
+
+
+# -------------------------------------------------------------------------------- config
+def deep_update(base: dict[str, Any], upd: dict[str, Any], path: str = "") -> dict[str, Any]:
+    """`base` updated with `upd` recursively; unknown keys raise (typos must not pass silently),
+    except inside `env`, whose keys are checked by the env itself."""
+    out = copy.deepcopy(base)
+    for k, v in (upd or {}).items():
+        key = f"{path}{k}"
+        if k not in out and not path.startswith("env"):
+            raise KeyError(f"config: unknown key {key!r}; known here: {sorted(out)}")
+        if isinstance(out.get(k), dict) and isinstance(v, dict) and not (path + k).startswith("env"):
+            out[k] = deep_update(out[k], v, key + ".")
+        elif isinstance(out.get(k), dict) and isinstance(v, dict):
+            out[k] = {**out[k], **v}
+        else:
+            out[k] = v
+    return out
+
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    """'ppo.learning_rate=1e-4' -> (['ppo', 'learning_rate'], 0.0001); values parsed as YAML."""
+    import yaml
+
+    if "=" not in text:
+        raise ValueError(f"--set: expected KEY=VALUE (e.g. ppo.n_steps=64), got {text!r}")
+    key, val = text.split("=", 1)
+    return key.strip().split("."), yaml.safe_load(val)
+
+
+def load_config(path: Path | None, overrides: list[str] = ()) -> dict[str, Any]:
+    import yaml
+
+    cfg = copy.deepcopy(DEFAULTS)
+    if path is not None:
+        data = yaml.safe_load(Path(path).read_text()) or {}
+        if not isinstance(data, dict):
+            raise ValueError(f"{path}: expected a mapping at the top level")
+        cfg = deep_update(cfg, data)
+        cfg["name"] = cfg["name"] or Path(path).stem
+    for text in overrides:
+        keys, val = parse_override(text)
+        upd: dict[str, Any] = val
+        for k in reversed(keys):
+            upd = {k: upd}
+        cfg = deep_update(cfg, upd)
+    cfg["name"] = cfg["name"] or "run"
+    if cfg["algo"] not in ("ppo", "sac"):
+        raise ValueError(f"algo: expected 'ppo' or 'sac', got {cfg['algo']!r}")
+    return cfg
+
+
+def env_kwargs_of(cfg: dict[str, Any]) -> dict[str, Any]:
+    """The env kwargs with action_scale resolved (what the policy records as env_kwargs)."""
+    kw = dict(cfg["env"])
+    kw.setdefault("action_scale", 0.1 if kw.get("residual", False) else 1.0)
+    return kw
+
+
+def posture_scale_of(cfg: dict[str, Any]) -> list[float] | None:
+    head = cfg["action_head"]
+    if head["type"] == "joint":
+        return None
+    if head["type"] != "posture":
+        raise ValueError(f"action_head.type: expected 'joint' or 'posture', got {head['type']!r}")
+    if not cfg["env"].get("residual", False):
+        raise ValueError("action_head.type 'posture' needs env.residual: true")
+    return [float(x) for x in head["posture_scale"]]
+
+
+# ----------------------------------------------------------------------------- building
+def make_env(cfg: dict[str, Any], seed: int):
+    from a1posture.sb3 import make_vec_env
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    venv = make_vec_env(cfg["num_envs"], num_threads=cfg["num_threads"], seed=seed, **env_kwargs_of(cfg))
+    if posture_scale_of(cfg) is not None:
+        venv = PostureHead(venv, posture_scale_of(cfg), env_kwargs_of(cfg)["action_scale"])
+    sh = cfg["shaping"]
+    if sh["w_foot_slip"] or sh["w_yaw"]:
+        venv = ShapedReward(venv, float(sh["w_foot_slip"]), float(sh["w_yaw"]), float(sh["yaw_sigma"]))
+    venv = VecMonitor(venv)
+    n = cfg["normalize"]
+    if n["obs"] or n["reward"]:
+        gamma = n["gamma"] or cfg[cfg["algo"]]["gamma"]
+        venv = VecNormalize(venv, norm_obs=bool(n["obs"]), norm_reward=bool(n["reward"]),
+                            clip_obs=float(n["clip_obs"]), clip_reward=float(n["clip_reward"]), gamma=gamma)
+    return venv
+
+
+def PostureHead(venv, posture_scale: list[float], action_scale: float):
+    """16 policy outputs (posture correction + joint residual) -> the env's 12 joint actions."""
+    import gymnasium as gym
+    from a1posture.policies import posture_head_actions
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    class _PostureHead(VecEnvWrapper):
+        def __init__(self):
+            super().__init__(venv, action_space=gym.spaces.Box(-1.0, 1.0, (16,), np.float32))
+            self._obs = None
+
+        def reset(self):
+            self._obs = self.venv.reset()
+            return self._obs
+
+        def step_async(self, actions):
+            a = np.asarray(actions)
+            if a.shape != (self.num_envs, 16):
+                raise ValueError(f"actions: expected shape ({self.num_envs}, 16), got {a.shape}")
+            self.venv.step_async(posture_head_actions(self._obs, a, posture_scale, action_scale))
+
+        def step_wait(self):
+            obs, rew, done, infos = self.venv.step_wait()
+            self._obs = obs
+            return obs, rew, done, infos
+
+    return _PostureHead()
+
+
+def ShapedReward(venv, w_foot_slip: float, w_yaw: float, yaw_sigma: float):
+    """The env's reward plus training-only terms computed from the per-env infos."""
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    class _Shaped(VecEnvWrapper):
+        def reset(self):
+            return self.venv.reset()
+
+        def step_wait(self):
+            obs, rew, done, infos = self.venv.step_wait()
+            extra = np.zeros(len(infos))
+            if w_foot_slip:
+                extra -= w_foot_slip * np.array([float(np.sum(i["foot_slip"])) for i in infos])
+            if w_yaw:
+                e = np.array([i["posture"][2] - i["command"][2] for i in infos])
+                e = (e + np.pi) % (2 * np.pi) - np.pi
+                extra += w_yaw * np.exp(-(e**2) / yaw_sigma**2)
+            for i, x in zip(infos, extra):
+                i["reward_shaping"] = float(x)
+            return obs, (rew + extra).astype(np.float32), done, infos
+
+    return _Shaped(venv)
+
+
+def _activation(name: str):
+    import torch.nn as nn
+
+    table = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU, "silu": nn.SiLU, "leaky_relu": nn.LeakyReLU}
+    if name.lower() not in table:
+        raise ValueError(f"policy.activation: expected one of {sorted(table)}, got {name!r}")
+    return table[name.lower()]
+
+
+def make_model(cfg: dict[str, Any], venv, seed: int, tb_dir: str | None):
+    import torch
+
+    p = cfg["policy"]
+    if cfg["algo"] == "ppo":
+        from stable_baselines3 import PPO
+
+        a = dict(cfg["ppo"])
+        lr = float(a.pop("learning_rate"))
+        sched = a.pop("lr_schedule")
+        learning_rate = (lambda f: f * lr) if sched == "linear" else lr
+        model = PPO(
+            "MlpPolicy", venv, learning_rate=learning_rate, seed=seed, verbose=0, tensorboard_log=tb_dir,
+            device="cpu",
+            policy_kwargs=dict(net_arch=dict(pi=list(p["net_arch"]), vf=list(p["net_arch"])),
+                               activation_fn=_activation(p["activation"]), log_std_init=float(p["log_std_init"]),
+                               ortho_init=bool(p["ortho_init"])),
+            **a,
+        )
+        head = model.policy.action_net
+    else:
+        from stable_baselines3 import SAC
+
+        a = dict(cfg["sac"])
+        model = SAC(
+            "MlpPolicy", venv, seed=seed, verbose=0, tensorboard_log=tb_dir, device="cpu",
+            policy_kwargs=dict(net_arch=list(p["net_arch"]), activation_fn=_activation(p["activation"])),
+            **a,
+        )
+        head = model.policy.actor.mu
+        # small initial std: the log-std layer starts at log_std_init for every state
+        with torch.no_grad():
+            model.policy.actor.log_std.weight.mul_(0.01)
+            model.policy.actor.log_std.bias.fill_(float(p["log_std_init"]))
+    with torch.no_grad():  # the residual starts at (or near) zero
+        head.weight.mul_(float(p["last_layer_scale"]))
+        head.bias.zero_()
+    return model
+
+
+# ------------------------------------------------------------------------- evaluation
+CURVE_FIELDS = [
+    "timesteps", "wall_seconds", "train_ep_return", "train_ep_length",
+    "rms_orientation_deg", "rms_roll_deg", "rms_pitch_deg", "rms_yaw_deg", "rms_height_mm",
+    "fall_rate", "foot_slip_mm", "mean_torque_nm", "eval_seconds",
+]
+
+
+def quick_eval(policy, env_kwargs: dict[str, Any], ecfg: dict[str, Any]) -> dict[str, float]:
+    """`a1posture.evaluation.evaluate` on the named scenarios + a few random episodes."""
+    from a1posture import evaluation
+
+    schedules = evaluation.evaluation_set(int(ecfg["random_episodes"]), int(ecfg["seed"]))
+    metrics, _ = evaluation.evaluate(policy, env_kwargs, schedules, seed=int(ecfg["seed"]),
+                                     num_threads=ecfg.get("num_threads"))
+    return evaluation.summarize(metrics)
+
+
+def make_callback(cfg: dict[str, Any], venv, curve_path: Path, logdir: Path, t_start: float):
+    from a1posture.policies import TrainedPolicy
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    env_kwargs = env_kwargs_of(cfg)
+    every = int(cfg["eval"]["every"])
+    ck_every = int(cfg["checkpoint_every"] or 0)
+
+    class EvalAndCheckpoint(BaseCallback):
+        """Quick evaluation every `eval.every` steps (CSV + logger), periodic checkpoints."""
+
+        def __init__(self):
+            super().__init__()
+            self.next_eval = 0
+            self.next_ck = ck_every if ck_every > 0 else math.inf
+            self.eval_seconds = 0.0
+            self.rows: list[dict[str, Any]] = []
+            curve_path.parent.mkdir(parents=True, exist_ok=True)
+            with curve_path.open("w", newline="") as f:
+                csv.DictWriter(f, CURVE_FIELDS).writeheader()
+
+        def policy(self) -> TrainedPolicy:
+            vn = _find_vecnormalize(venv)
+            return TrainedPolicy.from_sb3(self.model, env_kwargs, vn, posture_scale=posture_scale_of(cfg))
+
+        def evaluate_now(self) -> dict[str, Any]:
+            t0 = time.perf_counter()
+            s = quick_eval(self.policy(), env_kwargs, cfg["eval"])
+            dt = time.perf_counter() - t0
+            self.eval_seconds += dt
+            buf = self.model.ep_info_buffer
+            row = {
+                "timesteps": int(self.num_timesteps),
+                "wall_seconds": round(time.perf_counter() - t_start, 2),
+                "train_ep_return": float(np.mean([e["r"] for e in buf])) if buf else float("nan"),
+                "train_ep_length": float(np.mean([e["l"] for e in buf])) if buf else float("nan"),
+                **{k: s[k] for k in CURVE_FIELDS if k in s},
+                "eval_seconds": round(dt, 2),
+            }
+            self.rows.append(row)
+            with curve_path.open("a", newline="") as f:
+                csv.DictWriter(f, CURVE_FIELDS).writerow(row)
+            for k in ("rms_orientation_deg", "rms_roll_deg", "rms_pitch_deg", "rms_yaw_deg",
+                      "rms_height_mm", "fall_rate", "foot_slip_mm"):
+                self.logger.record(f"eval/{k}", s[k])
+            return row
+
+        def _on_training_start(self) -> None:
+            self.evaluate_now()  # step 0: the untrained policy (zero residual = IK baseline)
+            self.next_eval = every
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= self.next_eval:
+                self.evaluate_now()
+                while self.next_eval <= self.num_timesteps:
+                    self.next_eval += every
+            if self.num_timesteps >= self.next_ck:
+                d = logdir / "checkpoints" / f"step_{self.num_timesteps:09d}"
+                self.policy().save(d)
+                while self.next_ck <= self.num_timesteps:
+                    self.next_ck += ck_every
+            return True
+
+    return EvalAndCheckpoint()
+
+
+def _find_vecnormalize(venv):
+    from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
+
+    v = venv
+    while isinstance(v, VecEnvWrapper):
+        if isinstance(v, VecNormalize):
+            return v
+        v = v.venv
+    return None
+
+
+# ------------------------------------------------------------------------------- plots
+def plot_curves(csvs: list[Path], out: Path, labels: list[str] | None = None, baseline: dict | None = None) -> None:
+    """Learning curves (RMS orientation, RMS height, fall rate, return) of one or more runs."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7))
+    panels = [("rms_orientation_deg", "RMS orientation error (deg)"), ("rms_height_mm", "RMS height error (mm)"),
+              ("fall_rate", "fall rate"), ("train_ep_return", "training episode return")]
+    for j, path in enumerate(csvs):
+        with Path(path).open() as f:
+            rows = list(csv.DictReader(f))
+        label = labels[j] if labels else Path(path).stem.replace("learning_curve_", "")
+        t = np.array([float(r["timesteps"]) for r in rows]) / 1e6
+        for ax, (key, _) in zip(axes.flat, panels):
+            ax.plot(t, [float(r[key]) for r in rows], marker=".", label=label)
+    for ax, (key, title) in zip(axes.flat, panels):
+        if baseline and key in baseline:
+            ax.axhline(baseline[key], color="k", ls="--", lw=1, label="IK baseline")
+        ax.set_title(title, fontsize=10)
+        ax.set_xlabel("timesteps (M)")
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle("A1Posture-v0: quick evaluation during training (named scenarios + random episodes)", fontsize=10)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+# -------------------------------------------------------------------------------- main
+def train(cfg: dict[str, Any], out: Path, logdir: Path, progress: bool = True) -> dict[str, Any]:
+    import torch
+    import yaml
+    from a1posture.policies import TrainedPolicy
+    from stable_baselines3.common.utils import set_random_seed
+
+    seed = int(cfg["seed"])
+    torch.set_num_threads(int(cfg["torch_threads"]))
+    set_random_seed(seed)
+    out.mkdir(parents=True, exist_ok=True)
+    logdir.mkdir(parents=True, exist_ok=True)
+    (out / "config.yaml").write_text(yaml.safe_dump(cfg, sort_keys=False))
+    try:
+        import tensorboard  # noqa: F401
+
+        tb_dir = str(logdir / "tb")
+    except ImportError:
+        tb_dir = None
+    if progress:
+        try:
+            import rich  # noqa: F401
+            import tqdm  # noqa: F401
+        except ImportError:
+            print("progress bar needs tqdm and rich; training without it", file=sys.stderr)
+            progress = False
+
+    venv = make_env(cfg, seed)
+    model = make_model(cfg, venv, seed, tb_dir)
+    t_start = time.perf_counter()
+    cb = make_callback(cfg, venv, out / "learning_curve.csv", logdir, t_start)
+    total = int(cfg["total_timesteps"])
+    print(f"training {cfg['name']}: {cfg['algo'].upper()} seed {seed}, {total} timesteps, "
+          f"{cfg['num_envs']} envs x {cfg['num_threads']} threads, env {env_kwargs_of(cfg)}", file=sys.stderr)
+    model.learn(total_timesteps=total, callback=cb, progress_bar=progress, tb_log_name=cfg["name"])
+    wall_train = time.perf_counter() - t_start
+    cb.evaluate_now()
+    wall = time.perf_counter() - t_start
+
+    vn = _find_vecnormalize(venv)
+    steps = int(model.num_timesteps)
+    info = {
+        "name": cfg["name"], "algo": cfg["algo"], "seed": seed, "timesteps": steps,
+        "wall_seconds": round(wall, 1),
+        "train_seconds_excluding_eval": round(wall_train - cb.eval_seconds, 1),
+        "eval_seconds": round(cb.eval_seconds, 1),
+        "timesteps_per_second": round(steps / max(wall_train - cb.eval_seconds, 1e-9), 1),
+        "timesteps_per_second_overall": round(steps / max(wall, 1e-9), 1),
+        "final_quick_eval": cb.rows[-1],
+        "machine": {"cpus": os.cpu_count(), "python": platform.python_version(), "torch": torch.__version__},
+        "command": " ".join(sys.argv),
+    }
+    policy = TrainedPolicy.from_sb3(model, env_kwargs_of(cfg), vn, posture_scale=posture_scale_of(cfg),
+                                    metadata={k: info[k] for k in ("name", "algo", "seed", "timesteps", "wall_seconds")})
+    policy.save(out, model)
+    if vn is not None:
+        vn.save(str(out / "vecnormalize.pkl"))
+    (out / "train_info.json").write_text(json.dumps(info, indent=2) + "\n")
+    try:
+        plot_curves([out / "learning_curve.csv"], out / "learning_curve.png", [cfg["name"]], cb.rows[0])
+    except ImportError:
+        pass
+    venv.close()
+    print(f"done: {steps} timesteps in {wall:.0f} s ({info['timesteps_per_second']:.0f} timesteps/s "
+          f"excluding {cb.eval_seconds:.0f} s of evaluation); quick eval: RMS orientation "
+          f"{cb.rows[-1]['rms_orientation_deg']:.2f} deg (start {cb.rows[0]['rms_orientation_deg']:.2f}), "
+          f"RMS height {cb.rows[-1]['rms_height_mm']:.1f} mm (start {cb.rows[0]['rms_height_mm']:.1f}), "
+          f"falls {cb.rows[-1]['fall_rate']:.0%}", file=sys.stderr)
+    print(f"wrote {out} (load with a1posture.policies.load_policy), logs in {logdir}", file=sys.stderr)
+    return info
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--config", type=Path, help="YAML config (training/configs/*.yaml)")
+    ap.add_argument("--seed", type=int, help="override the config's seed")
+    ap.add_argument("--timesteps", type=int, help="override total_timesteps")
+    ap.add_argument("--out", type=Path, help="final checkpoint directory (overrides the config's out)")
+    ap.add_argument("--logdir", type=Path, help="TensorBoard logs and periodic checkpoints")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="override any config entry, e.g. --set ppo.n_steps=64 --set env.w_height=2")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ap.add_argument("--plot-curves", nargs="+", type=Path, metavar="CSV",
+                    help="instead of training: plot these learning_curve.csv files into --plot-out")
+    ap.add_argument("--labels", nargs="+", help="labels of --plot-curves")
+    ap.add_argument("--plot-out", type=Path, default=Path("docs/learning_curves.png"))
+    args = ap.parse_args(argv)
+
+    if args.plot_curves:
+        if args.labels and len(args.labels) != len(args.plot_curves):
+            ap.error("--labels: expected one label per CSV")
+        # the IK controller on the same quick evaluation, as a reference line
+        base = quick_eval(None, {"residual": True}, DEFAULTS["eval"])
+        plot_curves(args.plot_curves, args.plot_out, args.labels, base)
+        print(f"wrote {args.plot_out}")
+        return 0
+    if args.config is None:
+        ap.error("--config is required (or --plot-curves)")
+    if not args.config.is_file():
+        ap.error(f"--config: no such file {args.config}")
+    try:
+        cfg = load_config(args.config, args.set)
+    except (KeyError, ValueError) as e:
+        ap.error(str(e))
+    if args.seed is not None:
+        cfg["seed"] = args.seed
+    if args.timesteps is not None:
+        if args.timesteps < 1:
+            ap.error(f"--timesteps: expected >= 1, got {args.timesteps}")
+        cfg["total_timesteps"] = args.timesteps
+    tag = f"{cfg['name']}-s{cfg['seed']}"
+    out = args.out or (Path(cfg["out"]) if cfg["out"] else Path("runs/train") / tag)
+    logdir = args.logdir or (Path(cfg["logdir"]) if cfg["logdir"] else Path("runs/train") / tag / "logs")
+    cfg["out"], cfg["logdir"] = str(out), str(logdir)
+    train(cfg, out, logdir, progress=not args.no_progress)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
