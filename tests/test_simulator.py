@@ -1,9 +1,8 @@
 """The bare Simulator: W1 stand and squat figures, state layout, batching, bad input."""
 
+import a1posture
 import numpy as np
 import pytest
-
-import a1posture
 
 STAND = np.tile([0.0, 0.83, -1.66], 4)
 
@@ -19,16 +18,20 @@ def test_state_layout_and_dtypes():
     np.testing.assert_allclose(s["joint_pos"], np.tile(STAND, (3, 1)), atol=1e-6)
 
 
-def test_static_stand_height_and_sag_are_close_to_mujoco():
-    """WORKLOAD.md F1: MuJoCo settles at 0.2726 m with FR joint errors (-0.027, -0.012, -0.067)."""
+def test_static_stand_height_and_sag_match_the_mujoco_reference():
+    """F1: settled height and FR joint sag against the rigid-contact MuJoCo reference
+    (tests/data/mujoco_f1.npz; docs/physics.md explains why not WORKLOAD.md's creeping one)."""
+    from pathlib import Path
+
+    ref = np.load(Path(__file__).parent / "data" / "mujoco_f1.npz")
     sim = a1posture.Simulator()
     sim.reset(0.32, STAND)
     for _ in range(250):
         s = sim.step(STAND)
     assert s["foot_contact"].all()
-    assert abs(s["base_pos"][0, 2] - 0.2726) < 0.006
+    assert abs(s["base_pos"][0, 2] - float(ref["base_pos"][-1, 2])) < 0.001
     sag = s["joint_pos"][0, :3] - STAND[:3]
-    assert abs(sag[2] - (-0.067)) < 0.01 and abs(sag[1] - (-0.012)) < 0.01
+    np.testing.assert_allclose(sag, ref["joint_pos"][-1, :3] - STAND[:3], atol=0.005)
 
 
 def test_batched_robots_with_different_starts_evolve_independently():

@@ -3,10 +3,8 @@
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.vector import AutoresetMode
-
-import a1posture
 from a1posture import A1PostureVectorEnv
+from gymnasium.vector import AutoresetMode
 
 
 def test_make_vec_returns_the_native_vector_env():
@@ -64,7 +62,7 @@ def test_next_step_autoreset_resets_on_the_following_step():
     envs = A1PostureVectorEnv(num_envs=2, residual=True, episode_seconds=0.1)  # 5 steps
     obs, _ = envs.reset(seed=0)
     a = np.zeros((2, 12), np.float32)
-    for k in range(5):
+    for _ in range(5):
         obs, r, term, trunc, _ = envs.step(a)
     assert trunc.all() and not term.any()
     # The step after the end resets: reward 0, not done, first obs of a new episode.

@@ -67,7 +67,7 @@ def fmt(values) -> str:
 
 def fold(src: str) -> ET.Element:
     tree = ET.parse(src).getroot()
-    links = {l.get("name"): l for l in tree.findall("link")}
+    links = {link.get("name"): link for link in tree.findall("link")}
     joints = tree.findall("joint")
     fixed = [j for j in joints if j.get("type") == "fixed"]
     moving = [j for j in joints if j.get("type") != "fixed"]

@@ -22,7 +22,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-
 from a1posture import evaluation
 
 COLUMNS = [

@@ -648,7 +648,7 @@ def bench_frames(frames: int = 200, width: int = 640, height: int = 480, views=V
         env.reset(seed=0, options={"command_schedule": schedule})
         env.render()  # warm-up: buffers and meshes
         times = []
-        for k in range(frames):
+        for _ in range(frames):
             _, _, term, trunc, _ = env.step(np.zeros(12, np.float32))
             if term or trunc:
                 env.reset(seed=0, options={"command_schedule": schedule})

@@ -13,8 +13,9 @@ policy on every schedule in one native vector env and returns per-episode metric
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 

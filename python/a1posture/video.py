@@ -10,9 +10,9 @@ package ships the ffmpeg binary), GIF through Pillow with one shared palette. Bo
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from functools import lru_cache
 from pathlib import Path
-from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
