@@ -11,7 +11,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from a1posture import demo
 from a1posture.kinematics import AXES, feasible_range, nominal_posture, posture_ik, posture_limits
 

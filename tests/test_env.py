@@ -1,13 +1,12 @@
 """A1Posture-v0: registration, check_env, determinism, reward sum, schedules, bad input."""
 
+import a1posture
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
-
-import a1posture
 from a1posture import kinematics as K
 from a1posture.policies import IKBaseline
+from gymnasium.utils.env_checker import check_env
 
 
 def test_import_registers_the_env_and_check_env_passes():

@@ -1,9 +1,8 @@
 """Python kinematics API: batching, FK/IK consistency, limits, feasibility, and FK vs the simulator."""
 
+import a1posture
 import numpy as np
 import pytest
-
-import a1posture
 from a1posture import kinematics as K
 
 LOWER = np.array([-0.802851455917, -1.0471975512, -2.69653369433])

@@ -5,11 +5,10 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import a1posture
 import gymnasium as gym
 import numpy as np
 import pytest
-
-import a1posture
 from a1posture.evaluation import named_scenarios
 from a1posture.kinematics import nominal_posture
 
