@@ -175,7 +175,7 @@ def main(argv: list[str] | None = None) -> int:
         for label, s in rows[1:]:
             d_o = 1 - s["rms_orientation_deg"] / max(base["rms_orientation_deg"], 1e-12)
             d_h = 1 - s["rms_height_mm"] / max(base["rms_height_mm"], 1e-12)
-            print(f"{label} vs {rows[0][0]}: RMS orientation error {d_o:.0%} lower, RMS height error {d_h:.0%} lower")
+            print(f"{label} vs {rows[0][0]}: RMS orientation error {d_o:.1%} lower, RMS height error {d_h:.1%} lower")
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(report, indent=2))
     plot(traces, args.episode, args.plot)
