@@ -106,19 +106,25 @@ def test_load_policy_round_trips_a_checkpoint(tmp_path):
         loaded.predict(np.zeros(47))
 
 
+def _smoke_train(tmp_path: Path, seed: int, timesteps: int, *overrides: str) -> subprocess.CompletedProcess:
+    """A few thousand steps of the residual PPO config, small, into tmp_path/ck and tmp_path/logs."""
+    sets = ["num_envs=8", "ppo.n_steps=64", "ppo.batch_size=256", "ppo.n_epochs=2", "eval.random_episodes=1",
+            *overrides]
+    cmd = [sys.executable, str(TRAIN), "--config", str(ROOT / "training/configs/residual_ppo.yaml"),
+           "--seed", str(seed), "--timesteps", str(timesteps), "--out", str(tmp_path / "ck"),
+           "--logdir", str(tmp_path / "logs"), "--no-progress"]
+    for kv in sets:
+        cmd += ["--set", kv]
+    r = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return r
+
+
 def test_train_smoke_then_evaluate(tmp_path):
     pytest.importorskip("stable_baselines3")
     pytest.importorskip("yaml")
     out, logs = tmp_path / "ck", tmp_path / "logs"
-    cmd = [
-        sys.executable, str(TRAIN), "--config", str(ROOT / "training/configs/residual_ppo.yaml"),
-        "--seed", "3", "--timesteps", "2048", "--out", str(out), "--logdir", str(logs), "--no-progress",
-        "--set", "num_envs=8", "--set", "ppo.n_steps=64", "--set", "ppo.batch_size=256", "--set", "ppo.n_epochs=2",
-        "--set", "policy.net_arch=[32,32]", "--set", "eval.every=1024", "--set", "eval.random_episodes=1",
-        "--set", "checkpoint_every=1024",
-    ]
-    r = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path, timeout=600)
-    assert r.returncode == 0, r.stderr[-3000:]
+    r = _smoke_train(tmp_path, 3, 2048, "policy.net_arch=[32,32]", "eval.every=1024", "checkpoint_every=1024")
     for name in ("policy.json", "policy.npz", "model.zip", "vecnormalize.pkl", "config.yaml",
                  "learning_curve.csv", "train_info.json"):
         assert (out / name).is_file(), name
@@ -197,3 +203,34 @@ def test_posture_head_maps_a_posture_correction_through_the_ik():
     expected = np.clip((q1 - q0) / 0.3 + np.eye(12)[0] * 0.25, -1, 1)
     np.testing.assert_allclose(a, expected, atol=1e-6)
     assert np.all(np.abs(a) <= 1.0)
+
+
+def test_select_best_ships_the_best_quick_evaluation(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    pytest.importorskip("yaml")
+    import csv
+
+    out, logs = tmp_path / "ck", tmp_path / "logs"
+    r = _smoke_train(tmp_path, 4, 1536, "policy.net_arch=[16,16]", "policy.log_std_init=0.0", "eval.every=512",
+                     "checkpoint_every=0", "eval.select=best")
+    assert "shipped the best quick evaluation" in r.stderr
+    info = json.loads((out / "train_info.json").read_text())
+    with (out / "learning_curve.csv").open() as f:
+        rows = [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+    train = _train_module()
+    scores = [train.validation_score(row, rows[0]) for row in rows[1:]]
+    best = rows[1 + int(np.argmin(scores))]
+    assert info["selected"]["by"] == "validation_score"
+    assert info["selected"]["timesteps"] == best["timesteps"]
+    assert info["selected"]["score"] == pytest.approx(min(scores), abs=1e-4)
+    # the shipped weights are the ones saved at that evaluation, and they load
+    from a1posture.policies import load_policy
+
+    shipped, saved = np.load(out / "policy.npz"), np.load(logs / "best" / "policy.npz")
+    assert all(np.array_equal(shipped[k], saved[k]) for k in saved.files)
+    policy = load_policy(out)
+    assert policy.metadata["selected_at_timesteps"] == best["timesteps"]
+    # and re-evaluating it on the validation set reproduces the row it was selected by
+    cfg = train.load_config(ROOT / "training/configs/residual_ppo.yaml", ["eval.random_episodes=1"])
+    again = train.quick_eval(policy, policy.env_kwargs, cfg["eval"])
+    assert again["rms_orientation_deg"] == pytest.approx(best["rms_orientation_deg"], rel=1e-6)

@@ -16,8 +16,10 @@ the residual is bounded (`env.action_scale`, 0.1 rad), the initial action std is
 Every `eval.every` timesteps the current deterministic policy runs on the named scenarios
 plus a few seeded random episodes (a quick `a1posture.evaluation.evaluate`, with a seed
 other than the final evaluation set's) and one row is appended to `learning_curve.csv`:
-pooled RMS errors, fall rate, the training episode return, wall time. The final policy goes
-to `--out` (policy.json + policy.npz for `a1posture.policies.load_policy`, model.zip and
+pooled RMS errors, fall rate, the training episode return, wall time. With `eval.select: best`
+the shipped policy is the one with the best quick evaluation (`validation_score`: a
+validation set, never the final evaluation set); with `last` (the default) it is the final
+one. It goes to `--out` (policy.json + policy.npz for `a1posture.policies.load_policy`, model.zip and
 vecnormalize.pkl for SB3, config.yaml, learning_curve.csv/.png, train_info.json);
 TensorBoard logs (when tensorboard is installed) and periodic checkpoints go to `--logdir`.
 """
@@ -31,6 +33,7 @@ import json
 import math
 import os
 import platform
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -96,7 +99,10 @@ DEFAULTS: dict[str, Any] = {
         "w_yaw": 0.0,  # + w * exp(-e_yaw^2 / yaw_sigma^2), e_yaw the wrapped yaw error
         "yaw_sigma": 0.3,
     },
-    "eval": {"every": 200_000, "random_episodes": 4, "seed": 777, "num_threads": None},
+    # select: "last" ships the final policy; "best" ships the quick-evaluation best (a
+    # validation set: other random episodes than the final evaluation's), scored by
+    # validation_score() against the step-0 policy.
+    "eval": {"every": 200_000, "random_episodes": 4, "seed": 777, "num_threads": None, "select": "last"},
     "checkpoint_every": 1_000_000,  # periodic checkpoints in logdir (0: none)
 }
 
@@ -309,6 +315,14 @@ def quick_eval(policy, env_kwargs: dict[str, Any], ecfg: dict[str, Any]) -> dict
     return evaluation.summarize(metrics)
 
 
+def validation_score(row: dict[str, Any], start: dict[str, Any]) -> float:
+    """Lower is better: RMS orientation and RMS height error, each relative to the step-0
+    policy's (the IK controller for a residual run), plus 10 per unit of extra fall rate."""
+    ratio = row["rms_orientation_deg"] / max(start["rms_orientation_deg"], 1e-9)
+    ratio += row["rms_height_mm"] / max(start["rms_height_mm"], 1e-9)
+    return ratio + 10.0 * max(0.0, row["fall_rate"] - start["fall_rate"])
+
+
 def make_callback(cfg: dict[str, Any], venv, curve_path: Path, logdir: Path, t_start: float):
     from a1posture.policies import TrainedPolicy
     from stable_baselines3.common.callbacks import BaseCallback
@@ -326,6 +340,8 @@ def make_callback(cfg: dict[str, Any], venv, curve_path: Path, logdir: Path, t_s
             self.next_ck = ck_every if ck_every > 0 else math.inf
             self.eval_seconds = 0.0
             self.rows: list[dict[str, Any]] = []
+            self.best: tuple[float, dict[str, Any]] | None = None
+            self.best_dir = logdir / "best"
             curve_path.parent.mkdir(parents=True, exist_ok=True)
             with curve_path.open("w", newline="") as f:
                 csv.DictWriter(f, CURVE_FIELDS).writeheader()
@@ -349,6 +365,14 @@ def make_callback(cfg: dict[str, Any], venv, curve_path: Path, logdir: Path, t_s
                 "eval_seconds": round(dt, 2),
             }
             self.rows.append(row)
+            if len(self.rows) > 1:
+                score = validation_score(row, self.rows[0])
+                if self.best is None or score < self.best[0]:
+                    self.best = (score, row)
+                    self.policy().save(self.best_dir, self.model)
+                    vn = _find_vecnormalize(venv)
+                    if vn is not None:
+                        vn.save(str(self.best_dir / "vecnormalize.pkl"))
             with curve_path.open("a", newline="") as f:
                 csv.DictWriter(f, CURVE_FIELDS).writerow(row)
             for k in ("rms_orientation_deg", "rms_roll_deg", "rms_pitch_deg", "rms_yaw_deg",
@@ -470,11 +494,29 @@ def train(cfg: dict[str, Any], out: Path, logdir: Path, progress: bool = True) -
         "machine": {"cpus": os.cpu_count(), "python": platform.python_version(), "torch": torch.__version__},
         "command": " ".join(sys.argv),
     }
-    policy = TrainedPolicy.from_sb3(model, env_kwargs_of(cfg), vn, posture_scale=posture_scale_of(cfg),
-                                    metadata={k: info[k] for k in ("name", "algo", "seed", "timesteps", "wall_seconds")})
-    policy.save(out, model)
-    if vn is not None:
-        vn.save(str(out / "vecnormalize.pkl"))
+    select = cfg["eval"].get("select", "last")
+    if select not in ("last", "best"):
+        raise ValueError(f"eval.select: expected 'last' or 'best', got {select!r}")
+    meta = {k: info[k] for k in ("name", "algo", "seed", "timesteps", "wall_seconds")}
+    if select == "best" and cb.best is not None:
+        # the policy saved at the best quick evaluation; its VecNormalize statistics are in it
+        score, row = cb.best
+        info["selected"] = {"by": "validation_score", "score": round(score, 4), "timesteps": row["timesteps"],
+                            "quick_eval": row}
+        meta.update(selected_at_timesteps=row["timesteps"])
+        for name in ("policy.npz", "model.zip", "vecnormalize.pkl"):
+            if (cb.best_dir / name).is_file():
+                shutil.copy2(cb.best_dir / name, out / name)
+        pj = json.loads((cb.best_dir / "policy.json").read_text())
+        pj["metadata"] = meta
+        (out / "policy.json").write_text(json.dumps(pj, indent=2) + "\n")
+    else:
+        info["selected"] = {"by": "last", "timesteps": steps}
+        policy = TrainedPolicy.from_sb3(model, env_kwargs_of(cfg), vn, posture_scale=posture_scale_of(cfg),
+                                        metadata=meta)
+        policy.save(out, model)
+        if vn is not None:
+            vn.save(str(out / "vecnormalize.pkl"))
     (out / "train_info.json").write_text(json.dumps(info, indent=2) + "\n")
     try:
         plot_curves([out / "learning_curve.csv"], out / "learning_curve.png", [cfg["name"]], cb.rows[0])
@@ -486,6 +528,9 @@ def train(cfg: dict[str, Any], out: Path, logdir: Path, progress: bool = True) -
           f"{cb.rows[-1]['rms_orientation_deg']:.2f} deg (start {cb.rows[0]['rms_orientation_deg']:.2f}), "
           f"RMS height {cb.rows[-1]['rms_height_mm']:.1f} mm (start {cb.rows[0]['rms_height_mm']:.1f}), "
           f"falls {cb.rows[-1]['fall_rate']:.0%}", file=sys.stderr)
+    if info["selected"]["by"] != "last":
+        print(f"shipped the best quick evaluation, at {info['selected']['timesteps']} timesteps "
+              f"(validation score {info['selected']['score']:.3f})", file=sys.stderr)
     print(f"wrote {out} (load with a1posture.policies.load_policy), logs in {logdir}", file=sys.stderr)
     return info
 
