@@ -10,6 +10,14 @@ use crate::task::{Env, StepInfo, StepResult, TaskConfig, ACT_DIM, OBS_DIM};
 use nalgebra::UnitQuaternion;
 use rayon::prelude::*;
 
+/// Whether a batch step runs on the calling thread instead of the pool: with one worker or
+/// one env there is nothing to share, and handing the work to a pool thread and waiting for
+/// it costs ~90 µs a call here (two thread wake-ups), as much as the step of one robot.
+/// Each env is independent, so the results are the same either way.
+fn on_calling_thread(pool: &rayon::ThreadPool, num_envs: usize) -> bool {
+    pool.current_num_threads() == 1 || num_envs == 1
+}
+
 /// Builds a rayon pool of `threads` workers (`None`: the available cores).
 pub fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
     let n = match threads {
@@ -138,18 +146,25 @@ impl SimBatch {
     /// Sets joint targets (N×12, row-major) and advances every robot one control step.
     pub fn step(&mut self, targets: &[f64]) -> Result<()> {
         check_rows("joint_targets", targets, self.len(), 12)?;
-        let robots = &mut self.robots;
-        let states = &mut self.states;
+        let work = |((robot, state), t): ((&mut Robot, &mut RobotState), &[f64])| -> Result<()> {
+            robot.step(t.try_into().expect("chunk of 12"))?;
+            robot.write_state(state);
+            Ok(())
+        };
+        let (robots, states) = (&mut self.robots, &mut self.states);
+        if on_calling_thread(&self.pool, robots.len()) {
+            return robots
+                .iter_mut()
+                .zip(states.iter_mut())
+                .zip(targets.chunks_exact(12))
+                .try_for_each(work);
+        }
         self.pool.install(|| {
             robots
                 .par_iter_mut()
                 .zip(states.par_iter_mut())
                 .zip(targets.par_chunks_exact(12))
-                .try_for_each(|((robot, state), t)| {
-                    robot.step(t.try_into().expect("chunk of 12"))?;
-                    robot.write_state(state);
-                    Ok(())
-                })
+                .try_for_each(work)
         })
     }
 
@@ -320,6 +335,60 @@ impl EnvBatch {
             truncated,
             infos,
         } = self;
+        type Item<'a> = (
+            usize,
+            (
+                (
+                    (
+                        (
+                            (((&'a mut Env, &'a mut [f32]), &'a [f64]), &'a mut f64),
+                            &'a mut bool,
+                        ),
+                        &'a mut bool,
+                    ),
+                    &'a mut StepInfo,
+                ),
+                &'a mut [f32],
+            ),
+        );
+        let work = |(i, (((((((env, out), a), r), term), trunc), info), fin)): Item<'_>| {
+            if active.is_some_and(|m| !m[i]) {
+                *r = 0.0;
+                *term = false;
+                *trunc = false;
+                return Ok(());
+            }
+            let StepResult {
+                reward,
+                terminated,
+                truncated,
+            } = env.step(a.try_into().expect("chunk of 12"), info)?;
+            *r = reward;
+            *term = terminated;
+            *trunc = truncated;
+            env.write_observation(out);
+            if autoreset && (terminated || truncated) {
+                if !fin.is_empty() {
+                    fin.copy_from_slice(out);
+                }
+                env.reset(None, None)?;
+                env.write_observation(out);
+            }
+            Ok::<(), Error>(())
+        };
+        if on_calling_thread(pool, envs.len()) {
+            return envs
+                .iter_mut()
+                .zip(obs.chunks_exact_mut(OBS_DIM))
+                .zip(actions.chunks_exact(ACT_DIM))
+                .zip(rewards.iter_mut())
+                .zip(terminated.iter_mut())
+                .zip(truncated.iter_mut())
+                .zip(infos.iter_mut())
+                .zip(final_chunks)
+                .enumerate()
+                .try_for_each(work);
+        }
         pool.install(|| {
             envs.par_iter_mut()
                 .zip(obs.par_chunks_exact_mut(OBS_DIM))
@@ -330,31 +399,7 @@ impl EnvBatch {
                 .zip(infos.par_iter_mut())
                 .zip(final_chunks.into_par_iter())
                 .enumerate()
-                .try_for_each(|(i, (((((((env, out), a), r), term), trunc), info), fin))| {
-                    if active.is_some_and(|m| !m[i]) {
-                        *r = 0.0;
-                        *term = false;
-                        *trunc = false;
-                        return Ok(());
-                    }
-                    let StepResult {
-                        reward,
-                        terminated,
-                        truncated,
-                    } = env.step(a.try_into().expect("chunk of 12"), info)?;
-                    *r = reward;
-                    *term = terminated;
-                    *trunc = truncated;
-                    env.write_observation(out);
-                    if autoreset && (terminated || truncated) {
-                        if !fin.is_empty() {
-                            fin.copy_from_slice(out);
-                        }
-                        env.reset(None, None)?;
-                        env.write_observation(out);
-                    }
-                    Ok::<(), Error>(())
-                })
+                .try_for_each(work)
         })
     }
 }
