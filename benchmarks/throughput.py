@@ -21,13 +21,14 @@ Then three in-process measurements, each in a fresh spawned process:
 
 * scaling: W1 and task at N = 64, 2 threads / 1 thread, from the table's interleaved
   rounds (median of the per-round ratios), plus a load-free estimate from CPU time;
-* overhead: time outside the Rust step at N = 64. Everything the calling thread does is
-  outside the step, because the step runs on the rayon pool while the caller sleeps with
-  the GIL released; so the calling thread's CPU time (CLOCK_THREAD_CPUTIME_ID) per batch
-  step is the overhead. It is split into the Python wrapper (outside the `_native` call)
-  and the binding (inside the `_native` call: argument copy, GIL release, pool dispatch,
-  building the output arrays and the info dict), and divided by the wall time of a
-  batch step; a load-free fraction divides by (overhead + pool CPU / threads) instead;
+* overhead: time outside the Rust step at N = 64: a batch step's wall time minus the
+  core's own wall time of that step (`last_step_seconds`, timed inside the core around
+  the envs' physics and task), over the batch step's wall time. It is split into the
+  Python wrapper (calling-thread CPU outside the `_native` call) and the binding (wall
+  time inside the `_native` call but outside the core step: argument copy, GIL release,
+  pool dispatch, the output arrays and the info dict). A load-free fraction divides the
+  caller's own CPU by (that + the step's critical path: the core on the calling thread
+  with one thread, the busiest pool thread with two);
 * memory: VmRSS (/proc/self/status) of a process stepping N = 64 (2 threads) after
   10^5 and after 10^6 env steps (1563 and 15625 batch steps), task and W1.
 
@@ -188,11 +189,12 @@ class _Timed:
         self.cpu = dict.fromkeys(names, 0)
         self.wall = dict.fromkeys(names, 0)
         self.calls = dict.fromkeys(names, 0)
+        self.core = dict.fromkeys(names, 0)  # ns inside the core's step (`last_step_seconds`)
         for name in names:
             setattr(self, name, self._timed(name, getattr(inner, name)))
 
     def _timed(self, name: str, fn):
-        cpu, wall, calls = self.cpu, self.wall, self.calls
+        cpu, wall, calls, core, inner = self.cpu, self.wall, self.calls, self.core, self._inner
 
         def call(*args, **kwargs):
             c, w = time.thread_time_ns(), time.perf_counter_ns()
@@ -202,11 +204,13 @@ class _Timed:
                 cpu[name] += time.thread_time_ns() - c
                 wall[name] += time.perf_counter_ns() - w
                 calls[name] += 1
+                if name == "step":
+                    core[name] += round(inner.last_step_seconds * 1e9)
 
         return call
 
     def reset_counts(self) -> None:
-        for d in (self.cpu, self.wall, self.calls):
+        for d in (self.cpu, self.wall, self.calls, self.core):
             for k in d:
                 d[k] = 0
 
@@ -296,16 +300,28 @@ def probe_overhead(steps: int, rounds: int) -> dict:
                 reverse=True,
             )[:t]
             native_cpu = sum(proxy.cpu.values())
+            core = sum(proxy.core.values())
             python = max(main - native_cpu - sum(proxy.calls.values()) * proxy_ns, 0.0)
+            # With one thread the core steps on the calling thread (no pool hand-off), so the
+            # caller's CPU includes the step; with more, the pool threads run it.
+            on_caller = t == 1
+            outside_cpu = max(main - core, 0.0) if on_caller else main
+            critical = core if on_caller else (others[0] if others else 0.0)
             per = 1e-3 / steps  # ns totals -> microseconds per batch step
             samples[cfg].append(
                 {
                     "wall_us": wall * per,
-                    "outside_us": (python + native_cpu) * per,
+                    "core_us": core * per,
+                    "outside_us": (wall - core) * per,
+                    "outside_cpu_us": outside_cpu * per,
                     "python_us": python * per,
-                    "binding_us": {k: v * per for k, v in proxy.cpu.items()},
+                    "binding_us": {
+                        k: (v - proxy.core[k]) * per for k, v in proxy.wall.items()
+                    },
+                    "process_cpu_us": proc * per,
                     "pool_cpu_us": (proc - main) * per,
                     "busiest_pool_thread_us": others[0] * per if others else 0.0,
+                    "critical_path_us": critical * per,
                     "runqueue_wait_us": wait * per,
                 }
             )
@@ -315,10 +331,14 @@ def probe_overhead(steps: int, rounds: int) -> dict:
             key: float(np.median([r[key] for r in rows]))
             for key in (
                 "wall_us",
+                "core_us",
                 "outside_us",
+                "outside_cpu_us",
                 "python_us",
+                "process_cpu_us",
                 "pool_cpu_us",
                 "busiest_pool_thread_us",
+                "critical_path_us",
                 "runqueue_wait_us",
             )
         }
@@ -326,13 +346,14 @@ def probe_overhead(steps: int, rounds: int) -> dict:
             k: float(np.median([r["binding_us"][k] for r in rows])) for k in rows[0]["binding_us"]
         }
         med["fraction"] = float(np.median([r["outside_us"] / r["wall_us"] for r in rows]))
-        # Load-free batch step: the caller's work, then the pool's critical path.
+        # Load-free batch step: the caller's own work, then the step's critical path (the
+        # core on the caller with one thread, the busiest pool thread with more).
         med["load_free_wall_us"] = float(
-            np.median([r["outside_us"] + r["busiest_pool_thread_us"] for r in rows])
+            np.median([r["outside_cpu_us"] + r["critical_path_us"] for r in rows])
         )
         med["fraction_load_free"] = float(
             np.median(
-                [r["outside_us"] / (r["outside_us"] + r["busiest_pool_thread_us"]) for r in rows]
+                [r["outside_cpu_us"] / (r["outside_cpu_us"] + r["critical_path_us"]) for r in rows]
             )
         )
         med["samples"] = rows
@@ -456,10 +477,10 @@ def load_free_scaling(overhead: dict, kind: str) -> tuple[float, float] | None:
     one, two = overhead.get(f"{kind}_{PROBE_N}x1"), overhead.get(f"{kind}_{PROBE_N}x2")
     if not one or not two:
         return None
-    single = one["outside_us"] + one["pool_cpu_us"]
+    single = one["process_cpu_us"]
     return (
         single / two["load_free_wall_us"],
-        single / (two["outside_us"] + two["pool_cpu_us"] / 2),
+        single / (two["outside_cpu_us"] + two["pool_cpu_us"] / 2),
     )
 
 
@@ -532,6 +553,7 @@ def main() -> None:
             "batch",
             "threads",
             "wall/step",
+            "in the core",
             "outside Rust",
             "of which Python",
             "of which binding",
@@ -552,6 +574,7 @@ def main() -> None:
                         "A1PostureVectorEnv.step" if kind == "task" else "Simulator step+state",
                         t,
                         f"{o['wall_us']:.0f} us",
+                        f"{o['core_us']:.0f} us",
                         f"{o['outside_us']:.0f} us",
                         f"{o['python_us']:.0f} us",
                         f"{binding} us",

@@ -62,3 +62,23 @@ def test_bad_input_raises():
         sim.step(np.full(12, np.nan))
     with pytest.raises(TypeError, match="numeric"):
         sim.step("x")
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_core_step_time_is_part_of_the_call(threads):
+    """`last_step_seconds` (what benchmarks/throughput.py subtracts to get the time outside
+    Rust) is the core's own share of a step: positive, and inside the call's wall time."""
+    import time
+
+    from a1posture.vector import A1PostureVectorEnv
+
+    sim = a1posture.Simulator(num_envs=4, num_threads=threads)
+    env = A1PostureVectorEnv(num_envs=4, num_threads=threads)
+    env.reset(seed=0)
+    assert sim._sim.last_step_seconds == 0.0 and env._native.last_step_seconds == 0.0
+    for step, native in ((lambda: sim.step(STAND), sim._sim), (lambda: env.step(np.zeros((4, 12))), env._native)):
+        for _ in range(3):
+            t0 = time.perf_counter()
+            step()
+            wall = time.perf_counter() - t0
+            assert 0.0 < native.last_step_seconds < wall

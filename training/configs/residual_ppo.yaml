@@ -9,7 +9,7 @@
 name: residual_ppo
 algo: ppo
 seed: 0
-total_timesteps: 4000000
+total_timesteps: 5000000
 num_envs: 64
 num_threads: 2
 torch_threads: 1
@@ -47,4 +47,5 @@ eval:
   every: 250000
   random_episodes: 4
   seed: 777
+  select: best             # ship the best quick evaluation (a validation set, not the final one)
 checkpoint_every: 1000000

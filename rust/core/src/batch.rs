@@ -9,6 +9,7 @@ use crate::sim::{Robot, RobotState, SimConfig};
 use crate::task::{Env, StepInfo, StepResult, TaskConfig, ACT_DIM, OBS_DIM};
 use nalgebra::UnitQuaternion;
 use rayon::prelude::*;
+use std::time::{Duration, Instant};
 
 /// Whether a batch step runs on the calling thread instead of the pool: with one worker or
 /// one env there is nothing to share, and handing the work to a pool thread and waiting for
@@ -71,6 +72,7 @@ pub struct SimBatch {
     robots: Vec<Robot>,
     states: Vec<RobotState>,
     pool: rayon::ThreadPool,
+    last_step: Duration,
 }
 
 impl SimBatch {
@@ -97,6 +99,7 @@ impl SimBatch {
             robots,
             states,
             pool: thread_pool(threads)?,
+            last_step: Duration::ZERO,
         })
     }
 
@@ -152,20 +155,30 @@ impl SimBatch {
             Ok(())
         };
         let (robots, states) = (&mut self.robots, &mut self.states);
-        if on_calling_thread(&self.pool, robots.len()) {
-            return robots
+        let t0 = Instant::now();
+        let result = if on_calling_thread(&self.pool, robots.len()) {
+            robots
                 .iter_mut()
                 .zip(states.iter_mut())
                 .zip(targets.chunks_exact(12))
-                .try_for_each(work);
-        }
-        self.pool.install(|| {
-            robots
-                .par_iter_mut()
-                .zip(states.par_iter_mut())
-                .zip(targets.par_chunks_exact(12))
                 .try_for_each(work)
-        })
+        } else {
+            self.pool.install(|| {
+                robots
+                    .par_iter_mut()
+                    .zip(states.par_iter_mut())
+                    .zip(targets.par_chunks_exact(12))
+                    .try_for_each(work)
+            })
+        };
+        self.last_step = t0.elapsed();
+        result
+    }
+
+    /// Wall time of the last `step` inside the core: the robots' physics and state
+    /// read-out, without argument checks or anything the caller does around it.
+    pub fn last_step_time(&self) -> Duration {
+        self.last_step
     }
 
     /// States after the last step or reset.
@@ -193,6 +206,7 @@ pub struct EnvBatch {
     pub truncated: Vec<bool>,
     /// Per-env info of the last step.
     pub infos: Vec<StepInfo>,
+    last_step: Duration,
 }
 
 impl EnvBatch {
@@ -225,6 +239,7 @@ impl EnvBatch {
             infos: vec![StepInfo::default(); num_envs],
             envs,
             pool,
+            last_step: Duration::ZERO,
         };
         batch.write_observations();
         Ok(batch)
@@ -334,6 +349,7 @@ impl EnvBatch {
             terminated,
             truncated,
             infos,
+            last_step,
         } = self;
         type Item<'a> = (
             usize,
@@ -376,9 +392,9 @@ impl EnvBatch {
             }
             Ok::<(), Error>(())
         };
-        if on_calling_thread(pool, envs.len()) {
-            return envs
-                .iter_mut()
+        let t0 = Instant::now();
+        let result = if on_calling_thread(pool, envs.len()) {
+            envs.iter_mut()
                 .zip(obs.chunks_exact_mut(OBS_DIM))
                 .zip(actions.chunks_exact(ACT_DIM))
                 .zip(rewards.iter_mut())
@@ -387,20 +403,29 @@ impl EnvBatch {
                 .zip(infos.iter_mut())
                 .zip(final_chunks)
                 .enumerate()
-                .try_for_each(work);
-        }
-        pool.install(|| {
-            envs.par_iter_mut()
-                .zip(obs.par_chunks_exact_mut(OBS_DIM))
-                .zip(actions.par_chunks_exact(ACT_DIM))
-                .zip(rewards.par_iter_mut())
-                .zip(terminated.par_iter_mut())
-                .zip(truncated.par_iter_mut())
-                .zip(infos.par_iter_mut())
-                .zip(final_chunks.into_par_iter())
-                .enumerate()
                 .try_for_each(work)
-        })
+        } else {
+            pool.install(|| {
+                envs.par_iter_mut()
+                    .zip(obs.par_chunks_exact_mut(OBS_DIM))
+                    .zip(actions.par_chunks_exact(ACT_DIM))
+                    .zip(rewards.par_iter_mut())
+                    .zip(terminated.par_iter_mut())
+                    .zip(truncated.par_iter_mut())
+                    .zip(infos.par_iter_mut())
+                    .zip(final_chunks.into_par_iter())
+                    .enumerate()
+                    .try_for_each(work)
+            })
+        };
+        *last_step = t0.elapsed();
+        result
+    }
+
+    /// Wall time of the last `step` inside the core: the envs' physics, task and
+    /// observations, without argument checks or anything the caller does around it.
+    pub fn last_step_time(&self) -> Duration {
+        self.last_step
     }
 }
 

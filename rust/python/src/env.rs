@@ -372,6 +372,13 @@ impl NativeVecEnv {
         self.batch.len()
     }
 
+    /// Wall time (s) of the last `step` inside the core (physics, task, observations),
+    /// without the binding's conversions: for profiling what a step costs outside Rust.
+    #[getter]
+    fn last_step_seconds(&self) -> f64 {
+        self.batch.last_step_time().as_secs_f64()
+    }
+
     /// The settings in force, as env kwargs.
     fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         config_dict(py, self.batch.envs()[0].config())

@@ -102,6 +102,13 @@ impl Simulator {
         self.batch.num_threads()
     }
 
+    /// Wall time (s) of the last `step` inside the core (physics and state read-out),
+    /// without the binding's conversions: for profiling what a step costs outside Rust.
+    #[getter]
+    fn last_step_seconds(&self) -> f64 {
+        self.batch.last_step_time().as_secs_f64()
+    }
+
     /// Rebuilds every robot at rest with the trunk at `base_height` and joints at `joint_pos`.
     fn reset(
         &mut self,
