@@ -27,8 +27,8 @@ Then three in-process measurements, each in a fresh spawned process:
   Python wrapper (calling-thread CPU outside the `_native` call) and the binding (wall
   time inside the `_native` call but outside the core step: argument copy, GIL release,
   pool dispatch, the output arrays and the info dict). A load-free fraction divides the
-  caller's own CPU by (that + the step's critical path: the core on the calling thread
-  with one thread, the busiest pool thread with two);
+  caller's own work by (that + the step's critical path: the busier of the calling
+  thread's share of the core step and the busiest pool helper);
 * memory: VmRSS (/proc/self/status) of a process stepping N = 64 (2 threads) after
   10^5 and after 10^6 env steps (1563 and 15625 batch steps), task and W1.
 
@@ -292,21 +292,23 @@ def probe_overhead(steps: int, rounds: int) -> dict:
             proc = time.process_time_ns() - proc0
             sched1 = _schedstat()
             wait = sum(sched1[i][1] - sched0[i][1] for i in sched1 if i in sched0)
-            # This config's pool threads: the busiest threads other than the caller (the other
-            # configs' pools sleep). Idle rayon workers spin before they sleep and that counts
-            # as busy, so the busiest thread bounds the step's critical path from above.
+            # This config's pool helpers (t - 1 of them): the busiest threads other than the
+            # caller (the other configs' pools sleep). Idle rayon workers spin before they
+            # sleep and that counts as busy, so this bounds the critical path from above.
             others = sorted(
                 (sched1[i][0] - sched0[i][0] for i in sched1 if i in sched0 and i != main_tid),
                 reverse=True,
-            )[:t]
+            )[: t - 1]
             native_cpu = sum(proxy.cpu.values())
             core = sum(proxy.core.values())
             python = max(main - native_cpu - sum(proxy.calls.values()) * proxy_ns, 0.0)
-            # With one thread the core steps on the calling thread (no pool hand-off), so the
-            # caller's CPU includes the step; with more, the pool threads run it.
-            on_caller = t == 1
-            outside_cpu = max(main - core, 0.0) if on_caller else main
-            critical = core if on_caller else (others[0] if others else 0.0)
+            # The calling thread steps envs itself (alone with one thread, beside t - 1 pool
+            # helpers with more), so its CPU is partly the core's. Its own work outside the
+            # core is the Python wrapper plus the binding's wall time outside the core step.
+            binding = sum(proxy.wall[k] - proxy.core[k] for k in proxy.wall)
+            outside_cpu = python + binding
+            caller_core = max(main - outside_cpu, 0.0)
+            critical = max([caller_core, *others[: t - 1]])
             per = 1e-3 / steps  # ns totals -> microseconds per batch step
             samples[cfg].append(
                 {
@@ -320,7 +322,7 @@ def probe_overhead(steps: int, rounds: int) -> dict:
                     },
                     "process_cpu_us": proc * per,
                     "pool_cpu_us": (proc - main) * per,
-                    "busiest_pool_thread_us": others[0] * per if others else 0.0,
+                    "busiest_pool_thread_us": others[0] * per if others else 0.0,  # the helper, t = 2
                     "critical_path_us": critical * per,
                     "runqueue_wait_us": wait * per,
                 }
@@ -471,16 +473,18 @@ def paired_ratio(measured: dict[str, peers.Case], num: str, den: str) -> dict | 
 
 def load_free_scaling(overhead: dict, kind: str) -> tuple[float, float] | None:
     """Speed-up 1 -> 2 threads if every thread had a core of its own, two estimates from CPU
-    time: (busiest pool thread, balanced). The first takes the 2-thread step as the caller's
-    CPU plus the busiest pool thread's (pessimistic under load: when one worker is preempted
-    the other steals its envs); the second as the caller's CPU plus half the pool CPU."""
+    time: (critical path, balanced). The first takes the 2-thread step as the caller's own
+    work plus the busier of its share of the core step and the helper's (pessimistic under
+    load: when one thread is preempted the other takes its envs); the second as the
+    caller's own work plus half the core CPU."""
     one, two = overhead.get(f"{kind}_{PROBE_N}x1"), overhead.get(f"{kind}_{PROBE_N}x2")
     if not one or not two:
         return None
     single = one["process_cpu_us"]
+    core_cpu = two["process_cpu_us"] - two["outside_cpu_us"]
     return (
         single / two["load_free_wall_us"],
-        single / (two["outside_cpu_us"] + two["pool_cpu_us"] / 2),
+        single / (two["outside_cpu_us"] + core_cpu / 2),
     )
 
 
@@ -557,8 +561,8 @@ def main() -> None:
             "outside Rust",
             "of which Python",
             "of which binding",
-            "pool CPU/step",
-            "busiest pool thread",
+            "helper CPU/step",
+            "busiest helper",
             "load-free step",
             "runq wait/step",
             "fraction",
@@ -638,7 +642,7 @@ def main() -> None:
         targets[f"memory_{m['kind']}"] = {
             "growth": m["growth"],
             "target": TARGET_GROWTH,
-            "met": abs(m["growth"]) < TARGET_GROWTH,
+            "met": m["growth"] < TARGET_GROWTH,  # a shrink is not growth
             "steps": [m["first_env_steps"], m["last_env_steps"]],
         }
 

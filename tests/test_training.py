@@ -234,3 +234,17 @@ def test_select_best_ships_the_best_quick_evaluation(tmp_path):
     cfg = train.load_config(ROOT / "training/configs/residual_ppo.yaml", ["eval.random_episodes=1"])
     again = train.quick_eval(policy, policy.env_kwargs, cfg["eval"])
     assert again["rms_orientation_deg"] == pytest.approx(best["rms_orientation_deg"], rel=1e-6)
+
+
+def test_shipped_policy_beats_the_ik_controller_on_the_named_scenarios():
+    """The committed checkpoint (numpy only, no torch) against the IK controller on the five
+    named scenarios; `make run` gives the full evaluation set (docs/results.md)."""
+    from a1posture.policies import load_policy
+
+    policy = load_policy(ROOT / "training" / "checkpoints" / "residual_ppo")
+    schedules = evaluation.evaluation_set(0, 12345)
+    base = evaluation.summarize(evaluation.evaluate(None, policy.env_kwargs, schedules, seed=12345)[0])
+    ours = evaluation.summarize(evaluation.evaluate(policy, policy.env_kwargs, schedules, seed=12345)[0])
+    assert ours["rms_orientation_deg"] < 0.5 * base["rms_orientation_deg"]
+    assert ours["rms_height_mm"] < 0.5 * base["rms_height_mm"]
+    assert ours["fall_rate"] <= base["fall_rate"]

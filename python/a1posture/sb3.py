@@ -4,7 +4,8 @@
     venv = make_vec_env(64, num_threads=2, seed=0, residual=True)
     model = stable_baselines3.PPO("MlpPolicy", venv)
 
-All N worlds are stepped in one call into Rust (rayon pool of `num_threads`, GIL released)
+All N worlds are stepped in one call into Rust (`num_threads` threads: the caller and
+rayon helpers; GIL released)
 and finished envs are reset inside that same call (SB3's same-step autoreset): the returned
 observation of a done env is the first one of its next episode, and
 `infos[i]["terminal_observation"]` holds the observation before the reset.
@@ -100,7 +101,7 @@ class A1PostureSB3VecEnv(VecEnv):
 
     Args:
         num_envs: batch size N >= 1.
-        num_threads: rayon worker threads (default: all cores).
+        num_threads: threads stepping the batch, the caller included (default: all cores).
         seed: seed of the first `reset()` (env i gets seed + i); `seed(s)` changes it for the
             next reset, as in SB3.
         model_path: a URDF shaped like the shipped one (default: the shipped A1).

@@ -20,8 +20,8 @@ __all__ = ["A1PostureVectorEnv"]
 class A1PostureVectorEnv(gym.vector.VectorEnv):
     """`num_envs` A1Posture envs in one native batch; not a Sync/AsyncVectorEnv.
 
-    The worlds are stepped by a rayon pool of `num_threads` (default: all cores) with the GIL
-    released. `reset(seed=s)` seeds env i with s + i; `reset(options={"reset_mask": m})`
+    The worlds are stepped by `num_threads` threads (default: all cores): the calling thread
+    and `num_threads - 1` rayon helpers take the envs one at a time, with the GIL released. `reset(seed=s)` seeds env i with s + i; `reset(options={"reset_mask": m})`
     resets only the envs where m is True. Infos are dicts of arrays with `_key` masks.
 
     Autoreset: `autoreset_mode="next_step"` (default, Gymnasium's NEXT_STEP) resets an env on

@@ -1,46 +1,109 @@
 //! N independent worlds stepped in parallel over flat, preallocated buffers.
 //!
-//! Each world is owned by exactly one rayon task per step and worlds share nothing, so the
-//! result is bit-identical whatever the number of threads.
+//! Each world is stepped by exactly one thread per step (see [`Workers`]) and worlds share
+//! nothing, so the result is bit-identical whatever the number of threads.
 
 use crate::error::{check_finite, Error, Result};
 use crate::model::Model;
 use crate::sim::{Robot, RobotState, SimConfig};
 use crate::task::{Env, StepInfo, StepResult, TaskConfig, ACT_DIM, OBS_DIM};
 use nalgebra::UnitQuaternion;
-use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-/// Whether a batch step runs on the calling thread instead of the pool: with one worker or
-/// one env there is nothing to share, and handing the work to a pool thread and waiting for
-/// it costs ~90 µs a call here (two thread wake-ups), as much as the step of one robot.
-/// Each env is independent, so the results are the same either way.
-fn on_calling_thread(pool: &rayon::ThreadPool, num_envs: usize) -> bool {
-    pool.current_num_threads() == 1 || num_envs == 1
+/// The threads that step a batch: the calling thread plus `threads - 1` rayon helpers.
+///
+/// The items of a call (envs, robots) go one at a time to whichever thread asks next, the
+/// caller included, so nothing is handed off and waited for: with one thread, or one item,
+/// the caller does all of it, and with two it works beside one helper instead of sleeping
+/// while two pool threads run. (Handing a step to a pool and waiting for it costs ~90 µs a
+/// call here, as much as the step of one robot.) Items are independent worlds, so which
+/// thread runs which item never changes a result.
+pub struct Workers {
+    threads: usize,
+    helpers: Option<rayon::ThreadPool>,
 }
 
-/// Builds a rayon pool of `threads` workers (`None`: the available cores).
-pub fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
-    let n = match threads {
-        Some(0) => {
-            return Err(Error::OutOfRange {
-                name: "num_threads".into(),
-                expected: "an integer >= 1, or None for all cores".into(),
-                got: "0".into(),
-            })
-        }
-        Some(n) => n,
-        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
-    };
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(n)
-        .thread_name(|i| format!("a1posture-{i}"))
-        .build()
-        .map_err(|e| Error::OutOfRange {
-            name: "num_threads".into(),
-            expected: "a thread count the OS can start".into(),
-            got: format!("{n} ({e})"),
-        })
+impl Workers {
+    /// `threads` in all, the caller included (`None`: the available cores).
+    pub fn new(threads: Option<usize>) -> Result<Self> {
+        let n = match threads {
+            Some(0) => {
+                return Err(Error::OutOfRange {
+                    name: "num_threads".into(),
+                    expected: "an integer >= 1, or None for all cores".into(),
+                    got: "0".into(),
+                })
+            }
+            Some(n) => n,
+            None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        };
+        let helpers = if n == 1 {
+            None
+        } else {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(n - 1)
+                .thread_name(|i| format!("a1posture-{i}"))
+                .build()
+                .map_err(|e| Error::OutOfRange {
+                    name: "num_threads".into(),
+                    expected: "a thread count the OS can start".into(),
+                    got: format!("{n} ({e})"),
+                })?;
+            Some(pool)
+        };
+        Ok(Self { threads: n, helpers })
+    }
+
+    /// Threads in all, the caller included.
+    pub fn threads(&self) -> usize {
+        self.threads
+    }
+
+    /// Runs `work` on every item of `items`, shared between the caller and the helpers.
+    /// After the first error no new item starts; that error is returned.
+    pub fn for_each<I, F>(&self, items: I, work: F) -> Result<()>
+    where
+        I: Iterator + Send,
+        F: Fn(I::Item) -> Result<()> + Sync,
+    {
+        let mut items = items;
+        let pool = match &self.helpers {
+            Some(pool) if items.size_hint().1 != Some(1) => pool,
+            _ => return items.try_for_each(work),
+        };
+        let queue = Mutex::new(items);
+        let failed = AtomicBool::new(false);
+        let first_error = Mutex::new(None);
+        let run = || {
+            while !failed.load(Ordering::Relaxed) {
+                let next = queue.lock().expect("work queue").next();
+                let Some(item) = next else { break };
+                if let Err(e) = work(item) {
+                    failed.store(true, Ordering::Relaxed);
+                    first_error.lock().expect("error slot").get_or_insert(e);
+                }
+            }
+        };
+        pool.in_place_scope(|scope| {
+            for _ in 0..pool.current_num_threads() {
+                scope.spawn(|_| run());
+            }
+            run();
+        });
+        first_error.into_inner().expect("error slot").map_or(Ok(()), Err)
+    }
+
+    /// `make(i)` for i in 0..n, in order, built on the workers.
+    fn build<T: Send>(&self, n: usize, make: impl Fn(usize) -> Result<T> + Sync) -> Result<Vec<T>> {
+        let mut slots: Vec<Option<T>> = (0..n).map(|_| None).collect();
+        self.for_each(slots.iter_mut().enumerate(), |(i, slot)| {
+            *slot = Some(make(i)?);
+            Ok(())
+        })?;
+        Ok(slots.into_iter().map(|s| s.expect("built")).collect())
+    }
 }
 
 fn check_num_envs(n: usize) -> Result<()> {
@@ -71,7 +134,7 @@ pub struct SimBatch {
     config: SimConfig,
     robots: Vec<Robot>,
     states: Vec<RobotState>,
-    pool: rayon::ThreadPool,
+    workers: Workers,
     last_step: Duration,
 }
 
@@ -98,7 +161,7 @@ impl SimBatch {
             config,
             robots,
             states,
-            pool: thread_pool(threads)?,
+            workers: Workers::new(threads)?,
             last_step: Duration::ZERO,
         })
     }
@@ -113,9 +176,9 @@ impl SimBatch {
         self.robots.is_empty()
     }
 
-    /// Worker threads stepping the batch.
+    /// Threads stepping the batch, the caller included.
     pub fn num_threads(&self) -> usize {
-        self.pool.current_num_threads()
+        self.workers.threads()
     }
 
     /// Rebuilds every robot at rest: trunk at (0, 0, height), joints at `joint_pos` (N×12).
@@ -124,20 +187,15 @@ impl SimBatch {
         check_rows("base_height", base_height, n, 1)?;
         check_rows("joint_pos", joint_pos, n, 12)?;
         let (model, config) = (&self.model, &self.config);
-        let robots = self.pool.install(|| {
-            (0..n)
-                .into_par_iter()
-                .map(|i| {
-                    let q: [f64; 12] = joint_pos[12 * i..12 * i + 12].try_into().expect("12");
-                    Robot::new(
-                        model,
-                        config,
-                        [0.0, 0.0, base_height[i]],
-                        UnitQuaternion::identity(),
-                        &q,
-                    )
-                })
-                .collect::<Result<Vec<_>>>()
+        let robots = self.workers.build(n, |i| {
+            let q: [f64; 12] = joint_pos[12 * i..12 * i + 12].try_into().expect("12");
+            Robot::new(
+                model,
+                config,
+                [0.0, 0.0, base_height[i]],
+                UnitQuaternion::identity(),
+                &q,
+            )
         })?;
         self.robots = robots;
         for (r, s) in self.robots.iter().zip(&mut self.states) {
@@ -156,21 +214,13 @@ impl SimBatch {
         };
         let (robots, states) = (&mut self.robots, &mut self.states);
         let t0 = Instant::now();
-        let result = if on_calling_thread(&self.pool, robots.len()) {
+        let result = self.workers.for_each(
             robots
                 .iter_mut()
                 .zip(states.iter_mut())
-                .zip(targets.chunks_exact(12))
-                .try_for_each(work)
-        } else {
-            self.pool.install(|| {
-                robots
-                    .par_iter_mut()
-                    .zip(states.par_iter_mut())
-                    .zip(targets.par_chunks_exact(12))
-                    .try_for_each(work)
-            })
-        };
+                .zip(targets.chunks_exact(12)),
+            work,
+        );
         self.last_step = t0.elapsed();
         result
     }
@@ -195,7 +245,7 @@ impl SimBatch {
 /// A batch of posture-tracking envs with flat output buffers and same-step autoreset.
 pub struct EnvBatch {
     envs: Vec<Env>,
-    pool: rayon::ThreadPool,
+    workers: Workers,
     /// Observations, N×[`OBS_DIM`].
     pub obs: Vec<f32>,
     /// Rewards, N.
@@ -220,16 +270,11 @@ impl EnvBatch {
     ) -> Result<Self> {
         check_num_envs(num_envs)?;
         config.validate()?;
-        let pool = thread_pool(threads)?;
-        let envs = pool.install(|| {
-            (0..num_envs)
-                .into_par_iter()
-                .map(|i| {
-                    let mut env = Env::new(model, config)?;
-                    env.reset(Some(seed.wrapping_add(i as u64)), None)?;
-                    Ok(env)
-                })
-                .collect::<Result<Vec<_>>>()
+        let workers = Workers::new(threads)?;
+        let envs = workers.build(num_envs, |i| {
+            let mut env = Env::new(model, config)?;
+            env.reset(Some(seed.wrapping_add(i as u64)), None)?;
+            Ok(env)
         })?;
         let mut batch = Self {
             obs: vec![0.0; num_envs * OBS_DIM],
@@ -238,7 +283,7 @@ impl EnvBatch {
             truncated: vec![false; num_envs],
             infos: vec![StepInfo::default(); num_envs],
             envs,
-            pool,
+            workers,
             last_step: Duration::ZERO,
         };
         batch.write_observations();
@@ -282,18 +327,16 @@ impl EnvBatch {
                 });
             }
         }
-        let envs = &mut self.envs;
-        let obs = &mut self.obs;
-        self.pool.install(|| {
-            envs.par_iter_mut()
-                .zip(obs.par_chunks_exact_mut(OBS_DIM))
-                .enumerate()
-                .filter(|(i, _)| mask.is_none_or(|m| m[*i]))
-                .try_for_each(|(i, (env, out))| {
-                    env.reset(seed.map(|s| s.wrapping_add(i as u64)), None)?;
-                    env.write_observation(out);
-                    Ok(())
-                })
+        let items = self
+            .envs
+            .iter_mut()
+            .zip(self.obs.chunks_exact_mut(OBS_DIM))
+            .enumerate()
+            .filter(|(i, _)| mask.is_none_or(|m| m[*i]));
+        self.workers.for_each(items, |(i, (env, out))| {
+            env.reset(seed.map(|s| s.wrapping_add(i as u64)), None)?;
+            env.write_observation(out);
+            Ok(())
         })
     }
 
@@ -343,7 +386,7 @@ impl EnvBatch {
         };
         let Self {
             envs,
-            pool,
+            workers,
             obs,
             rewards,
             terminated,
@@ -393,31 +436,17 @@ impl EnvBatch {
             Ok::<(), Error>(())
         };
         let t0 = Instant::now();
-        let result = if on_calling_thread(pool, envs.len()) {
-            envs.iter_mut()
-                .zip(obs.chunks_exact_mut(OBS_DIM))
-                .zip(actions.chunks_exact(ACT_DIM))
-                .zip(rewards.iter_mut())
-                .zip(terminated.iter_mut())
-                .zip(truncated.iter_mut())
-                .zip(infos.iter_mut())
-                .zip(final_chunks)
-                .enumerate()
-                .try_for_each(work)
-        } else {
-            pool.install(|| {
-                envs.par_iter_mut()
-                    .zip(obs.par_chunks_exact_mut(OBS_DIM))
-                    .zip(actions.par_chunks_exact(ACT_DIM))
-                    .zip(rewards.par_iter_mut())
-                    .zip(terminated.par_iter_mut())
-                    .zip(truncated.par_iter_mut())
-                    .zip(infos.par_iter_mut())
-                    .zip(final_chunks.into_par_iter())
-                    .enumerate()
-                    .try_for_each(work)
-            })
-        };
+        let items = envs
+            .iter_mut()
+            .zip(obs.chunks_exact_mut(OBS_DIM))
+            .zip(actions.chunks_exact(ACT_DIM))
+            .zip(rewards.iter_mut())
+            .zip(terminated.iter_mut())
+            .zip(truncated.iter_mut())
+            .zip(infos.iter_mut())
+            .zip(final_chunks)
+            .enumerate();
+        let result = workers.for_each(items, work);
         *last_step = t0.elapsed();
         result
     }
@@ -461,10 +490,44 @@ mod tests {
     }
 
     #[test]
+    fn workers_run_every_item_once_and_return_the_first_error() {
+        use std::sync::atomic::AtomicUsize;
+        for threads in [1, 2, 3] {
+            let workers = Workers::new(Some(threads)).unwrap();
+            assert_eq!(workers.threads(), threads);
+            let mut seen = vec![0u32; 1000];
+            workers
+                .for_each(seen.iter_mut(), |s| {
+                    *s += 1;
+                    Ok(())
+                })
+                .unwrap();
+            assert!(seen.iter().all(|&s| s == 1), "{threads} threads");
+            assert_eq!(workers.build(5, |i| Ok(i * i)).unwrap(), vec![0, 1, 4, 9, 16]);
+
+            let done = AtomicUsize::new(0);
+            let r = workers.for_each(0..1000, |i| {
+                done.fetch_add(1, Ordering::Relaxed);
+                if i == 10 {
+                    Err(Error::NonFinite {
+                        name: "item".into(),
+                        index: i,
+                        value: f64::NAN,
+                    })
+                } else {
+                    Ok(())
+                }
+            });
+            assert!(matches!(r, Err(Error::NonFinite { index: 10, .. })));
+            assert!(done.load(Ordering::Relaxed) < 1000, "no new item after the error");
+        }
+    }
+
+    #[test]
     fn sim_batch_checks_shapes() {
         let mut sim = SimBatch::new(&Model::a1(), SimConfig::default(), 3, Some(1)).unwrap();
         assert!(matches!(sim.step(&[0.0; 12]), Err(Error::Shape { .. })));
         assert!(SimBatch::new(&Model::a1(), SimConfig::default(), 0, None).is_err());
-        assert!(thread_pool(Some(0)).is_err());
+        assert!(Workers::new(Some(0)).is_err());
     }
 }

@@ -1,12 +1,12 @@
 name: residual_ppo
 algo: ppo
 seed: 0
-total_timesteps: 4000000
+total_timesteps: 5000000
 num_envs: 64
 num_threads: 2
 torch_threads: 1
-out: training/checkpoints/residual_ppo
-logdir: runs/train/residual_ppo-s0/logs
+out: runs/train/residual_ppo_5m
+logdir: runs/train/residual_ppo_5m/logs
 env:
   residual: true
   action_scale: 0.3
@@ -66,4 +66,5 @@ eval:
   random_episodes: 4
   seed: 777
   num_threads: null
+  select: best
 checkpoint_every: 1000000
