@@ -110,6 +110,11 @@ def record_video(args, schedules, label, policy, env_kwargs, trace, n_policies: 
     return path
 
 
+def _change(cut: float) -> str:
+    """A relative cut as words: 0.58 -> '58.2% lower', -0.06 -> '6.2% higher'."""
+    return f"{cut:.1%} lower" if cut >= 0 else f"{-cut:.1%} higher"
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--policy", action="append", help="'baseline' or a checkpoint path; repeat to compare")
@@ -175,7 +180,7 @@ def main(argv: list[str] | None = None) -> int:
         for label, s in rows[1:]:
             d_o = 1 - s["rms_orientation_deg"] / max(base["rms_orientation_deg"], 1e-12)
             d_h = 1 - s["rms_height_mm"] / max(base["rms_height_mm"], 1e-12)
-            print(f"{label} vs {rows[0][0]}: RMS orientation error {d_o:.1%} lower, RMS height error {d_h:.1%} lower")
+            print(f"{label} vs {rows[0][0]}: RMS orientation error {_change(d_o)}, RMS height error {_change(d_h)}")
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(report, indent=2))
     plot(traces, args.episode, args.plot)

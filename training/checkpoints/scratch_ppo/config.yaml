@@ -1,0 +1,70 @@
+name: scratch_ppo
+algo: ppo
+seed: 0
+total_timesteps: 5000000
+num_envs: 64
+num_threads: 2
+torch_threads: 1
+out: runs/train/scratch_ppo_5m
+logdir: runs/train/scratch_ppo_5m/logs
+env:
+  residual: false
+  action_scale: 1.0
+  w_action_rate: 0.3
+  height_sigma: 0.015
+action_head:
+  type: joint
+  posture_scale:
+  - 0.1
+  - 0.1
+  - 0.3
+  - 0.03
+normalize:
+  obs: true
+  reward: true
+  clip_obs: 10.0
+  clip_reward: 10.0
+  gamma: null
+policy:
+  net_arch:
+  - 128
+  - 128
+  activation: tanh
+  log_std_init: -2.0
+  ortho_init: true
+  last_layer_scale: 0.0
+ppo:
+  n_steps: 64
+  batch_size: 1024
+  n_epochs: 10
+  learning_rate: 0.0005
+  lr_schedule: linear
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  target_kl: null
+sac:
+  learning_rate: 0.0003
+  buffer_size: 1000000
+  learning_starts: 10000
+  batch_size: 256
+  tau: 0.005
+  gamma: 0.98
+  train_freq: 1
+  gradient_steps: 2
+  ent_coef: auto
+  target_entropy: auto
+shaping:
+  w_foot_slip: 10.0
+  w_yaw: 1.0
+  yaw_sigma: 0.3
+eval:
+  every: 250000
+  random_episodes: 4
+  seed: 777
+  num_threads: null
+  select: best
+checkpoint_every: 1000000
