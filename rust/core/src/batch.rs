@@ -207,20 +207,17 @@ impl SimBatch {
     /// Sets joint targets (N×12, row-major) and advances every robot one control step.
     pub fn step(&mut self, targets: &[f64]) -> Result<()> {
         check_rows("joint_targets", targets, self.len(), 12)?;
-        let work = |((robot, state), t): ((&mut Robot, &mut RobotState), &[f64])| -> Result<()> {
+        let (robots, states) = (&mut self.robots, &mut self.states);
+        let t0 = Instant::now();
+        let items = robots
+            .iter_mut()
+            .zip(states.iter_mut())
+            .zip(targets.chunks_exact(12));
+        let result = self.workers.for_each(items, |((robot, state), t)| {
             robot.step(t.try_into().expect("chunk of 12"))?;
             robot.write_state(state);
             Ok(())
-        };
-        let (robots, states) = (&mut self.robots, &mut self.states);
-        let t0 = Instant::now();
-        let result = self.workers.for_each(
-            robots
-                .iter_mut()
-                .zip(states.iter_mut())
-                .zip(targets.chunks_exact(12)),
-            work,
-        );
+        });
         self.last_step = t0.elapsed();
         result
     }
@@ -394,47 +391,6 @@ impl EnvBatch {
             infos,
             last_step,
         } = self;
-        type Item<'a> = (
-            usize,
-            (
-                (
-                    (
-                        (
-                            (((&'a mut Env, &'a mut [f32]), &'a [f64]), &'a mut f64),
-                            &'a mut bool,
-                        ),
-                        &'a mut bool,
-                    ),
-                    &'a mut StepInfo,
-                ),
-                &'a mut [f32],
-            ),
-        );
-        let work = |(i, (((((((env, out), a), r), term), trunc), info), fin)): Item<'_>| {
-            if active.is_some_and(|m| !m[i]) {
-                *r = 0.0;
-                *term = false;
-                *trunc = false;
-                return Ok(());
-            }
-            let StepResult {
-                reward,
-                terminated,
-                truncated,
-            } = env.step(a.try_into().expect("chunk of 12"), info)?;
-            *r = reward;
-            *term = terminated;
-            *trunc = truncated;
-            env.write_observation(out);
-            if autoreset && (terminated || truncated) {
-                if !fin.is_empty() {
-                    fin.copy_from_slice(out);
-                }
-                env.reset(None, None)?;
-                env.write_observation(out);
-            }
-            Ok::<(), Error>(())
-        };
         let t0 = Instant::now();
         let items = envs
             .iter_mut()
@@ -446,7 +402,34 @@ impl EnvBatch {
             .zip(infos.iter_mut())
             .zip(final_chunks)
             .enumerate();
-        let result = workers.for_each(items, work);
+        let result = workers.for_each(
+            items,
+            |(i, (((((((env, out), a), r), term), trunc), info), fin))| {
+                if active.is_some_and(|m| !m[i]) {
+                    *r = 0.0;
+                    *term = false;
+                    *trunc = false;
+                    return Ok(());
+                }
+                let StepResult {
+                    reward,
+                    terminated,
+                    truncated,
+                } = env.step(a.try_into().expect("chunk of 12"), info)?;
+                *r = reward;
+                *term = terminated;
+                *trunc = truncated;
+                env.write_observation(out);
+                if autoreset && (terminated || truncated) {
+                    if !fin.is_empty() {
+                        fin.copy_from_slice(out);
+                    }
+                    env.reset(None, None)?;
+                    env.write_observation(out);
+                }
+                Ok::<(), Error>(())
+            },
+        );
         *last_step = t0.elapsed();
         result
     }
