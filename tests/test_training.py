@@ -179,6 +179,8 @@ def test_config_overrides_are_checked():
     assert cfg["ppo"]["n_steps"] == 64 and cfg["env"]["w_height"] == 2.5 and cfg["env"]["residual"] is True
     with pytest.raises(KeyError, match="n_stepz"):
         train.load_config(ROOT / "training/configs/residual_ppo.yaml", ["ppo.n_stepz=64"])
+    with pytest.raises(ValueError, match="eval.select: expected 'last' or 'best', got 'bset'"):
+        train.load_config(ROOT / "training/configs/residual_ppo.yaml", ["eval.select=bset"])
     for name in ("residual_ppo", "scratch_ppo"):
         c = train.load_config(ROOT / f"training/configs/{name}.yaml")
         assert c["env"]["residual"] is (name == "residual_ppo")

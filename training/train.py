@@ -154,6 +154,8 @@ def load_config(path: Path | None, overrides: list[str] = ()) -> dict[str, Any]:
     cfg["name"] = cfg["name"] or "run"
     if cfg["algo"] not in ("ppo", "sac"):
         raise ValueError(f"algo: expected 'ppo' or 'sac', got {cfg['algo']!r}")
+    if cfg["eval"]["select"] not in ("last", "best"):
+        raise ValueError(f"eval.select: expected 'last' or 'best', got {cfg['eval']['select']!r}")
     return cfg
 
 
@@ -330,6 +332,7 @@ def make_callback(cfg: dict[str, Any], venv, curve_path: Path, logdir: Path, t_s
     env_kwargs = env_kwargs_of(cfg)
     every = int(cfg["eval"]["every"])
     ck_every = int(cfg["checkpoint_every"] or 0)
+    select_best = cfg["eval"]["select"] == "best"  # only then is the best policy kept on disk
 
     class EvalAndCheckpoint(BaseCallback):
         """Quick evaluation every `eval.every` steps (CSV + logger), periodic checkpoints."""
@@ -365,7 +368,7 @@ def make_callback(cfg: dict[str, Any], venv, curve_path: Path, logdir: Path, t_s
                 "eval_seconds": round(dt, 2),
             }
             self.rows.append(row)
-            if len(self.rows) > 1:
+            if select_best and len(self.rows) > 1:
                 score = validation_score(row, self.rows[0])
                 if self.best is None or score < self.best[0]:
                     self.best = (score, row)
@@ -494,9 +497,7 @@ def train(cfg: dict[str, Any], out: Path, logdir: Path, progress: bool = True) -
         "machine": {"cpus": os.cpu_count(), "python": platform.python_version(), "torch": torch.__version__},
         "command": " ".join(sys.argv),
     }
-    select = cfg["eval"].get("select", "last")
-    if select not in ("last", "best"):
-        raise ValueError(f"eval.select: expected 'last' or 'best', got {select!r}")
+    select = cfg["eval"]["select"]
     meta = {k: info[k] for k in ("name", "algo", "seed", "timesteps", "wall_seconds")}
     if select == "best" and cb.best is not None:
         # the policy saved at the best quick evaluation; its VecNormalize statistics are in it
