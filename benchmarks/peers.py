@@ -414,6 +414,24 @@ BASELINES = (
 )
 
 
+def results_json(measured: dict, workload: dict[str, str] | None = None) -> dict[str, dict]:
+    """The measured cases as JSON rows: what each ran (and, given `workload`, which
+    workload each engine's row is) and its result."""
+    return {
+        key: {
+            **({"workload": workload[c.engine]} if workload else {}),
+            "engine": c.engine,
+            "setup": c.setup,
+            "processes": c.processes,
+            "threads": c.threads,
+            "kwargs": c.kwargs,
+            "workload_md": c.workload_md,
+            **c.result,
+        }
+        for key, c in measured.items()
+    }
+
+
 def report(measured: dict[str, Case]) -> None:
     """Print the table and store each case's ratios to the MuJoCo baselines."""
     headers = ["engine", "setup", "procs x threads", "env steps/s", "per CPU-s", "WORKLOAD.md"]
@@ -495,18 +513,7 @@ def main() -> None:
             "repeats": args.repeats,
             "load_average_before": load_before,
             "load_average_after": os.getloadavg(),
-            "results": {
-                key: {
-                    "engine": c.engine,
-                    "setup": c.setup,
-                    "processes": c.processes,
-                    "threads": c.threads,
-                    "kwargs": c.kwargs,
-                    "workload_md": c.workload_md,
-                    **c.result,
-                }
-                for key, c in measured.items()
-            },
+            "results": results_json(measured),
             "skipped": skipped,
         },
     )

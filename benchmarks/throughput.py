@@ -685,19 +685,7 @@ def main() -> None:
             "load_average_before": load_before,
             "load_average_after": load_after,
             "load_average_per_round": round_loads,
-            "results": {
-                key: {
-                    "workload": WORKLOAD[c.engine],
-                    "engine": c.engine,
-                    "setup": c.setup,
-                    "processes": c.processes,
-                    "threads": c.threads,
-                    "kwargs": c.kwargs,
-                    "workload_md": c.workload_md,
-                    **c.result,
-                }
-                for key, c in measured.items()
-            },
+            "results": peers.results_json(measured, WORKLOAD),
             "overhead": overhead,
             "memory": memory,
             "targets": targets,
