@@ -541,6 +541,18 @@ pub fn observation_layout() -> [(&'static str, usize); 8] {
 mod tests {
     use super::*;
 
+    /// A default task env with `residual: true` (a zero action is the IK controller).
+    fn residual_env() -> Env {
+        Env::new(
+            &Model::a1(),
+            TaskConfig {
+                residual: true,
+                ..TaskConfig::default()
+            },
+        )
+        .unwrap()
+    }
+
     #[test]
     fn observation_layout_adds_up_to_obs_dim() {
         assert_eq!(observation_layout().iter().map(|f| f.1).sum::<usize>(), OBS_DIM);
@@ -572,14 +584,7 @@ mod tests {
 
     #[test]
     fn reward_is_the_weighted_sum_of_its_terms() {
-        let mut env = Env::new(
-            &Model::a1(),
-            TaskConfig {
-                residual: true,
-                ..TaskConfig::default()
-            },
-        )
-        .unwrap();
+        let mut env = residual_env();
         let mut info = StepInfo::default();
         let c = *env.config();
         for _ in 0..20 {
@@ -599,14 +604,7 @@ mod tests {
     #[test]
     fn same_seed_gives_bit_identical_episodes() {
         let run = |seed| {
-            let mut env = Env::new(
-                &Model::a1(),
-                TaskConfig {
-                    residual: true,
-                    ..TaskConfig::default()
-                },
-            )
-            .unwrap();
+            let mut env = residual_env();
             env.reset(Some(seed), None).unwrap();
             let mut info = StepInfo::default();
             let mut obs = vec![0.0f32; OBS_DIM];
@@ -626,14 +624,7 @@ mod tests {
     fn ik_controller_holds_the_nominal_posture() {
         let kin = Kinematics::a1();
         let hold = vec![kin.nominal_posture().to_array(); 150];
-        let mut env = Env::new(
-            &Model::a1(),
-            TaskConfig {
-                residual: true,
-                ..TaskConfig::default()
-            },
-        )
-        .unwrap();
+        let mut env = residual_env();
         env.reset(Some(0), Some(hold)).unwrap();
         let mut info = StepInfo::default();
         let mut last = None;
