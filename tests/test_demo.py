@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from a1posture import demo
+from a1posture import ENV_KWARGS, demo
 from a1posture.kinematics import AXES, feasible_range, nominal_posture, posture_ik, posture_limits
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -109,7 +109,7 @@ def test_live_robot_tracks_the_sliders():
     m.set_all([0.15, -0.15, 0.2, 0.24])
     for _ in range(100):
         robot.step(m.values)
-    assert robot.falls == 0 and robot.infeasible_commands == 0
+    assert robot.falls == 0 and robot.clamped_commands == 0
     np.testing.assert_allclose(robot.command, m.values, atol=1e-12)
     err = robot.measured - robot.command
     assert np.all(np.abs(np.degrees(err[:2])) < 4.0), np.degrees(err)
@@ -118,18 +118,19 @@ def test_live_robot_tracks_the_sliders():
     robot.close()
 
 
-def test_live_robot_renews_its_episode_without_a_jump():
-    robot = demo.LiveRobot(width=32, height=24, renew_seconds=0.5)
-    for _ in range(60):
+def test_live_robot_runs_past_the_default_episode_length_without_a_reset():
+    robot = demo.LiveRobot(width=32, height=24)
+    steps = ENV_KWARGS["max_episode_steps"] + 20
+    for _ in range(steps):
         robot.step(nominal_posture())
-    assert robot.renewals >= 2 and robot.falls == 0
+    assert robot.falls == 0 and robot.env.elapsed_steps == steps
     assert abs(robot.measured[3] - 0.28) < 0.03
 
 
 def test_headless_script_runs_clamps_and_writes_frames(tmp_path):
     out = tmp_path / "frames"
     s = demo.run_headless(out=out, gif=tmp_path / "demo.gif", every=75, width=160, height=120)
-    assert s["falls"] == 0 and s["infeasible_commands"] == 0
+    assert s["falls"] == 0 and s["clamped_commands"] == 0
     assert s["seconds"] == pytest.approx(demo.SCRIPT_SECONDS)
     # Every drag marked "beyond" in the script was clamped, and stopped inside the box.
     assert {c["axis"] for c in s["clamps"]} == set(AXES)

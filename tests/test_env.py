@@ -63,7 +63,7 @@ def test_command_schedule_is_followed_exactly_and_truncates():
     s[20:, 1] = 0.2
     env = gym.make("A1Posture-v0", residual=True)
     obs, info = env.reset(seed=0, options={"command_schedule": s})
-    np.testing.assert_array_equal(info["command_schedule"], s)
+    np.testing.assert_array_equal(info["command"], s[0])
     for k in range(40):
         obs, _, term, trunc, info = env.step(np.zeros(12, np.float32))
         np.testing.assert_allclose(info["command"], s[k], atol=1e-12)
@@ -153,7 +153,7 @@ def test_bad_actions_raise_clear_errors(action, exc, msg):
 
 
 def test_bad_kwargs_and_schedules_raise_clear_errors():
-    with pytest.raises(TypeError, match="unexpected keyword arguments \\['frobnicate'\\]"):
+    with pytest.raises(TypeError, match="unexpected keyword argument 'frobnicate'"):
         gym.make("A1Posture-v0", frobnicate=1)
     with pytest.raises(ValueError, match="physics_dt"):
         gym.make("A1Posture-v0", physics_dt=-1.0)
@@ -174,10 +174,11 @@ def test_info_has_posture_command_and_every_reward_term():
     env = gym.make("A1Posture-v0")
     env.reset(seed=0)
     _, _, _, _, info = env.step(np.zeros(12, np.float32))
-    for key in ["posture", "command", "command_clamped", "joint_targets", "joint_torque", "foot_contact", "foot_slip"]:
+    for key in ["posture", "command", "command_raw", "command_clamped", "joint_targets", "joint_torque",
+                "foot_contact", "foot_slip"]:
         assert key in info
-    for term in a1posture._native.REWARD_TERMS:
-        assert "reward_" + term in info
+    for term in a1posture.spec.REWARD:
+        assert "reward_" + term.name in info
     assert info["posture"].shape == (4,) and info["foot_contact"].dtype == bool
 
 

@@ -151,7 +151,7 @@ def test_vector_env_frames_per_env():
     s_hold = np.repeat(NOM[None], 80, axis=0)
     s_pitch = s_hold.copy()
     s_pitch[10:, 1] = 0.3
-    v = a1posture.A1PostureVectorEnv(num_envs=3, residual=True, render_mode="rgb_array")
+    v = a1posture.A1PostureVectorEnv(num_envs=3, residual=True, render_mode="rgb_array", render_width=320, render_height=240)
     v.reset(seed=0)
     v.set_command_schedule(0, s_hold, 0)
     v.set_command_schedule(1, s_pitch, 1)

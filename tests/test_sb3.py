@@ -14,7 +14,7 @@ from stable_baselines3 import PPO  # noqa: E402
 from stable_baselines3.common.evaluation import evaluate_policy  # noqa: E402
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize  # noqa: E402
 
-SHORT = dict(residual=True, episode_seconds=0.1)  # 5 control steps per episode
+SHORT = dict(residual=True, max_episode_steps=5)  # 5 control steps per episode
 
 
 def test_is_an_sb3_vecenv_with_the_env_spaces():
@@ -152,7 +152,7 @@ def test_vecnormalize_round_trip(tmp_path):
 
 
 def test_ppo_learns_a_few_thousand_steps_and_evaluate_policy_runs():
-    venv = VecNormalize(VecMonitor(make_vec_env(8, num_threads=2, seed=0, residual=True, episode_seconds=1.0)))
+    venv = VecNormalize(VecMonitor(make_vec_env(8, num_threads=2, seed=0, residual=True, max_episode_steps=50)))
     model = PPO("MlpPolicy", venv, n_steps=64, batch_size=256, n_epochs=2, seed=0, device="cpu",
                 policy_kwargs=dict(net_arch=[32, 32], log_std_init=-1.5))
     model.learn(2048)

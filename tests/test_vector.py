@@ -44,7 +44,7 @@ def test_env_i_with_seed_s_matches_a_single_env_with_seed_s_plus_i():
 
 
 def rollout(threads):
-    envs = A1PostureVectorEnv(num_envs=6, residual=True, num_threads=threads, episode_seconds=0.4)
+    envs = A1PostureVectorEnv(num_envs=6, residual=True, num_threads=threads, max_episode_steps=20)
     obs, _ = envs.reset(seed=7)
     rng = np.random.default_rng(0)
     out = [obs]
@@ -59,7 +59,7 @@ def test_rollouts_are_bit_identical_with_one_and_two_threads():
 
 
 def test_next_step_autoreset_resets_on_the_following_step():
-    envs = A1PostureVectorEnv(num_envs=2, residual=True, episode_seconds=0.1)  # 5 steps
+    envs = A1PostureVectorEnv(num_envs=2, residual=True, max_episode_steps=5)  # 5 steps
     obs, _ = envs.reset(seed=0)
     a = np.zeros((2, 12), np.float32)
     for _ in range(5):
@@ -75,7 +75,7 @@ def test_next_step_autoreset_resets_on_the_following_step():
 
 
 def test_same_step_autoreset_returns_final_obs_and_info():
-    envs = A1PostureVectorEnv(num_envs=2, residual=True, episode_seconds=0.1, autoreset_mode="same_step")
+    envs = A1PostureVectorEnv(num_envs=2, residual=True, max_episode_steps=5, autoreset_mode="same_step")
     assert envs.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
     envs.reset(seed=0)
     a = np.zeros((2, 12), np.float32)
@@ -145,7 +145,7 @@ def test_vector_frames_are_per_env():
 def test_memory_does_not_grow_while_stepping():
     import resource
 
-    envs = A1PostureVectorEnv(num_envs=8, residual=True, episode_seconds=0.5)
+    envs = A1PostureVectorEnv(num_envs=8, residual=True, max_episode_steps=25)
     envs.reset(seed=0)
     a = np.zeros((8, 12), np.float32)
     for _ in range(300):

@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import a1posture
 from a1posture import evaluation
 
 COLUMNS = [
@@ -56,7 +57,7 @@ def table(rows: list[tuple[str, dict]]) -> str:
     return "\n".join([line(head), "  ".join("-" * w for w in widths)] + [line(r) for r in body])
 
 
-def plot(traces: dict[str, dict[str, np.ndarray]], episode: str, path: Path) -> None:
+def plot(traces: dict[str, dict[str, np.ndarray]], episode: str, path: Path, dt: float) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -66,11 +67,11 @@ def plot(traces: dict[str, dict[str, np.ndarray]], episode: str, path: Path) -> 
     labels = ["roll (deg)", "pitch (deg)", "yaw (deg)", "height (mm)"]
     scale = [np.degrees(1.0)] * 3 + [1000.0]
     first = next(iter(traces.values()))
-    t = np.arange(len(first["command"])) * 0.02
+    t = np.arange(len(first["command"])) * dt
     for k, ax in enumerate(axes):
         ax.plot(t, first["command"][:, k] * scale[k], "k--", lw=1.5, label="command")
         for label, tr in traces.items():
-            tt = np.arange(len(tr["posture"])) * 0.02
+            tt = np.arange(len(tr["posture"])) * dt
             ax.plot(tt, tr["posture"][:, k] * scale[k], lw=1.2, label=label)
         ax.set_ylabel(labels[k])
         ax.grid(alpha=0.3)
@@ -183,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{label} vs {rows[0][0]}: RMS orientation error {_change(d_o)}, RMS height error {_change(d_h)}")
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(report, indent=2))
-    plot(traces, args.episode, args.plot)
+    plot(traces, args.episode, args.plot, float(env_kwargs.get("control_dt", a1posture.ENV_KWARGS["control_dt"])))
     print(f"wrote {args.json} and {args.plot}")
     return 0
 

@@ -93,12 +93,6 @@ DEFAULTS: dict[str, Any] = {
         "ent_coef": "auto",
         "target_entropy": "auto",
     },
-    # training-only reward shaping on top of the env's reward (not part of the policy's env_kwargs)
-    "shaping": {
-        "w_foot_slip": 0.0,  # - w * (horizontal foot travel while in contact this step, summed over feet, m)
-        "w_yaw": 0.0,  # + w * exp(-e_yaw^2 / yaw_sigma^2), e_yaw the wrapped yaw error
-        "yaw_sigma": 0.3,
-    },
     # select: "last" ships the final policy; "best" ships the quick-evaluation best (a
     # validation set: other random episodes than the final evaluation's), scored by
     # validation_score() against the step-0 policy.
@@ -156,13 +150,19 @@ def load_config(path: Path | None, overrides: list[str] = ()) -> dict[str, Any]:
         raise ValueError(f"algo: expected 'ppo' or 'sac', got {cfg['algo']!r}")
     if cfg["eval"]["select"] not in ("last", "best"):
         raise ValueError(f"eval.select: expected 'last' or 'best', got {cfg['eval']['select']!r}")
+    from a1posture import spec
+
+    spec.check_kwargs(cfg["env"], "config env")
     return cfg
 
 
 def env_kwargs_of(cfg: dict[str, Any]) -> dict[str, Any]:
-    """The env kwargs with action_scale resolved (what the policy records as env_kwargs)."""
+    """The env kwargs with mode-dependent defaults resolved (what the policy records as
+    env_kwargs): every reward term trained on is a setting of the env itself."""
+    from a1posture import spec
+
     kw = dict(cfg["env"])
-    kw.setdefault("action_scale", 0.1 if kw.get("residual", False) else 1.0)
+    kw.setdefault("action_scale", spec.env_defaults(bool(kw.get("residual", False)))["action_scale"])
     return kw
 
 
@@ -185,9 +185,6 @@ def make_env(cfg: dict[str, Any], seed: int):
     venv = make_vec_env(cfg["num_envs"], num_threads=cfg["num_threads"], seed=seed, **env_kwargs_of(cfg))
     if posture_scale_of(cfg) is not None:
         venv = PostureHead(venv, posture_scale_of(cfg), env_kwargs_of(cfg)["action_scale"])
-    sh = cfg["shaping"]
-    if sh["w_foot_slip"] or sh["w_yaw"]:
-        venv = ShapedReward(venv, float(sh["w_foot_slip"]), float(sh["w_yaw"]), float(sh["yaw_sigma"]))
     venv = VecMonitor(venv)
     n = cfg["normalize"]
     if n["obs"] or n["reward"]:
@@ -224,30 +221,6 @@ def PostureHead(venv, posture_scale: list[float], action_scale: float):
             return obs, rew, done, infos
 
     return _PostureHead()
-
-
-def ShapedReward(venv, w_foot_slip: float, w_yaw: float, yaw_sigma: float):
-    """The env's reward plus training-only terms computed from the per-env infos."""
-    from stable_baselines3.common.vec_env import VecEnvWrapper
-
-    class _Shaped(VecEnvWrapper):
-        def reset(self):
-            return self.venv.reset()
-
-        def step_wait(self):
-            obs, rew, done, infos = self.venv.step_wait()
-            extra = np.zeros(len(infos))
-            if w_foot_slip:
-                extra -= w_foot_slip * np.array([float(np.sum(i["foot_slip"])) for i in infos])
-            if w_yaw:
-                e = np.array([i["posture"][2] - i["command"][2] for i in infos])
-                e = (e + np.pi) % (2 * np.pi) - np.pi
-                extra += w_yaw * np.exp(-(e**2) / yaw_sigma**2)
-            for i, x in zip(infos, extra):
-                i["reward_shaping"] = float(x)
-            return obs, (rew + extra).astype(np.float32), done, infos
-
-    return _Shaped(venv)
 
 
 def _activation(name: str):

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import gymnasium as gym
 
-from . import evaluation, kinematics
+from . import evaluation, kinematics, spec
 from ._model import model_path
 from .env import ENV_KWARGS, A1PostureEnv
 from .simulator import Simulator
@@ -25,6 +25,7 @@ __all__ = [
     "evaluation",
     "kinematics",
     "model_path",
+    "spec",
 ]
 
 __version__ = "0.1.0"
@@ -40,5 +41,6 @@ if "A1Posture-v0" not in gym.registry:
         id="A1Posture-v0",
         entry_point="a1posture.env:A1PostureEnv",
         vector_entry_point="a1posture:_make_vec",
+        max_episode_steps=ENV_KWARGS["max_episode_steps"],
         disable_env_checker=False,
     )

@@ -10,16 +10,13 @@ Here no slider can leave the feasible set: whenever one slider moves, every slid
 set to `kinematics.feasible_range(axis, <the other three>)` (the infeasible parts of each track
 are shaded red) and a request beyond it, by mouse or by script, stops at the edge.
 
-How the robot is driven: one `A1PostureEnv(residual=False, action_scale=4)` is the live
+How the robot is driven: one `A1PostureEnv(residual=True, commands="live")` is the live
 rapier simulator and the renderer. It is reset once, at rest in the nominal posture, and at
-every 50 Hz control step the demo sends the joint targets `posture_ik(command)` as the action
-`(q - standing_pose) / 4` (exact: no joint target is farther than 3.3 rad from the standing
-pose). The command follows the sliders at a bounded rate (default 1.5 rad/s, 0.25 m/s) and is
-projected onto the feasible set at every step. A residual env with a one-row command schedule
-was not used: its schedule is fixed at reset, so changing the command would rebuild the robot.
-The env's own episode is renewed every `renew_seconds` (10 min) by re-seating the robot at
-rest in its current command, and a fall (which the feasible set should prevent) is counted
-and answered the same way.
+every control step the demo moves the env's live command towards the sliders at a bounded
+rate (default 1.5 rad/s, 0.25 m/s) with `set_command`; the env projects it onto the feasible
+set and its IK controller (the zero residual action) tracks it. The episode never truncates
+(the env is built without `max_episode_steps`); a fall (which the feasible set should
+prevent) is counted and answered by re-seating the robot at rest in its current command.
 
 `--headless` runs a scripted slider sequence with no window (matplotlib's Agg backend),
 including drags past the ends of the feasible ranges, which are clamped, and writes the figure
@@ -40,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from . import _native
+from .spec import ENV_KWARGS
 from .env import A1PostureEnv
 from .kinematics import AXES, feasible_range, nominal_posture, posture_ik, posture_limits, project
 
@@ -56,8 +53,8 @@ __all__ = [
     "write_stills",
 ]
 
-DT = 0.02
-ACTION_SCALE = 4.0
+#: The demo's control step: the env's declared default `control_dt`.
+DT = float(ENV_KWARGS["control_dt"])
 DEFAULT_RATE = (1.5, 1.5, 1.5, 0.25)  # rad/s for roll, pitch, yaw; m/s for height
 VIEWS = ("follow", "side", "front", "rear", "top", "bottom")
 #: Slider units: degrees for the angles, millimetres for the height.
@@ -65,7 +62,6 @@ UNIT_SCALE = np.array([np.degrees(1.0)] * 3 + [1000.0])
 UNITS = ("°", "°", "°", " mm")
 SLIDER_COLOR = "#2f6db5"
 INFEASIBLE_COLOR = "#f2b8b5"
-_STAND = np.array(_native.STANDING_POSE, dtype=np.float64)
 
 #: The scripted slider sequence of --headless and --script: (start s, duration s, {axis: value}),
 #: each a drag from where the slider is to `value` (radians, metres). The drags marked "beyond"
@@ -156,35 +152,34 @@ class SliderModel:
 class LiveRobot:
     """The A1 in the live simulator under the IK controller, tracking a posture target.
 
-    Each `step(target)` moves the command towards `target` by at most `rate * dt` per axis,
-    projects it onto the feasible set, and applies `posture_ik(command)` as joint targets.
+    Each `step(target)` moves the env's live command towards `target` by at most
+    `rate * dt` per axis; the env projects it onto the feasible set and tracks it.
     """
 
     def __init__(self, view: str = "follow", width: int = 480, height: int = 360,
-                 rate=DEFAULT_RATE, renew_seconds: float = 600.0, distance: float = 1.2):
+                 rate=DEFAULT_RATE, distance: float = 1.2):
         self.rate = np.asarray(rate, dtype=np.float64)
-        self.renew_steps = max(2, round(renew_seconds / DT))
         self.env = A1PostureEnv(
-            residual=False, action_scale=ACTION_SCALE, render_mode="rgb_array", render_width=width,
+            residual=True, commands="live", render_mode="rgb_array", render_width=width,
             render_height=height, camera_view=view, camera_distance=distance,
-            episode_seconds=self.renew_steps * DT + 1.0,
         )
+        self.dt = self.env.dt
         self.view = view
         self.falls = 0
-        self.renewals = 0
         self.steps = 0
-        self.infeasible_commands = 0
+        self.clamped_commands = 0
         self.command = nominal_posture()
         self.measured = self.command.copy()
         self._seat(self.command)
 
     @property
     def time(self) -> float:
-        return self.steps * DT
+        return self.steps * self.dt
 
     def _seat(self, posture: np.ndarray) -> None:
-        schedule = np.repeat(np.asarray(posture, dtype=np.float64)[None], self.renew_steps, axis=0)
-        self.env.reset(seed=0, options={"command_schedule": schedule})
+        posture = np.asarray(posture, dtype=np.float64)
+        self.env.reset(seed=0, options={"command_schedule": posture[None]})
+        self.env.set_command(*posture)
 
     def reset(self, posture=None) -> None:
         """Re-seats the robot at rest in `posture` (default nominal)."""
@@ -193,27 +188,17 @@ class LiveRobot:
         self._seat(self.command)
 
     def step(self, target) -> dict[str, Any]:
-        """One 50 Hz control step towards `target` (roll, pitch, yaw, height); returns the info."""
+        """One control step towards `target` (roll, pitch, yaw, height); returns the info."""
         target = np.asarray(target, dtype=np.float64)
-        cmd = self.command + np.clip(target - self.command, -self.rate * DT, self.rate * DT)
-        q, ok = posture_ik(cmd[0], cmd[1], cmd[2], cmd[3])
-        if not bool(np.asarray(ok).reshape(-1)[0]):
-            cmd = np.asarray(project(cmd[0], cmd[1], cmd[2], cmd[3])[0], dtype=np.float64).reshape(4)
-            q, ok = posture_ik(cmd[0], cmd[1], cmd[2], cmd[3])
-            if not bool(np.asarray(ok).reshape(-1)[0]):  # keep the last feasible command
-                self.infeasible_commands += 1
-                cmd = self.command
-                q, _ = posture_ik(cmd[0], cmd[1], cmd[2], cmd[3])
-        self.command = cmd
-        action = np.clip((np.asarray(q).reshape(12) - _STAND) / ACTION_SCALE, -1.0, 1.0).astype(np.float32)
-        _, _, terminated, truncated, info = self.env.step(action)
+        cmd = self.command + np.clip(target - self.command, -self.rate * self.dt, self.rate * self.dt)
+        out = self.env.set_command(*cmd)
+        self.clamped_commands += int(out["command_clamped"])
+        self.command = np.asarray(out["command"], dtype=np.float64)
+        _, _, terminated, _, info = self.env.step(np.zeros(12, np.float32))
         self.steps += 1
         self.measured = np.asarray(info["posture"], dtype=np.float64)
         if terminated:
             self.falls += 1
-            self._seat(self.command)
-        elif truncated:
-            self.renewals += 1
             self._seat(self.command)
         return info
 
@@ -443,8 +428,7 @@ class SliderDemo:
             "seconds": r.time,
             "steps": r.steps,
             "falls": r.falls,
-            "renewals": r.renewals,
-            "infeasible_commands": r.infeasible_commands,
+            "clamped_commands": r.clamped_commands,
             "clamped_requests": len(self.model.clamps),
             "clamps": _clamp_digest(self.model.clamps),
             "sliders": dict(zip(AXES, map(float, self.model.values))),

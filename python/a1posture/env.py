@@ -2,30 +2,26 @@
 
 from __future__ import annotations
 
+import textwrap
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from . import _native
+from . import _native, spec
 from ._checks import float_array
 from ._model import model_text
+from .spec import ENV_KWARGS
 
 __all__ = ["A1PostureEnv", "ENV_KWARGS", "check_kwargs"]
 
-#: Every keyword argument the env accepts, with its default (physics ones from docs/physics.md).
-ENV_KWARGS: dict[str, Any] = dict(_native.NativeEnv(model_text()).config())
+#: Keyword arguments of the env classes that are not settings of the core.
+FRONT_KWARGS = ("render_mode", "model_path")
 
 
 def check_kwargs(kwargs: dict[str, Any], owner: str = "A1PostureEnv") -> dict[str, Any]:
-    """Raises TypeError naming any keyword argument the env does not know."""
-    unknown = sorted(set(kwargs) - set(ENV_KWARGS))
-    if unknown:
-        raise TypeError(
-            f"{owner} got unexpected keyword arguments {unknown}; "
-            f"allowed: {sorted(ENV_KWARGS) + ['camera_distance', 'camera_view', 'model_path', 'render_height', 'render_mode', 'render_width']}"
-        )
-    return kwargs
+    """Raises TypeError in Python's own wording for a keyword argument no env takes."""
+    return spec.check_kwargs(kwargs, owner)
 
 
 def _check_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
@@ -35,104 +31,120 @@ def _check_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
     return float_array("action", arr, shape)
 
 
+def command_vector(roll: Any, pitch: Any, yaw: Any, height: Any) -> np.ndarray:
+    """(roll, pitch, yaw, height) as a checked float64 (4,) array."""
+    for name, v in zip(("roll", "pitch", "yaw", "height"), (roll, pitch, yaw, height)):
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
+            raise TypeError(f"{name}: expected a real number, got {type(v).__name__} {v!r}")
+    return float_array("command", [roll, pitch, yaw, height], (4,))
+
+
+def render_fps(control_dt: float) -> float:
+    """Frames per second of a video with one frame per control step."""
+    fps = 1.0 / float(control_dt)
+    return float(round(fps)) if abs(fps - round(fps)) < 1e-9 else fps
+
+
 class A1PostureEnv(gym.Env):
     """## Description
     The Unitree A1 quadruped stands on flat ground and must make its trunk follow a posture
     command, roll, pitch, yaw and height, alone or combined, while its feet stay where they
-    stand. Physics is rapier3d (multibody joints, PD position control clipped to the URDF
+    stand. Physics is rapier3d (impulse joints between 13 bodies by default, PD position
+    control with the spring on the measured angle and implicit damping, clipped to the URDF
     torque limits); the analytic posture IK of the student report (its eqs 2.1-2.24,
     generalised to any combination as one rigid transform) gives the baseline controller.
 
-    Each episode follows a command schedule, one (roll, pitch, yaw, height) per control
-    step. By default it is drawn per episode from the feasible set: an opening hold at the
-    nominal posture, then targets (half moving one axis, like one slider, half moving all
-    four) reached by steps, cosine sweeps over 0.5-2 s or fast drags over 0.15-0.4 s and held
-    1-3 s. `reset(options={"command_schedule": S})` with S a float array (T, 4) fixes it; that
-    episode truncates after T steps. Commands outside the feasible set are projected onto it
-    and flagged with `info["command_clamped"]`; they never produce NaN joint targets.
+    Every control step tracks one command, from one of three sources:
+    - the random generator (`commands="random"`, the default): an opening hold at the
+      nominal posture, then targets (half moving one axis, like one slider, half moving all
+      four) reached by steps, cosine sweeps over 0.5-2 s or fast drags over 0.15-0.4 s and
+      held 1-3 s, produced as the episode runs;
+    - a fixed schedule, `reset(options={"command_schedule": S})` with S a float array
+      (T, 4) of (roll, pitch, yaw, height) rows, one per control step; that episode
+      truncates after T steps;
+    - a live command, `env.unwrapped.set_command(roll, pitch, yaw, height)` at any step,
+      held until changed (`commands="live"` starts every episode live at the nominal
+      posture).
+    Commands outside the feasible set are projected onto it (`info["command_raw"]` is the
+    command as given, `info["command"]` the one tracked, `info["command_clamped"]` says it
+    moved); they never produce NaN joint targets.
 
     ## Action Space
     `Box(-1, 1, (12,), float32)`, joints ordered FR, FL, RR, RL x (hip, thigh, calf). With
     `residual=False` the joint targets are `standing_pose + action_scale * a` (standing pose
     (0, 0.83, -1.66) rad per leg); with `residual=True` they are `ik(command) + action_scale * a`,
     so a zero action is exactly the IK baseline. Actions are clipped to [-1, 1] and targets
-    to the joint limits. Default `action_scale`: 1.0 rad (absolute), 0.1 rad (residual).
+    to the joint limits.
 
     ## Observation Space
-    `Box(-inf, inf, (48,), float32)`:
+    `Box(-inf, inf, ({obs_dim},), float32)`, segments in order (`observation_structure`
+    maps each name to its size):
 
-    | index | field | unit |
-    |---|---|---|
-    | 0-3 | command (roll, pitch, yaw, height) after projection | rad, m |
-    | 4-6 | gravity direction in the trunk frame | unit vector |
-    | 7 | yaw error (measured yaw - commanded), wrapped | rad |
-    | 8-10 | trunk angular velocity, trunk frame | rad/s |
-    | 11 | trunk height above the ground | m |
-    | 12-23 | joint angles minus the standing pose | rad |
-    | 24-35 | joint velocities | rad/s |
-    | 36-47 | previous action (clipped) | - |
+{observation_table}
 
     ## Rewards
     `reward = sum(w_term * term)`, each unweighted term reported as `info["reward_<term>"]`:
-    - `orientation` = exp(-|e_rpy|^2 / orientation_sigma^2), e_rpy the wrapped roll, pitch,
-      yaw errors; weight `w_orientation` (1.0), sigma 0.1 rad.
-    - `height` = exp(-e_h^2 / height_sigma^2); weight `w_height` (1.0), sigma 0.02 m.
-    - `action_rate` = -|a_t - a_{t-1}|^2; weight `w_action_rate` (0.01).
-    - `torque` = -|tau|^2, (N·m)^2; weight `w_torque` (1e-4).
-    - `joint_limit` = -sum max(0, 1 - d / joint_limit_margin), d each joint's distance to its
-      nearest limit; weight `w_joint_limit` (0.1), margin 0.1 rad.
 
-    `info` also holds `posture` (measured roll, pitch, yaw, height), `command`,
-    `command_clamped`, `joint_targets`, `joint_torque`, `foot_contact`, `foot_slip`
-    (horizontal foot travel this step while in contact, m) and `trunk_contact`.
+{reward_table}
+
+    `info` also holds:
+
+{info_table}
 
     ## Starting State
     The trunk at the first command's posture with the joints at its IK solution (feet just
-    touching the ground), at rest, plus uniform joint noise of +-`reset_noise_scale` rad
-    (default 0). The same seed gives bit-identical episodes.
+    touching the ground), at rest, plus uniform joint noise of +-`reset_noise_scale` rad.
+    The same seed gives bit-identical episodes.
 
     ## Episode End
-    Terminated when the trunk touches the ground or tilts more than `max_tilt` (0.8 rad) from
-    upright. Truncated after `episode_seconds` (10 s, 500 steps) or the given schedule's T steps.
+    Terminated when the trunk touches the ground, tilts more than `max_tilt` from upright,
+    its origin drops below `min_base_height`, it moves faster than `max_base_speed`, or the
+    simulated state stops being finite. Truncated after a fixed schedule's T steps, or after
+    `max_episode_steps` control steps: `gym.make` applies it as Gymnasium's `TimeLimit`
+    (`gym.make("A1Posture-v0", max_episode_steps=1000)`); the vector envs truncate
+    themselves; an `A1PostureEnv` built directly runs until told otherwise.
 
     ## Arguments
-    `gym.make("A1Posture-v0", **kwargs)`: `residual`, `action_scale`, `episode_seconds`, the
-    reward weights and sigmas above, `max_tilt`, `reset_noise_scale`, physics settings
-    (`physics_dt`, `control_dt` 0.02, `kp` 60, `kd` 2, `friction` 1.0, `gravity`,
-    `solver_iterations`, `pgs_iterations`, `contact_frequency`, `contact_damping_ratio`,
-    `coulomb_friction`), `model_path` (a URDF shaped like the shipped one), `render_mode`
-    ("rgb_array" or "human"), `render_width` (640), `render_height` (480), `camera_view`
-    ("follow", "side", "front", "rear", "top", "bottom") and `camera_distance` (1.2 m).
-    `ENV_KWARGS` lists them with defaults; an unknown one raises TypeError.
+    `gym.make("A1Posture-v0", **kwargs)`, with `render_mode` ("rgb_array" or "human"),
+    `model_path` (a URDF shaped like the shipped one) and these settings (`ENV_KWARGS`
+    lists them with defaults; an unknown one raises TypeError, a value outside its range
+    ValueError):
+
+{arguments_table}
 
     ## Version History
     - v0: initial release.
     """
 
-    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 50}
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": render_fps(ENV_KWARGS["control_dt"])}
 
     def __init__(
         self,
         render_mode: str | None = None,
         model_path: str | None = None,
-        render_width: int = 640,
-        render_height: int = 480,
-        camera_view: str = "follow",
-        camera_distance: float = 1.2,
+        max_episode_steps: int | None = None,
         **kwargs: Any,
     ):
         check_kwargs(kwargs)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode: expected one of {self.metadata['render_modes']} or None, got {render_mode!r}")
-        self._camera = dict(width=int(render_width), height=int(render_height), view=str(camera_view), distance=float(camera_distance))
         self._window = None
-        if "action_scale" not in kwargs:
-            kwargs["action_scale"] = 0.1 if kwargs.get("residual", False) else 1.0
         self.render_mode = render_mode
-        self._native = _native.NativeEnv(model_text(model_path), **kwargs)
+        # Under gym.make the episode length is TimeLimit's; the env itself only truncates when
+        # told to here.
+        native_kwargs = dict(kwargs, max_episode_steps=0 if max_episode_steps is None else max_episode_steps)
+        self._native = _native.NativeEnv(model_text(model_path), **native_kwargs)
         self.config: dict[str, Any] = dict(self._native.config())
-        self.action_space = gym.spaces.Box(-1.0, 1.0, (12,), np.float32)
+        self.metadata = dict(self.metadata, render_fps=render_fps(self.config["control_dt"]))
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (_native.ACT_DIM,), np.float32)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (_native.OBS_DIM,), np.float32)
+        #: Name to size of each observation segment, in order.
+        self.observation_structure: dict[str, int] = spec.observation_structure()
+
+    @property
+    def dt(self) -> float:
+        """Seconds of simulated time per step (`control_dt`)."""
+        return float(self.config["control_dt"])
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
@@ -156,7 +168,18 @@ class A1PostureEnv(gym.Env):
             native_seed = int(self.np_random.integers(0, 2**63 - 1))
         self._seeded = True
         obs = self._native.reset(native_seed, schedule)
-        return obs, {"command_schedule": self._native.command_schedule()}
+        return obs, {"command": self._native.command()}
+
+    def set_command(self, roll: float, pitch: float, yaw: float, height: float) -> dict[str, Any]:
+        """Tracks this posture (rad, rad, rad, m) from the next step on, until changed or the
+        episode ends. Returns `{"command": projected (4,), "command_clamped": bool}`; a command
+        outside the feasible set is projected onto it."""
+        projected, clamped = self._native.set_command(command_vector(roll, pitch, yaw, height))
+        return {"command": projected, "command_clamped": bool(clamped)}
+
+    def observation(self) -> np.ndarray:
+        """The current observation (after the last step, reset or `set_command`), (OBS_DIM,)."""
+        return self._native.observation()
 
     def step(self, action):
         a = _check_action(action, (12,))
@@ -185,14 +208,11 @@ class A1PostureEnv(gym.Env):
 
     def frame(self, view: str | None = None, width: int | None = None, height: int | None = None,
               distance: float | None = None) -> np.ndarray:
-        """An (H, W, 3) uint8 frame with the env's camera, any setting overridden.
+        """An (H, W, 3) uint8 frame with the env's render settings, any of them overridden.
 
         Views: follow (3/4 chase), side, front, rear, top, bottom (through the floor).
         """
-        c = self._camera
-        return self._native.render(
-            int(width or c["width"]), int(height or c["height"]), view or c["view"], float(distance or c["distance"])
-        )
+        return self._native.render(width, height, view, distance)
 
     def close(self):
         if self._window is not None:
@@ -207,3 +227,20 @@ class A1PostureEnv(gym.Env):
     def elapsed_steps(self) -> int:
         """Control steps taken in this episode."""
         return self._native.elapsed_steps
+
+
+def _generated_doc(template: str) -> str:
+    """The env docstring with its tables generated from the declared spec."""
+    tables = {
+        "{obs_dim}": str(_native.OBS_DIM),
+        "{observation_table}": spec.observation_table(),
+        "{reward_table}": spec.reward_table(),
+        "{info_table}": spec.info_table(),
+        "{arguments_table}": spec.arguments_table(),
+    }
+    for key, table in tables.items():
+        template = template.replace(key, table if key == "{obs_dim}" else textwrap.indent(table, "    "))
+    return template
+
+
+A1PostureEnv.__doc__ = _generated_doc(A1PostureEnv.__doc__)

@@ -20,19 +20,21 @@ from typing import Any
 import numpy as np
 
 from .kinematics import nominal_posture, project
+from .spec import ENV_KWARGS
 from .vector import A1PostureVectorEnv
 
 __all__ = ["EpisodeMetrics", "evaluate", "evaluation_set", "named_scenarios", "summarize", "episode_metrics"]
 
-DT = 0.02
+#: The control step the scenarios are laid out at by default: the env's declared default.
+DT = float(ENV_KWARGS["control_dt"])
 
 
-def _hold(p, seconds: float) -> np.ndarray:
-    return np.repeat(np.asarray(p, dtype=np.float64)[None], int(round(seconds / DT)), axis=0)
+def _hold(p, seconds: float, dt: float) -> np.ndarray:
+    return np.repeat(np.asarray(p, dtype=np.float64)[None], max(1, int(round(seconds / dt))), axis=0)
 
 
-def _ramp(a, b, seconds: float) -> np.ndarray:
-    n = max(1, int(round(seconds / DT)))
+def _ramp(a, b, seconds: float, dt: float) -> np.ndarray:
+    n = max(1, int(round(seconds / dt)))
     s = 0.5 - 0.5 * np.cos(np.pi * np.arange(1, n + 1) / n)
     a, b = np.asarray(a, float), np.asarray(b, float)
     return a[None] + s[:, None] * (b - a)[None]
@@ -48,32 +50,37 @@ def _offsets(*pairs) -> list[np.ndarray]:
     return out
 
 
-def named_scenarios() -> dict[str, np.ndarray]:
-    """The named command schedules (T, 4), 10 s each at 50 Hz, all inside the feasible set."""
+def named_scenarios(dt: float = DT) -> dict[str, np.ndarray]:
+    """The named command schedules (T, 4), 10 s each at control step `dt`, all inside the
+    feasible set: a nominal hold, one-second steps on each axis (eight targets, then the
+    nominal posture again), a roll+pitch sweep, a combined four-axis motion and fast drags
+    (0.2 s ramps between one-second holds)."""
     nom = nominal_posture()
-    t = np.arange(500) * DT
+    n = int(round(10.0 / dt))
+    t = np.arange(n) * dt
     targets = _offsets((0, 0.3), (0, -0.3), (1, 0.25), (1, -0.25), (2, 0.4), (2, -0.4), (3, -0.06), (3, 0.05))
-    steps = [_hold(nom, 1.0)]
-    for p in targets[:9]:
-        steps.append(_hold(p, 1.0))
-    steps = np.concatenate(steps)[:500]
-    sweep = np.repeat(nom[None], 500, axis=0)
+    steps = [_hold(nom, 1.0, dt)]
+    for p in targets:
+        steps.append(_hold(p, 1.0, dt))
+    steps.append(_hold(nom, 10.0, dt))
+    steps = np.concatenate(steps)[:n]
+    sweep = np.repeat(nom[None], n, axis=0)
     sweep[:, 0] = 0.3 * np.sin(2 * np.pi * 0.2 * t)
     sweep[:, 1] = 0.2 * np.sin(2 * np.pi * 0.1 * t)
-    combined = np.repeat(nom[None], 500, axis=0)
+    combined = np.repeat(nom[None], n, axis=0)
     combined[:, 0] = 0.2 * np.sin(2 * np.pi * 0.25 * t)
     combined[:, 1] = 0.15 * np.sin(2 * np.pi * 0.17 * t + 1.0)
     combined[:, 2] = 0.3 * np.sin(2 * np.pi * 0.13 * t + 2.0)
     combined[:, 3] = nom[3] + 0.04 * np.sin(2 * np.pi * 0.21 * t)
-    drag = [_hold(nom, 1.0)]
+    drag = [_hold(nom, 1.0, dt)]
     prev = nom
     for p in _offsets((0, 0.35), (0, -0.35), (1, 0.3), (3, -0.08), (2, 0.5), (1, -0.3), (3, 0.06)):
-        drag += [_ramp(prev, p, 0.2), _hold(p, 1.0)]
+        drag += [_ramp(prev, p, 0.2, dt), _hold(p, 1.0, dt)]
         prev = p
     drag = np.concatenate(drag)
-    drag = np.concatenate([drag, _hold(prev, 10.0)])[:500]
+    drag = np.concatenate([drag, _hold(prev, 10.0, dt)])[:n]
     raw = {
-        "hold": _hold(nom, 10.0),
+        "hold": _hold(nom, 10.0, dt),
         "steps": steps,
         "sweep": sweep,
         "combined": combined,
@@ -86,12 +93,19 @@ def named_scenarios() -> dict[str, np.ndarray]:
     return out
 
 
-def evaluation_set(random_episodes: int = 8, seed: int = 12345) -> dict[str, np.ndarray | None]:
-    """Named scenarios plus `random_episodes` seeded random schedules (None: drawn by the env)."""
-    out: dict[str, np.ndarray | None] = dict(named_scenarios())
+def evaluation_set(random_episodes: int = 8, seed: int = 12345, dt: float = DT) -> dict[str, np.ndarray | None]:
+    """Named scenarios plus `random_episodes` random episodes (None: commands drawn by the
+    env). A random episode named `random_<s>` runs with env seed s: seeds `seed`, `seed + 1`, ..."""
+    out: dict[str, np.ndarray | None] = dict(named_scenarios(dt))
     for i in range(random_episodes):
         out[f"random_{seed + i}"] = None
     return out
+
+
+def _episode_seed(name: str, fallback: int) -> int:
+    """The env seed of an episode: s for `random_<s>`, else `fallback`."""
+    head, _, tail = name.rpartition("_")
+    return int(tail) if head == "random" and tail.isdigit() else fallback
 
 
 @dataclass
@@ -167,16 +181,21 @@ def evaluate(
     record: str | None = None,
 ) -> tuple[list[EpisodeMetrics], dict[str, np.ndarray]]:
     """Runs `policy` (an object with SB3's `predict`, or None for the zero action) on every
-    schedule at once. Returns the metrics per episode and, for the episode named `record`,
-    its per-step `posture` and `command` arrays (for plots)."""
-    schedules = evaluation_set(seed=seed) if schedules is None else schedules
+    schedule at once. A schedule of None is a random episode, seeded with s when it is named
+    `random_<s>` (else `seed + its index`). Returns the metrics per episode and, for the
+    episode named `record`, its per-step `posture` and `command` arrays (for plots)."""
+    kwargs = dict(env_kwargs or {})
+    dt = float(kwargs.get("control_dt", DT))
+    schedules = evaluation_set(seed=seed, dt=dt) if schedules is None else schedules
     names = list(schedules)
-    env = A1PostureVectorEnv(num_envs=len(names), num_threads=num_threads, **(env_kwargs or {}))
+    env = A1PostureVectorEnv(num_envs=len(names), num_threads=num_threads, **kwargs)
     obs, _ = env.reset(seed=seed)
     for i, name in enumerate(names):
         s = schedules[name]
         if s is not None:
             obs[i] = env.set_command_schedule(i, s, seed + i)
+        else:
+            obs[i] = env.reset_one(i, seed=_episode_seed(name, seed + i))
     live = np.ones(len(names), dtype=bool)
     records: dict[str, list] = {k: [[] for _ in names] for k in ("posture", "command", "foot_slip", "torque", "clamped")}
     fell = np.zeros(len(names), dtype=bool)

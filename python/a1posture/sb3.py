@@ -27,16 +27,17 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
-from . import _native
+from . import _native, spec
 from ._checks import float_array
 from ._model import model_text
-from .env import check_kwargs
+from .env import check_kwargs, render_fps
 
 __all__ = ["A1PostureSB3VecEnv", "make_vec_env"]
 
-# Per-env entries copied from the native info arrays into each SB3 info dict.
-_SCALAR_INFO = tuple(f"reward_{t}" for t in _native.REWARD_TERMS) + ("command_clamped", "trunk_contact")
-_ROW_INFO = ("posture", "command", "foot_slip")
+# Per-env entries copied from the native info arrays into each SB3 info dict: every declared
+# info key, scalars as Python scalars and rows as arrays.
+_SCALAR_INFO = tuple(k.name for k in spec.INFO if k.size == 1)
+_ROW_INFO = tuple(k.name for k in spec.INFO if k.size > 1)
 
 
 class _EnvView:
@@ -66,7 +67,7 @@ class _EnvView:
 
     @property
     def metadata(self) -> dict[str, Any]:
-        return {"render_modes": [], "render_fps": 50}
+        return dict(self._owner.metadata)
 
     @property
     def unwrapped(self) -> _EnvView:
@@ -105,8 +106,7 @@ class A1PostureSB3VecEnv(VecEnv):
         seed: seed of the first `reset()` (env i gets seed + i); `seed(s)` changes it for the
             next reset, as in SB3.
         model_path: a URDF shaped like the shipped one (default: the shipped A1).
-        **env_kwargs: those of `A1PostureEnv` (see `a1posture.ENV_KWARGS`); `action_scale`
-            defaults to 0.1 with `residual=True`, else 1.0.
+        **env_kwargs: those of `A1PostureEnv` (see `a1posture.ENV_KWARGS`).
     """
 
     def __init__(
@@ -127,8 +127,6 @@ class A1PostureSB3VecEnv(VecEnv):
         if seed is not None and (not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0):
             raise ValueError(f"seed: expected None or a non-negative integer, got {seed!r}")
         env_kwargs = dict(env_kwargs)
-        if "action_scale" not in env_kwargs:
-            env_kwargs["action_scale"] = 0.1 if env_kwargs.get("residual", False) else 1.0
         n = int(num_envs)
         self._native = _native.NativeVecEnv(
             model_text(model_path), n, num_threads, 0 if seed is None else int(seed), **env_kwargs
@@ -144,7 +142,7 @@ class A1PostureSB3VecEnv(VecEnv):
             gym.spaces.Box(-np.inf, np.inf, (_native.OBS_DIM,), np.float32),
             gym.spaces.Box(-1.0, 1.0, (_native.ACT_DIM,), np.float32),
         )
-        self.metadata = {"render_modes": [], "render_fps": 50}
+        self.metadata = {"render_modes": [], "render_fps": render_fps(self.config["control_dt"])}
         self._actions: np.ndarray | None = None
         if seed is not None:
             VecEnv.seed(self, int(seed))

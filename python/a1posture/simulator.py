@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import _native
+from . import _native, spec
 from ._checks import float_array
 from ._model import model_text
 
@@ -21,56 +21,32 @@ class Simulator:
     Args:
         num_envs: robots in the batch.
         num_threads: worker threads stepping them (None: all cores).
-        physics_dt: physics step, s (the control step must be a whole multiple).
-        control_dt: time one `step` advances, s.
-        kp, kd: PD gains, N·m/rad and N·m·s/rad.
-        friction: ground friction coefficient.
         model_path: a URDF of the same shape as the shipped A1 model (None: the shipped one).
-        **physics: solver_iterations, pgs_iterations, contact_frequency,
-            contact_damping_ratio, coulomb_friction, joint_model ("multibody" or "impulse"),
-            contact_recycling, explicit_pd_spring, gravity (see docs/physics.md).
+        **physics: the physics settings of `a1posture.spec.PHYSICS_KWARGS` (`physics_dt`,
+            `control_dt`, `kp`, `kd`, `friction`, `gravity`, `joint_model`, ...; see
+            docs/physics.md); one left out or given as None takes its default.
     """
 
     def __init__(
         self,
         num_envs: int = 1,
         num_threads: int | None = None,
-        physics_dt: float | None = None,
-        control_dt: float | None = None,
-        kp: float | None = None,
-        kd: float | None = None,
-        friction: float | None = None,
         model_path: str | None = None,
         **physics,
     ):
-        allowed = {
-            "solver_iterations",
-            "pgs_iterations",
-            "contact_frequency",
-            "contact_damping_ratio",
-            "coulomb_friction",
-            "joint_model",
-            "contact_recycling",
-            "explicit_pd_spring",
-            "gravity",
-        }
-        unknown = sorted(set(physics) - allowed)
-        if unknown:
-            raise TypeError(f"Simulator got unexpected keyword arguments {unknown}; allowed: {sorted(allowed)}")
+        physics = {k: v for k, v in physics.items() if v is not None}
+        spec.check_kwargs(physics, "Simulator", allowed=spec.PHYSICS_KWARGS)
         if not isinstance(num_envs, (int, np.integer)) or isinstance(num_envs, bool) or num_envs < 1:
             raise ValueError(f"num_envs: expected an integer >= 1, got {num_envs!r}")
         self._sim = _native.Simulator(
             model_urdf=model_text(model_path),
             num_envs=int(num_envs),
             num_threads=num_threads,
-            physics_dt=physics_dt,
-            control_dt=control_dt,
-            kp=kp,
-            kd=kd,
-            friction=friction,
             **physics,
         )
         self.num_envs = int(num_envs)
+        #: The physics settings in force.
+        self.config: dict = dict(self._sim.config())
 
     @property
     def num_threads(self) -> int:

@@ -9,10 +9,10 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from . import _native
+from . import _native, spec
 from ._checks import float_array
 from ._model import model_text
-from .env import check_kwargs
+from .env import check_kwargs, render_fps
 
 __all__ = ["A1PostureVectorEnv"]
 
@@ -29,10 +29,15 @@ class A1PostureVectorEnv(gym.vector.VectorEnv):
     step that ended it and puts the last observation in `info["final_obs"]` and its info in
     `info["final_info"]`, with masks `_final_obs` and `_final_info`.
 
-    Keyword arguments are those of `A1PostureEnv` (see `a1posture.ENV_KWARGS`).
+    Keyword arguments are those of `A1PostureEnv` (see `a1posture.ENV_KWARGS`); episodes
+    with random or live commands truncate after `max_episode_steps` (0: never).
     """
 
-    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array"], "render_fps": 50}
+    metadata = {
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+        "render_modes": ["rgb_array"],
+        "render_fps": render_fps(spec.ENV_KWARGS["control_dt"]),
+    }
 
     def __init__(
         self,
@@ -41,14 +46,9 @@ class A1PostureVectorEnv(gym.vector.VectorEnv):
         autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
         render_mode: str | None = None,
         model_path: str | None = None,
-        render_width: int = 320,
-        render_height: int = 240,
-        camera_view: str = "follow",
-        camera_distance: float = 1.2,
         **kwargs: Any,
     ):
         check_kwargs(kwargs, "A1PostureVectorEnv")
-        self._camera = (int(render_width), int(render_height), str(camera_view), float(camera_distance))
         if not isinstance(num_envs, (int, np.integer)) or isinstance(num_envs, bool) or num_envs < 1:
             raise ValueError(f"num_envs: expected an integer >= 1, got {num_envs!r}")
         mode = AutoresetMode(autoreset_mode) if not isinstance(autoreset_mode, str) else {
@@ -61,13 +61,13 @@ class A1PostureVectorEnv(gym.vector.VectorEnv):
             raise ValueError(f"autoreset_mode: expected 'next_step' or 'same_step', got {autoreset_mode!r}")
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode: expected 'rgb_array' or None, got {render_mode!r}")
-        if "action_scale" not in kwargs:
-            kwargs["action_scale"] = 0.1 if kwargs.get("residual", False) else 1.0
         self.num_envs = int(num_envs)
         self.render_mode = render_mode
-        self.metadata = dict(self.metadata, autoreset_mode=mode)
         self._native = _native.NativeVecEnv(model_text(model_path), self.num_envs, num_threads, 0, **kwargs)
         self.config: dict[str, Any] = dict(self._native.config())
+        self.metadata = dict(self.metadata, autoreset_mode=mode, render_fps=render_fps(self.config["control_dt"]))
+        #: Name to size of each observation segment, in order.
+        self.observation_structure: dict[str, int] = spec.observation_structure()
         self.single_action_space = gym.spaces.Box(-1.0, 1.0, (12,), np.float32)
         self.single_observation_space = gym.spaces.Box(-np.inf, np.inf, (_native.OBS_DIM,), np.float32)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -146,13 +146,34 @@ class A1PostureVectorEnv(gym.vector.VectorEnv):
         """The IK controller's joint targets for each env's current command, (N, 12)."""
         return self._native.ik_targets()
 
+    def set_command(self, commands, mask=None) -> tuple[np.ndarray, np.ndarray]:
+        """Tracks `commands` (N, 4) of (roll, pitch, yaw, height) from the next step on, in the
+        envs where `mask` (N,) is True (all by default), until changed or the episode ends.
+        Returns the commands after projection (N, 4) and the clamped flags (N,)."""
+        c = float_array("commands", commands, (self.num_envs, 4))
+        if mask is not None:
+            mask = np.asarray(mask)
+            if mask.dtype != np.bool_ or mask.shape != (self.num_envs,):
+                raise ValueError(f"mask: expected a bool array of shape ({self.num_envs},), got {mask.dtype} {mask.shape}")
+        return self._native.set_command(c, mask)
+
+    def reset_one(self, index: int, seed: int | None = None) -> np.ndarray:
+        """Resets env `index` alone (random or live commands, per `commands`); returns its
+        observation."""
+        if seed is not None and (not isinstance(seed, (int, np.integer)) or seed < 0):
+            raise ValueError(f"seed: expected a non-negative integer, got {seed!r}")
+        obs = self._native.reset_one(int(index), None, None if seed is None else int(seed))
+        self._needs_reset[index] = False
+        return obs
+
     def set_command_schedule(self, index: int, schedule, seed: int | None = None) -> np.ndarray:
         """Resets env `index` with a fixed (T, 4) command schedule; returns its observation."""
         s = float_array("command_schedule", schedule)
         if s.ndim != 2 or s.shape[1] != 4 or s.shape[0] < 1:
             raise ValueError(f"command_schedule: expected shape (T, 4), got {s.shape}")
+        obs = self._native.reset_one(int(index), s, seed)
         self._needs_reset[index] = False
-        return self._native.reset_one(int(index), s, seed)
+        return obs
 
     def render(self):
         """With render_mode 'rgb_array': a tuple of one (H, W, 3) uint8 frame per env."""
@@ -163,8 +184,7 @@ class A1PostureVectorEnv(gym.vector.VectorEnv):
 
     def frame(self, index: int, view: str | None = None) -> np.ndarray:
         """An (H, W, 3) uint8 frame of env `index` (view: follow, side, front, rear, top, bottom)."""
-        w, h, v, d = self._camera
-        return self._native.render(int(index), w, h, view or v, d)
+        return self._native.render(int(index), None, None, view, None)
 
     def close_extras(self, **kwargs):
         self._native = None

@@ -187,8 +187,8 @@ def record_episode(
 
     `policy` has SB3's `predict` (None: the zero action, i.e. the IK controller when
     `env_kwargs` has `residual=True`); `schedule` (T, 4) fixes the commands (None: drawn from
-    `seed`). Every `every`-th control step becomes a frame, played at 50/every fps, so the
-    video runs in real time. Returns the episode's per-step `posture` and `command` (T, 4).
+    `seed`). Every `every`-th control step becomes a frame, played at 1 / (control_dt * every)
+    fps, so the video runs in real time. Returns the episode's per-step `posture` and `command` (T, 4).
     """
     import gymnasium as gym
 
@@ -200,7 +200,7 @@ def record_episode(
     )
     options = None if schedule is None else {"command_schedule": np.asarray(schedule, dtype=np.float64)}
     obs, info = env.reset(seed=seed, options=options)
-    total = len(info["command_schedule"])
+    total = len(options["command_schedule"]) if options else env.spec.max_episode_steps
     dt = float(env.unwrapped.config["control_dt"])
     bar = None
     if progress:

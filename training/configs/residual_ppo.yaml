@@ -19,13 +19,12 @@ env:
   action_scale: 0.3        # rad per joint; slip-induced yaw offsets of 15-20 deg need ~0.2 rad
   w_action_rate: 0.3       # x30 the default: without it the policy chatters and the feet slide
   height_sigma: 0.015
-action_head:
-  type: posture
-  posture_scale: [0.1, 0.1, 0.3, 0.03]   # rad, rad, rad, m
-shaping:                   # training-only terms (not in the policy's env_kwargs)
   w_foot_slip: 10.0        # per m of foot travel while in contact
   w_yaw: 1.0               # wide yaw kernel: a gradient for the 10-20 deg offsets feet slip leaves
   yaw_sigma: 0.3
+action_head:
+  type: posture
+  posture_scale: [0.1, 0.1, 0.3, 0.03]   # rad, rad, rad, m
 normalize:
   obs: true
   reward: true

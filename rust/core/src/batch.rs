@@ -128,6 +128,17 @@ fn check_rows(name: &str, values: &[f64], rows: usize, cols: usize) -> Result<()
     check_finite(name, values)
 }
 
+fn check_mask(name: &str, mask: Option<&[bool]>, n: usize) -> Result<()> {
+    match mask {
+        Some(m) if m.len() != n => Err(Error::Shape {
+            name: name.into(),
+            expected: format!("({n},)"),
+            got: format!("({},)", m.len()),
+        }),
+        _ => Ok(()),
+    }
+}
+
 /// A batch of bare simulated robots: the report's scripting interface, batched.
 pub struct SimBatch {
     model: Model,
@@ -176,7 +187,12 @@ impl SimBatch {
         self.robots.is_empty()
     }
 
-    /// Threads stepping the batch, the caller included.
+    /// The physics settings.
+    pub fn config(&self) -> &SimConfig {
+        &self.config
+    }
+
+    /// Worker threads, the caller included.
     pub fn num_threads(&self) -> usize {
         self.workers.threads()
     }
@@ -313,17 +329,37 @@ impl EnvBatch {
         &mut self.envs[i]
     }
 
-    /// Resets the envs where `mask` is true (all when `None`); env i gets `seed + i` if seeded.
-    pub fn reset(&mut self, seed: Option<u64>, mask: Option<&[bool]>) -> Result<()> {
-        if let Some(m) = mask {
-            if m.len() != self.len() {
-                return Err(Error::Shape {
-                    name: "reset_mask".into(),
-                    expected: format!("({},)", self.len()),
-                    got: format!("({},)", m.len()),
-                });
+    /// Rewrites env `i`'s observation (after its command changed).
+    pub fn refresh_observation(&mut self, i: usize) {
+        self.envs[i].write_observation(&mut self.obs[i * OBS_DIM..(i + 1) * OBS_DIM]);
+    }
+
+    /// Sets the live command (N×4 rows) of the envs where `mask` is true (all when `None`)
+    /// and rewrites their observations; returns every env's command after projection (N×4)
+    /// and whether it was clamped. On error nothing changed.
+    pub fn set_commands(&mut self, commands: &[f64], mask: Option<&[bool]>) -> Result<(Vec<f64>, Vec<bool>)> {
+        let n = self.len();
+        check_rows("commands", commands, n, 4)?;
+        check_mask("mask", mask, n)?;
+        let mut projected = Vec::with_capacity(n * 4);
+        let mut clamped = vec![false; n];
+        for i in 0..n {
+            if mask.is_none_or(|m| m[i]) {
+                let row: [f64; 4] = commands[i * 4..i * 4 + 4].try_into().expect("4 values");
+                let (p, c) = self.envs[i].set_command(row)?;
+                clamped[i] = c;
+                self.refresh_observation(i);
+                projected.extend(p);
+            } else {
+                projected.extend(self.envs[i].command());
             }
         }
+        Ok((projected, clamped))
+    }
+
+    /// Resets the envs where `mask` is true (all when `None`); env i gets `seed + i` if seeded.
+    pub fn reset(&mut self, seed: Option<u64>, mask: Option<&[bool]>) -> Result<()> {
+        check_mask("reset_mask", mask, self.len())?;
         let items = self
             .envs
             .iter_mut()
@@ -450,7 +486,7 @@ mod tests {
             &Model::a1(),
             TaskConfig {
                 residual: true,
-                episode_seconds: 0.5,
+                max_episode_steps: 25,
                 ..TaskConfig::default()
             },
             4,

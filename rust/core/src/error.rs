@@ -18,6 +18,9 @@ pub enum Error {
     /// A value was NaN or infinite where a finite number is required.
     #[error("{name}: expected finite values, got {value} at index {index}")]
     NonFinite { name: String, index: usize, value: f64 },
+    /// A setting name that no declaration has.
+    #[error("unexpected setting {name:?}; allowed: {}", allowed.join(", "))]
+    UnknownSetting { name: String, allowed: Vec<String> },
     /// A setting was outside the range the simulator accepts.
     #[error("{name}: expected {expected}, got {got}")]
     OutOfRange {

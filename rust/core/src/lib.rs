@@ -10,6 +10,7 @@ pub mod kinematics;
 pub mod model;
 pub mod render;
 pub mod sim;
+pub mod spec;
 pub mod task;
 
 pub use error::{Error, Result};

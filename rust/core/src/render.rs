@@ -154,6 +154,15 @@ pub enum View {
     Bottom,
 }
 
+crate::choice_setting!(View {
+    View::Follow => "follow",
+    View::Side => "side",
+    View::Front => "front",
+    View::Rear => "rear",
+    View::Top => "top",
+    View::Bottom => "bottom",
+});
+
 impl View {
     /// Unit direction from the target to the eye, and the world vector that
     /// should point up in the image.

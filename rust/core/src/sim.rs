@@ -13,6 +13,7 @@
 use crate::error::{check_finite, check_len, Error, Result};
 use crate::kinematics::Leg;
 use crate::model::{Geometry, Model};
+use crate::spec::{self, float, float_above, int, short, Kind, SettingValue, Settings, Value};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
 
@@ -28,100 +29,63 @@ pub fn standing_pose() -> [f64; 12] {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum JointModel {
     /// Reduced coordinates: one rapier multibody, the joints exact by construction.
-    #[default]
     Multibody,
     /// Thirteen free rigid bodies held together by impulse-joint constraints.
+    #[default]
     Impulse,
 }
 
-impl JointModel {
-    /// The name used in configs and keyword arguments.
-    pub fn name(&self) -> &'static str {
-        match self {
-            JointModel::Multibody => "multibody",
-            JointModel::Impulse => "impulse",
-        }
-    }
+crate::choice_setting!(JointModel {
+    JointModel::Multibody => "multibody",
+    JointModel::Impulse => "impulse",
+});
 
+impl JointModel {
     /// Parses [`JointModel::name`].
     pub fn parse(name: &str) -> Result<Self> {
-        match name {
-            "multibody" => Ok(JointModel::Multibody),
-            "impulse" => Ok(JointModel::Impulse),
-            other => Err(Error::OutOfRange {
-                name: "joint_model".into(),
-                expected: "\"multibody\" or \"impulse\"".into(),
-                got: format!("{other:?}"),
-            }),
-        }
+        let s = SimConfig::setting("joint_model").expect("declared");
+        JointModel::from_value(&Value::Str(name.into()), s)
     }
 }
 
-/// Physics and control settings of a simulator.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SimConfig {
-    /// Physics step (one collision detection and `solver_iterations` solver substeps), s.
-    /// The control step must be a whole multiple of it.
-    pub physics_dt: f64,
-    /// Control step, s: one [`Robot::step`] advances this much time.
-    pub control_dt: f64,
-    /// Joint stiffness, N·m/rad.
-    pub kp: f64,
-    /// Joint damping, N·m·s/rad.
-    pub kd: f64,
-    /// Coulomb friction coefficient of ground and robot.
-    pub friction: f64,
-    /// Gravity magnitude, m/s², pointing down −z.
-    pub gravity: f64,
-    /// rapier `num_solver_iterations`: solver substeps per physics step (each of
-    /// `physics_dt / solver_iterations`; each rebuilds a multibody's mass matrix).
-    pub solver_iterations: usize,
-    /// rapier `num_internal_pgs_iterations`: PGS sweeps of the contact/joint solve per substep.
-    pub pgs_iterations: usize,
-    /// Natural frequency of contacts against the ground, Hz (rapier's static contact softness).
-    pub contact_frequency: f64,
-    /// Damping ratio of contacts against the ground.
-    pub contact_damping_ratio: f64,
-    /// Use rapier's full Coulomb friction model instead of its simplified one (rigid-body
-    /// contacts only: rapier's multibodies always use Coulomb).
-    pub coulomb_friction: bool,
-    /// Multibody (reduced coordinates) or impulse joints.
-    pub joint_model: JointModel,
-    /// rapier's contact recycling: keep a contact pair's points (and frozen lever arms) while
-    /// the pair moved less than 5 cm since its last full narrow-phase update.
-    pub contact_recycling: bool,
-    /// Discretise the PD law as `τ = kp (q* − q_n) − kd q̇_{n+1}`: spring on the measured
-    /// angle, damping implicit (MuJoCo's implicitfast, and a real PD loop, which acts on the
-    /// measured state). rapier's ForceBased motor is backward Euler in both terms,
-    /// `kp (q* − q_{n+1}) − kd q̇_{n+1}` with `q_{n+1} = q_n + h q̇_{n+1}`, i.e. `kd + kp h` of
-    /// damping; with this on rapier is handed `kd − kp h` (h = physics_dt / solver_iterations,
-    /// floored at 0). Off: rapier's motor as is.
-    pub explicit_pd_spring: bool,
-}
+/// Physics steps a control step may take at most, so that one `step` stays bounded in time.
+pub const MAX_SUBSTEPS_PER_CONTROL_STEP: usize = 4096;
 
-impl Default for SimConfig {
-    fn default() -> Self {
-        Self {
-            physics_dt: 0.02,
-            control_dt: 0.02,
-            kp: 60.0,
-            kd: 2.0,
-            friction: 1.0,
-            gravity: 9.81,
-            // One collision detection per control step, eight solver substeps of 2.5 ms.
-            solver_iterations: 8,
-            pgs_iterations: 16,
-            // Stiff, critically damped ground contact (rapier's default is 60 Hz, ζ = 10).
-            contact_frequency: 200.0,
-            contact_damping_ratio: 1.0,
-            // Per-contact-point Coulomb friction: the same trajectories as rapier's simplified
-            // model on the single-point foot contacts, as fast, and per-point friction
-            // impulses to read (foot_contact_forces).
-            coulomb_friction: true,
-            joint_model: JointModel::Impulse,
-            contact_recycling: true,
-            explicit_pd_spring: true,
-        }
+crate::settings! {
+    /// Physics and control settings of a simulator.
+    ///
+    /// The defaults are the fastest the sweep (benchmarks/sim_sweep.py) found within every
+    /// tolerance of the converged MuJoCo reference; docs/physics.md has the table.
+    pub struct SimConfig [spec::Group::Physics] {
+        nested {}
+        /// Physics step: one collision detection and `solver_iterations` solver substeps.
+        physics_dt: f64 = 0.02, float_above(0.0, 0.05), "s";
+        /// Control step: one env step advances this much time (a whole multiple of physics_dt).
+        control_dt: f64 = 0.02, float(0.001, 0.2), "s";
+        /// Joint stiffness of the PD position controllers.
+        kp: f64 = 60.0, float(0.0, 1000.0), "N·m/rad";
+        /// Joint damping of the PD position controllers.
+        kd: f64 = 2.0, float(0.0, 100.0), "N·m·s/rad";
+        /// Coulomb friction coefficient of ground and robot.
+        friction: f64 = 1.0, float(0.0, 10.0), "";
+        /// Gravity magnitude, pointing down -z.
+        gravity: f64 = 9.81, float(0.0, 100.0), "m/s²";
+        /// rapier num_solver_iterations: solver substeps per physics step.
+        solver_iterations: usize = 8, int(1, 64), "";
+        /// rapier num_internal_pgs_iterations: PGS sweeps per solver substep.
+        pgs_iterations: usize = 16, int(1, 256), "";
+        /// Natural frequency of the ground contacts (rapier's contact softness).
+        contact_frequency: f64 = 200.0, float(1.0, 10000.0), "Hz";
+        /// Damping ratio of the ground contacts.
+        contact_damping_ratio: f64 = 1.0, float_above(0.0, 100.0), "";
+        /// rapier's per-point Coulomb friction instead of its simplified model.
+        coulomb_friction: bool = true, Kind::Bool, "";
+        /// Joint model: impulse joints between 13 bodies, or one reduced-coordinate multibody.
+        joint_model: JointModel = JointModel::Impulse, Kind::Choice(JointModel::NAMES), "";
+        /// rapier's contact recycling between narrow-phase updates.
+        contact_recycling: bool = true, Kind::Bool, "";
+        /// PD spring on the measured angle, damping implicit (else rapier's backward-Euler motor).
+        explicit_pd_spring: bool = true, Kind::Bool, "";
     }
 }
 
@@ -129,19 +93,16 @@ impl SimConfig {
     /// Physics steps per control step; fails unless the control step is a whole multiple.
     pub fn substeps(&self) -> Result<usize> {
         self.validate()?;
-        let ratio = self.control_dt / self.physics_dt;
-        let n = ratio.round();
-        if (ratio - n).abs() > 1e-6 * ratio.max(1.0) || n < 1.0 {
-            return Err(Error::OutOfRange {
-                name: "control_dt".into(),
-                expected: format!("a whole multiple of physics_dt = {}", self.physics_dt),
-                got: format!("{} ({ratio} physics steps)", self.control_dt),
-            });
-        }
-        Ok(n as usize)
+        Ok((self.control_dt / self.physics_dt).round() as usize)
     }
 
     /// The damping handed to rapier's motors (see [`SimConfig::explicit_pd_spring`]).
+    ///
+    /// rapier's ForceBased motor is backward Euler in both terms, `kp (q* − q_{n+1}) − kd
+    /// q̇_{n+1}` with `q_{n+1} = q_n + h q̇_{n+1}`, i.e. `kd + kp h` of damping. With
+    /// `explicit_pd_spring` the law is `kp (q* − q_n) − kd q̇_{n+1}` (MuJoCo's implicitfast,
+    /// and a real PD loop acting on the measured state), so rapier is handed `kd − kp h`
+    /// (h = physics_dt / solver_iterations, floored at 0).
     pub fn motor_damping(&self) -> f64 {
         if self.explicit_pd_spring {
             let h = self.physics_dt / self.solver_iterations.max(1) as f64;
@@ -151,55 +112,31 @@ impl SimConfig {
         }
     }
 
-    /// Checks every setting is finite and in its range.
+    /// Checks every setting against its declared range and the ones that depend on each other.
     pub fn validate(&self) -> Result<()> {
-        let positive = [
-            ("physics_dt", self.physics_dt),
-            ("control_dt", self.control_dt),
-            ("contact_frequency", self.contact_frequency),
-            ("contact_damping_ratio", self.contact_damping_ratio),
-        ];
-        let non_negative = [
-            ("kp", self.kp),
-            ("kd", self.kd),
-            ("friction", self.friction),
-            ("gravity", self.gravity),
-        ];
-        for (name, v) in positive {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(Error::OutOfRange {
-                    name: name.into(),
-                    expected: "a finite number > 0".into(),
-                    got: v.to_string(),
-                });
-            }
+        for s in Self::OWN_SETTINGS {
+            let v = self.get(s.name).expect("declared");
+            let mut probe = *self;
+            probe.set(s.name, &v)?;
         }
-        for (name, v) in non_negative {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(Error::OutOfRange {
-                    name: name.into(),
-                    expected: "a finite number >= 0".into(),
-                    got: v.to_string(),
-                });
-            }
+        let ratio = self.control_dt / self.physics_dt;
+        let n = ratio.round();
+        if (ratio - n).abs() > 1e-6 * ratio.max(1.0) || n < 1.0 {
+            return Err(Error::OutOfRange {
+                name: "control_dt".into(),
+                expected: format!("a whole multiple of physics_dt = {}", short(self.physics_dt)),
+                got: format!("{} ({} physics steps)", short(self.control_dt), short(ratio)),
+            });
         }
-        for (name, v) in [
-            ("solver_iterations", self.solver_iterations),
-            ("pgs_iterations", self.pgs_iterations),
-        ] {
-            if !(1..=1000).contains(&v) {
-                return Err(Error::OutOfRange {
-                    name: name.into(),
-                    expected: "an integer in 1..=1000".into(),
-                    got: v.to_string(),
-                });
-            }
-        }
-        if self.physics_dt > 0.05 {
+        let work = n as usize * self.solver_iterations;
+        if work > MAX_SUBSTEPS_PER_CONTROL_STEP {
             return Err(Error::OutOfRange {
                 name: "physics_dt".into(),
-                expected: "at most 0.05 s".into(),
-                got: self.physics_dt.to_string(),
+                expected: format!(
+                    "at most {MAX_SUBSTEPS_PER_CONTROL_STEP} solver substeps per control step \
+                     ((control_dt / physics_dt) x solver_iterations)"
+                ),
+                got: format!("{} ({work} substeps)", short(self.physics_dt)),
             });
         }
         Ok(())

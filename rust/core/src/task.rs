@@ -1,149 +1,137 @@
-//! The posture-tracking task: command schedules, observation, named reward terms, episode end.
+//! The posture-tracking task: commands, observation, named reward terms, episode end.
 //!
-//! One [`Env`] owns one [`Robot`]. Every control step it reads the posture command of the
-//! episode's schedule (projected onto the feasible set), turns the action into joint targets
-//! (absolute around the standing pose, or a residual on top of the analytic IK), steps the
-//! physics and writes the observation and the info record.
+//! One [`Env`] owns one [`Robot`]. Every control step it tracks one posture command (from a
+//! fixed schedule, the random generator, or a live command set at any step), projected onto
+//! the feasible set; turns the action into joint targets (absolute around the standing pose,
+//! or a residual on top of the analytic IK); steps the physics; and writes the observation
+//! ([`OBSERVATION`]), the reward ([`REWARD`]) and the info record ([`INFO`]).
 
 use crate::error::{check_finite, Error, Result};
 use crate::kinematics::{roll_pitch_yaw, Kinematics, Leg, Posture, PostureAxis};
 use crate::model::Model;
 use crate::sim::{standing_pose, Robot, RobotState, SimConfig};
+use crate::spec::{
+    float, float_above, int, obs_dim, Group, InfoField, Kind, ObsSegment, Read, RenderConfig, RewardTerm,
+    Settings,
+};
 use nalgebra::{Quaternion, Rotation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use std::collections::VecDeque;
 
-/// Length of the observation vector.
-pub const OBS_DIM: usize = 48;
 /// Length of the action vector.
 pub const ACT_DIM: usize = 12;
-/// Names of the reward terms, in the order of [`StepInfo::reward_terms`].
-pub const REWARD_TERMS: [&str; 5] = ["orientation", "height", "action_rate", "torque", "joint_limit"];
 
-/// Settings of the task; every field is an env kwarg of the same name.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TaskConfig {
-    /// Physics settings.
-    pub sim: SimConfig,
-    /// Episode length, s; an episode with a given schedule lasts as long as the schedule.
-    pub episode_seconds: f64,
-    /// Add the action to the IK controller's targets instead of to the standing pose.
-    pub residual: bool,
-    /// Radians of joint target per unit of action.
-    pub action_scale: f64,
-    /// Weight of the orientation-tracking term, `exp(-|e_rpy|² / σ_o²)`.
-    pub w_orientation: f64,
-    /// Weight of the height-tracking term, `exp(-e_h² / σ_h²)`.
-    pub w_height: f64,
-    /// Weight of the action-rate term, `-|a_t - a_{t-1}|²`.
-    pub w_action_rate: f64,
-    /// Weight of the torque term, `-|τ|²` in (N·m)².
-    pub w_torque: f64,
-    /// Weight of the joint-limit term, `-Σ max(0, 1 - d / margin)` over the 12 joints.
-    pub w_joint_limit: f64,
-    /// σ_o of the orientation term, rad.
-    pub orientation_sigma: f64,
-    /// σ_h of the height term, m.
-    pub height_sigma: f64,
-    /// Distance to a joint limit below which the joint-limit term starts, rad.
-    pub joint_limit_margin: f64,
-    /// The episode terminates when the trunk tilts more than this from upright, rad.
-    pub max_tilt: f64,
-    /// Uniform noise added to the starting joint angles, ± rad.
-    pub reset_noise_scale: f64,
+/// Where an episode's commands come from when `reset` is given no schedule.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum CommandMode {
+    /// Drawn per episode by [`RandomCommands`].
+    #[default]
+    Random,
+    /// The nominal posture until [`Env::set_command`] sets another.
+    Live,
 }
 
-impl Default for TaskConfig {
-    fn default() -> Self {
-        Self {
-            sim: SimConfig::default(),
-            episode_seconds: 10.0,
-            residual: false,
-            action_scale: 1.0,
-            w_orientation: 1.0,
-            w_height: 1.0,
-            w_action_rate: 0.01,
-            w_torque: 1e-4,
-            w_joint_limit: 0.1,
-            orientation_sigma: 0.1,
-            height_sigma: 0.02,
-            joint_limit_margin: 0.1,
-            max_tilt: 0.8,
-            reset_noise_scale: 0.0,
+crate::choice_setting!(CommandMode {
+    CommandMode::Random => "random",
+    CommandMode::Live => "live",
+});
+
+crate::settings! {
+    /// Weights and kernel widths of the reward terms ([`REWARD`]).
+    pub struct RewardConfig [Group::Reward] {
+        nested {}
+        /// Weight of the orientation term.
+        w_orientation: f64 = 1.0, float(-1000.0, 1000.0), "";
+        /// Weight of the height term.
+        w_height: f64 = 1.0, float(-1000.0, 1000.0), "";
+        /// Weight of the action-rate term.
+        w_action_rate: f64 = 0.01, float(-1000.0, 1000.0), "";
+        /// Weight of the torque term.
+        w_torque: f64 = 1e-4, float(-1000.0, 1000.0), "";
+        /// Weight of the joint-limit term.
+        w_joint_limit: f64 = 0.1, float(-1000.0, 1000.0), "";
+        /// Weight of the foot-slip term.
+        w_foot_slip: f64 = 0.0, float(-1000.0, 1000.0), "1/m";
+        /// Weight of the wide yaw term.
+        w_yaw: f64 = 0.0, float(-1000.0, 1000.0), "";
+        /// Width σ of the orientation kernel.
+        orientation_sigma: f64 = 0.1, float(1e-3, 10.0), "rad";
+        /// Width σ of the height kernel.
+        height_sigma: f64 = 0.02, float(1e-4, 1.0), "m";
+        /// Width σ of the wide yaw kernel.
+        yaw_sigma: f64 = 0.3, float(1e-3, 10.0), "rad";
+        /// Distance to a joint limit below which the joint-limit term starts.
+        joint_limit_margin: f64 = 0.1, float(1e-3, 1.0), "rad";
+    }
+}
+
+crate::settings! {
+    /// Settings of the task; every field is an env keyword argument of the same name.
+    pub struct TaskConfig [Group::Task] {
+        nested {
+            /// Physics settings.
+            sim: SimConfig,
+            /// Reward weights.
+            reward: RewardConfig,
+            /// Frame size and camera (used by the bindings, not by the task).
+            render: RenderConfig,
         }
+        /// Control steps after which an episode without a fixed schedule truncates (0: never).
+        max_episode_steps: usize = 500, int(0, 100_000_000), "steps";
+        /// Add the action to the IK controller's targets instead of to the standing pose.
+        residual: bool = false, Kind::Bool, "";
+        /// Joint target per unit of action.
+        action_scale: f64 = 1.0, float(0.0, 10.0), "rad", note "1.0; 0.1 with residual=True";
+        /// Where commands come from without a fixed schedule: the random generator or live.
+        commands: CommandMode = CommandMode::Random, Kind::Choice(CommandMode::NAMES), "";
+        /// Terminate when the trunk tilts more than this from upright.
+        max_tilt: f64 = 0.8, float_above(0.0, std::f64::consts::PI), "rad";
+        /// Terminate when the trunk origin is lower than this above the ground.
+        min_base_height: f64 = 0.05, float(-1.0, 0.3), "m";
+        /// Terminate when the trunk moves faster than this (a runaway simulation).
+        max_base_speed: f64 = 20.0, float_above(0.0, 1000.0), "m/s";
+        /// Uniform noise added to the starting joint angles, ±.
+        reset_noise_scale: f64 = 0.0, float(0.0, 0.5), "rad";
     }
 }
 
 impl TaskConfig {
-    /// Checks every setting.
-    pub fn validate(&self) -> Result<()> {
-        self.sim.validate()?;
-        self.sim.substeps()?;
-        let checks: [(&str, f64, bool); 12] = [
-            (
-                "episode_seconds",
-                self.episode_seconds,
-                self.episode_seconds >= self.sim.control_dt,
-            ),
-            ("action_scale", self.action_scale, self.action_scale >= 0.0),
-            ("w_orientation", self.w_orientation, true),
-            ("w_height", self.w_height, true),
-            ("w_action_rate", self.w_action_rate, true),
-            ("w_torque", self.w_torque, true),
-            ("w_joint_limit", self.w_joint_limit, true),
-            (
-                "orientation_sigma",
-                self.orientation_sigma,
-                self.orientation_sigma > 0.0,
-            ),
-            ("height_sigma", self.height_sigma, self.height_sigma > 0.0),
-            (
-                "joint_limit_margin",
-                self.joint_limit_margin,
-                self.joint_limit_margin > 0.0,
-            ),
-            ("max_tilt", self.max_tilt, self.max_tilt > 0.0),
-            (
-                "reset_noise_scale",
-                self.reset_noise_scale,
-                self.reset_noise_scale >= 0.0,
-            ),
-        ];
-        for (name, v, ok) in checks {
-            if !(v.is_finite() && ok) {
-                return Err(Error::OutOfRange {
-                    name: name.into(),
-                    expected: match name {
-                        "episode_seconds" => {
-                            format!("a finite number >= control_dt ({})", self.sim.control_dt)
-                        }
-                        n if n.starts_with("w_") => "a finite number".into(),
-                        "action_scale" | "reset_noise_scale" => "a finite number >= 0".into(),
-                        _ => "a finite number > 0".into(),
-                    },
-                    got: v.to_string(),
-                });
-            }
+    /// Builds a config from `(name, value)` pairs over the defaults, then fills in the
+    /// defaults that depend on other settings (`action_scale`: 0.1 with `residual`).
+    pub fn from_pairs(pairs: &[(String, crate::spec::Value)]) -> Result<Self> {
+        let mut c = TaskConfig::default();
+        crate::spec::apply(&mut c, pairs)?;
+        if c.residual && !pairs.iter().any(|(n, _)| n == "action_scale") {
+            c.action_scale = 0.1;
         }
-        Ok(())
+        c.validate()?;
+        Ok(c)
     }
 
-    /// Control steps in a default episode.
-    pub fn episode_steps(&self) -> usize {
-        (self.episode_seconds / self.sim.control_dt).round().max(1.0) as usize
+    /// Checks every setting against its declared range and the ones that depend on each other.
+    pub fn validate(&self) -> Result<()> {
+        for s in TaskConfig::settings() {
+            let v = self.get(s.name).expect("declared");
+            let mut probe = *self;
+            probe.set(s.name, &v)?;
+        }
+        self.sim.validate()
     }
 }
 
-/// Everything a step reports besides observation and reward.
+/// Everything a step reports besides observation and reward (see [`INFO`]).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct StepInfo {
-    /// Unweighted reward terms in [`REWARD_TERMS`] order; reward = Σ weight · term.
-    pub reward_terms: [f64; 5],
+    /// Unweighted reward terms in [`REWARD`] order; reward = Σ weight · term.
+    pub reward_terms: [f64; REWARD.len()],
     /// Measured (roll, pitch, yaw, height), rad and m.
     pub posture: [f64; 4],
     /// The command tracked this step, after projection onto the feasible set.
     pub command: [f64; 4],
-    /// The schedule's command for this step was infeasible and was clamped.
+    /// The command as given or drawn, before projection.
+    pub command_raw: [f64; 4],
+    /// The command was infeasible and was clamped.
     pub command_clamped: bool,
     /// Joint targets sent to the PD controllers, rad.
     pub joint_targets: [f64; 12],
@@ -157,14 +145,248 @@ pub struct StepInfo {
     pub trunk_contact: bool,
 }
 
+/// The info record, one key each: the bindings build the info dicts from this list.
+pub const INFO: &[InfoField<StepInfo>] = &[
+    InfoField {
+        name: "posture",
+        size: 4,
+        unit: "rad, m",
+        doc: "measured (roll, pitch, yaw, height)",
+        read: Read::Float(|i| &i.posture),
+    },
+    InfoField {
+        name: "command",
+        size: 4,
+        unit: "rad, m",
+        doc: "the command tracked this step, after projection onto the feasible set",
+        read: Read::Float(|i| &i.command),
+    },
+    InfoField {
+        name: "command_raw",
+        size: 4,
+        unit: "rad, m",
+        doc: "the command as given or drawn, before projection",
+        read: Read::Float(|i| &i.command_raw),
+    },
+    InfoField {
+        name: "command_clamped",
+        size: 1,
+        unit: "",
+        doc: "the command was infeasible and was projected",
+        read: Read::Bool(|i| std::slice::from_ref(&i.command_clamped)),
+    },
+    InfoField {
+        name: "joint_targets",
+        size: 12,
+        unit: "rad",
+        doc: "joint targets sent to the PD controllers",
+        read: Read::Float(|i| &i.joint_targets),
+    },
+    InfoField {
+        name: "joint_torque",
+        size: 12,
+        unit: "N·m",
+        doc: "PD torques, clipped to the effort limits",
+        read: Read::Float(|i| &i.joint_torque),
+    },
+    InfoField {
+        name: "foot_contact",
+        size: 4,
+        unit: "",
+        doc: "each foot (FR, FL, RR, RL) touches the ground",
+        read: Read::Bool(|i| &i.foot_contact),
+    },
+    InfoField {
+        name: "foot_slip",
+        size: 4,
+        unit: "m",
+        doc: "horizontal travel of each foot this step while in contact",
+        read: Read::Float(|i| &i.foot_slip),
+    },
+    InfoField {
+        name: "trunk_contact",
+        size: 1,
+        unit: "",
+        doc: "the trunk touched the ground",
+        read: Read::Bool(|i| std::slice::from_ref(&i.trunk_contact)),
+    },
+];
+
+/// What the reward terms are computed from.
+#[derive(Debug, Clone, Copy)]
+pub struct RewardInputs {
+    /// Tracking error (roll, pitch, yaw wrapped; height), rad and m.
+    pub error: [f64; 4],
+    /// This step's action, clipped to [-1, 1].
+    pub action: [f64; 12],
+    /// The previous step's action, clipped.
+    pub prev_action: [f64; 12],
+    /// Joint angles after the step, rad.
+    pub joint_pos: [f64; 12],
+    /// PD torques of the step, N·m.
+    pub joint_torque: [f64; 12],
+    /// Joint limits, rad.
+    pub lower: [f64; 12],
+    pub upper: [f64; 12],
+    /// Horizontal foot travel in contact this step, m.
+    pub foot_slip: [f64; 4],
+    /// Kernel widths.
+    pub config: RewardConfig,
+}
+
+/// The reward terms, each reported unweighted as `info["reward_<name>"]`.
+pub const REWARD: [RewardTerm<RewardInputs>; 7] = [
+    RewardTerm {
+        name: "orientation",
+        weight: "w_orientation",
+        doc: "exp(-|e_rpy|² / orientation_sigma²), e_rpy the wrapped roll, pitch, yaw errors",
+        compute: |r| {
+            let e = &r.error;
+            let s = r.config.orientation_sigma;
+            (-(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]) / (s * s)).exp()
+        },
+    },
+    RewardTerm {
+        name: "height",
+        weight: "w_height",
+        doc: "exp(-e_h² / height_sigma²), e_h the height error",
+        compute: |r| (-(r.error[3] * r.error[3]) / (r.config.height_sigma * r.config.height_sigma)).exp(),
+    },
+    RewardTerm {
+        name: "action_rate",
+        weight: "w_action_rate",
+        doc: "-|a_t - a_(t-1)|², actions clipped to [-1, 1]",
+        compute: |r| {
+            -(0..12)
+                .map(|i| (r.action[i] - r.prev_action[i]).powi(2))
+                .sum::<f64>()
+        },
+    },
+    RewardTerm {
+        name: "torque",
+        weight: "w_torque",
+        doc: "-|τ|², PD torques in (N·m)²",
+        compute: |r| -r.joint_torque.iter().map(|t| t * t).sum::<f64>(),
+    },
+    RewardTerm {
+        name: "joint_limit",
+        weight: "w_joint_limit",
+        doc: "-Σ max(0, 1 - d / joint_limit_margin), d each joint's distance to its nearer limit",
+        compute: |r| {
+            -(0..12)
+                .map(|i| {
+                    let q = r.joint_pos[i];
+                    let d = (q - r.lower[i]).min(r.upper[i] - q);
+                    (1.0 - d / r.config.joint_limit_margin).max(0.0)
+                })
+                .sum::<f64>()
+        },
+    },
+    RewardTerm {
+        name: "foot_slip",
+        weight: "w_foot_slip",
+        doc: "-Σ horizontal travel of the feet in contact this step, m",
+        compute: |r| -r.foot_slip.iter().sum::<f64>(),
+    },
+    RewardTerm {
+        name: "yaw",
+        weight: "w_yaw",
+        doc: "exp(-e_yaw² / yaw_sigma²), a wide kernel on the wrapped yaw error",
+        compute: |r| (-(r.error[2] * r.error[2]) / (r.config.yaw_sigma * r.config.yaw_sigma)).exp(),
+    },
+];
+
+/// The observation, segment by segment; [`Env::write_observation`] writes them in order.
+pub const OBSERVATION: &[ObsSegment<Env>] = &[
+    ObsSegment {
+        name: "command",
+        size: 4,
+        unit: "rad, m",
+        doc: "command (roll, pitch, yaw, height) after projection",
+        write: |e, out| out.copy_from_slice(&e.current.projected.map(|v| v as f32)),
+    },
+    ObsSegment {
+        name: "gravity_body",
+        size: 3,
+        unit: "unit vector",
+        doc: "gravity direction in the trunk frame",
+        write: |e, out| {
+            let g = base_rotation(&e.state).inverse() * Vector3::new(0.0, 0.0, -1.0);
+            put(out, g.as_slice());
+        },
+    },
+    ObsSegment {
+        name: "yaw_error",
+        size: 1,
+        unit: "rad",
+        doc: "yaw error (measured yaw - commanded), wrapped",
+        write: |e, out| {
+            let (_, _, yaw) = roll_pitch_yaw(&base_rotation(&e.state).to_rotation_matrix());
+            out[0] = wrap_angle(yaw - e.current.projected[2]) as f32;
+        },
+    },
+    ObsSegment {
+        name: "angular_velocity_body",
+        size: 3,
+        unit: "rad/s",
+        doc: "trunk angular velocity, trunk frame",
+        write: |e, out| {
+            let w = base_rotation(&e.state).inverse() * Vector3::from(e.state.base_angvel);
+            put(out, w.as_slice());
+        },
+    },
+    ObsSegment {
+        name: "height",
+        size: 1,
+        unit: "m",
+        doc: "trunk height above the ground",
+        write: |e, out| out[0] = e.state.base_pos[2] as f32,
+    },
+    ObsSegment {
+        name: "joint_pos_rel",
+        size: 12,
+        unit: "rad",
+        doc: "joint angles minus the standing pose",
+        write: |e, out| {
+            let stand = standing_pose();
+            for i in 0..12 {
+                out[i] = (e.state.joint_pos[i] - stand[i]) as f32;
+            }
+        },
+    },
+    ObsSegment {
+        name: "joint_vel",
+        size: 12,
+        unit: "rad/s",
+        doc: "joint velocities",
+        write: |e, out| put(out, &e.state.joint_vel),
+    },
+    ObsSegment {
+        name: "prev_action",
+        size: 12,
+        unit: "",
+        doc: "previous action, clipped to [-1, 1]",
+        write: |e, out| put(out, &e.prev_action),
+    },
+];
+
+/// Length of the observation vector.
+pub const OBS_DIM: usize = obs_dim(OBSERVATION);
+
+fn put(out: &mut [f32], values: &[f64]) {
+    for (o, v) in out.iter_mut().zip(values) {
+        *o = *v as f32;
+    }
+}
+
 /// The result of one control step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepResult {
     /// Weighted sum of the reward terms.
     pub reward: f64,
-    /// The robot fell (trunk on the ground or tilted past `max_tilt`).
+    /// The robot fell, or the simulation ran away (see [`Env::step`]).
     pub terminated: bool,
-    /// The schedule ran out.
+    /// The schedule ran out, or `max_episode_steps` were taken.
     pub truncated: bool,
 }
 
@@ -189,37 +411,75 @@ pub fn measured_posture(state: &RobotState) -> [f64; 4] {
     [r, p, y, state.base_pos[2]]
 }
 
-/// Draws a posture command schedule: holds of 1–3 s joined by steps, sweeps and fast drags.
+/// The random command generator: holds of 1–3 s joined by steps, sweeps and fast drags.
 ///
-/// The episode opens with a hold at the nominal posture. Half of the targets move one axis
-/// (one slider of the report's demo), the other half move all four at once; every target is
-/// feasible. Sweeps follow a cosine ramp over 0.5–2 s; fast drags over 0.15–0.4 s.
-pub fn random_schedule(kin: &Kinematics, rng: &mut ChaCha8Rng, steps: usize, dt: f64) -> Vec<[f64; 4]> {
-    let seconds = |s: f64| ((s / dt).round() as usize).max(1);
-    let mut out: Vec<[f64; 4]> = Vec::with_capacity(steps + seconds(5.0));
-    let mut current = kin.nominal_posture();
-    let hold = seconds(rng.random_range(0.5..1.5));
-    out.extend(std::iter::repeat_n(current.to_array(), hold));
-    while out.len() < steps {
-        let target = sample_target(kin, rng);
-        let kind: f64 = rng.random();
+/// An episode opens with a 0.5–1.5 s hold at the nominal posture. Half of the targets move
+/// one axis (one slider of the report's demo), the other half move all four at once; every
+/// target is feasible. Sweeps follow a cosine ramp over 0.5–2 s, fast drags over 0.15–0.4 s.
+/// Commands are produced a segment at a time, so an episode of any length costs the same
+/// memory.
+#[derive(Clone)]
+pub struct RandomCommands {
+    rng: ChaCha8Rng,
+    dt: f64,
+    current: [f64; 4],
+    queue: VecDeque<[f64; 4]>,
+}
+
+impl RandomCommands {
+    /// A generator for control step `dt`, starting at the nominal posture.
+    pub fn new(kin: &Kinematics, rng: ChaCha8Rng, dt: f64) -> Self {
+        let mut g = Self {
+            rng,
+            dt,
+            current: kin.nominal_posture().to_array(),
+            queue: VecDeque::new(),
+        };
+        let hold = g.draw_steps(0.5..1.5);
+        g.queue.extend(std::iter::repeat_n(g.current, hold));
+        g
+    }
+
+    /// Draws a duration in `range` seconds, in control steps (at least one).
+    fn draw_steps(&mut self, range: std::ops::Range<f64>) -> usize {
+        let seconds = self.rng.random_range(range);
+        ((seconds / self.dt).round() as usize).max(1)
+    }
+
+    /// The next control step's command.
+    pub fn next(&mut self, kin: &Kinematics) -> [f64; 4] {
+        if self.queue.is_empty() {
+            self.push_segment(kin);
+        }
+        self.queue.pop_front().expect("a segment has at least one step")
+    }
+
+    fn push_segment(&mut self, kin: &Kinematics) {
+        let target = sample_target(kin, &mut self.rng).to_array();
+        let kind: f64 = self.rng.random();
         let ramp = if kind < 0.35 {
             0
         } else if kind < 0.85 {
-            seconds(rng.random_range(0.5..2.0))
+            self.draw_steps(0.5..2.0)
         } else {
-            seconds(rng.random_range(0.15..0.4))
+            self.draw_steps(0.15..0.4)
         };
-        let (a, b) = (current.to_array(), target.to_array());
+        let a = self.current;
         for k in 1..=ramp {
             let s = 0.5 - 0.5 * (std::f64::consts::PI * k as f64 / ramp as f64).cos();
-            out.push(std::array::from_fn(|i| a[i] + s * (b[i] - a[i])));
+            self.queue
+                .push_back(std::array::from_fn(|i| a[i] + s * (target[i] - a[i])));
         }
-        out.extend(std::iter::repeat_n(b, seconds(rng.random_range(1.0..3.0))));
-        current = target;
+        let hold = self.draw_steps(1.0..3.0);
+        self.queue.extend(std::iter::repeat_n(target, hold));
+        self.current = target;
     }
-    out.truncate(steps);
-    out
+}
+
+/// The first `steps` commands of a [`RandomCommands`] generator.
+pub fn random_schedule(kin: &Kinematics, rng: ChaCha8Rng, steps: usize, dt: f64) -> Vec<[f64; 4]> {
+    let mut g = RandomCommands::new(kin, rng, dt);
+    (0..steps).map(|_| g.next(kin)).collect()
 }
 
 fn sample_target(kin: &Kinematics, rng: &mut ChaCha8Rng) -> Posture {
@@ -239,17 +499,47 @@ fn sample_target(kin: &Kinematics, rng: &mut ChaCha8Rng) -> Posture {
     }
 }
 
+/// Where this episode's commands come from.
+#[derive(Clone)]
+enum Source {
+    /// One row per control step; the episode truncates after the last.
+    Schedule(Vec<[f64; 4]>),
+    Random(RandomCommands),
+    /// Held until changed.
+    Live([f64; 4]),
+}
+
+/// The command of the current step, projected, with its IK solution.
+#[derive(Debug, Clone, Copy)]
+struct Command {
+    raw: [f64; 4],
+    projected: [f64; 4],
+    clamped: bool,
+    ik: [f64; 12],
+}
+
+impl Command {
+    fn new(kin: &Kinematics, raw: [f64; 4]) -> Self {
+        let (p, clamped) = kin.project(&Posture::from_array(raw));
+        Self {
+            raw,
+            projected: p.to_array(),
+            clamped,
+            ik: kin.posture_ik(&p).0,
+        }
+    }
+}
+
 /// One posture-tracking environment.
 pub struct Env {
     model: Model,
     kin: Kinematics,
     config: TaskConfig,
+    weights: [f64; REWARD.len()],
     robot: Robot,
     rng: ChaCha8Rng,
-    schedule: Vec<[f64; 4]>,
-    projected: Vec<[f64; 4]>,
-    clamped: Vec<bool>,
-    ik_targets: Vec<[f64; 12]>,
+    source: Source,
+    current: Command,
     t: usize,
     prev_action: [f64; 12],
     state: RobotState,
@@ -259,10 +549,14 @@ pub struct Env {
 }
 
 impl Env {
-    /// Builds an env; call [`Env::reset`] before stepping.
+    /// Builds an env, reset with seed 0.
     pub fn new(model: &Model, config: TaskConfig) -> Result<Self> {
         config.validate()?;
         let kin = Kinematics::new(model.leg_geometry());
+        let weights = REWARD.map(|t| match config.get(t.weight) {
+            Some(crate::spec::Value::Float(w)) => w,
+            other => panic!("reward weight {} is not a float setting: {other:?}", t.weight),
+        });
         let stand = standing_pose();
         let robot = Robot::new(
             model,
@@ -271,24 +565,22 @@ impl Env {
             UnitQuaternion::identity(),
             &stand,
         )?;
-        let lower = std::array::from_fn(|i| model.joints[i].lower);
-        let upper = std::array::from_fn(|i| model.joints[i].upper);
+        let nominal = kin.nominal_posture().to_array();
         let mut env = Env {
             model: model.clone(),
+            current: Command::new(&kin, nominal),
             kin,
             config,
+            weights,
             robot,
             rng: ChaCha8Rng::seed_from_u64(0),
-            schedule: Vec::new(),
-            projected: Vec::new(),
-            clamped: Vec::new(),
-            ik_targets: Vec::new(),
+            source: Source::Live(nominal),
             t: 0,
             prev_action: [0.0; 12],
             state: RobotState::default(),
             feet: [Vector3::zeros(); 4],
-            lower,
-            upper,
+            lower: std::array::from_fn(|i| model.joints[i].lower),
+            upper: std::array::from_fn(|i| model.joints[i].upper),
         };
         env.reset(Some(0), None)?;
         Ok(env)
@@ -314,67 +606,66 @@ impl Env {
         self.t
     }
 
-    /// Steps in this episode's schedule.
-    pub fn episode_steps(&self) -> usize {
-        self.schedule.len()
+    /// Steps after which this episode truncates: the schedule's length, else
+    /// `max_episode_steps` (`None` when that is 0).
+    pub fn episode_steps(&self) -> Option<usize> {
+        match &self.source {
+            Source::Schedule(rows) => Some(rows.len()),
+            _ => (self.config.max_episode_steps > 0).then_some(self.config.max_episode_steps),
+        }
     }
 
-    /// The schedule of this episode as given or drawn, before projection.
-    pub fn schedule(&self) -> &[[f64; 4]] {
-        &self.schedule
+    /// Checks a command schedule: at least one row, every value finite.
+    pub fn check_schedule(rows: &[[f64; 4]]) -> Result<()> {
+        if rows.is_empty() {
+            return Err(Error::Shape {
+                name: "command_schedule".into(),
+                expected: "(T, 4) with T >= 1".into(),
+                got: "(0, 4)".into(),
+            });
+        }
+        for (i, row) in rows.iter().enumerate() {
+            check_finite(&format!("command_schedule row {i}"), row)?;
+        }
+        Ok(())
     }
 
     /// Starts an episode. `seed` reseeds the env's generator (else it continues); `schedule`
-    /// fixes the commands, one (roll, pitch, yaw, height) row per control step.
+    /// fixes the commands, one (roll, pitch, yaw, height) row per control step. On error
+    /// nothing changed.
     pub fn reset(&mut self, seed: Option<u64>, schedule: Option<Vec<[f64; 4]>>) -> Result<()> {
         if let Some(rows) = &schedule {
-            if rows.is_empty() {
-                return Err(Error::Shape {
-                    name: "command_schedule".into(),
-                    expected: "(T, 4) with T >= 1".into(),
-                    got: "(0, 4)".into(),
-                });
-            }
-            for (i, row) in rows.iter().enumerate() {
-                check_finite("command_schedule", row).map_err(|_| Error::NonFinite {
-                    name: format!("command_schedule row {i}"),
-                    index: row.iter().position(|v| !v.is_finite()).unwrap_or(0),
-                    value: row.iter().copied().find(|v| !v.is_finite()).unwrap_or(f64::NAN),
-                })?;
-            }
+            Self::check_schedule(rows)?;
         }
-        if let Some(s) = seed {
-            self.rng = ChaCha8Rng::seed_from_u64(s);
-        }
-        self.schedule = match schedule {
-            Some(rows) => rows,
-            None => random_schedule(
-                &self.kin,
-                &mut self.rng,
-                self.config.episode_steps(),
-                self.config.sim.control_dt,
-            ),
+        let mut rng = match seed {
+            Some(s) => ChaCha8Rng::seed_from_u64(s),
+            None => self.rng.clone(),
         };
-        self.projected.clear();
-        self.clamped.clear();
-        self.ik_targets.clear();
-        for row in &self.schedule {
-            let (p, changed) = self.kin.project(&Posture::from_array(*row));
-            self.projected.push(p.to_array());
-            self.clamped.push(changed);
-            self.ik_targets.push(self.kin.posture_ik(&p).0);
-        }
-
-        let start = Posture::from_array(self.projected[0]);
-        let mut q = self.ik_targets[0];
+        // The commands draw from their own stream, so how many an episode uses never shifts
+        // what the env draws next.
+        let command_rng = ChaCha8Rng::seed_from_u64(rng.random());
+        let mut source = match schedule {
+            Some(rows) => Source::Schedule(rows),
+            None => match self.config.commands {
+                CommandMode::Random => Source::Random(RandomCommands::new(
+                    &self.kin,
+                    command_rng,
+                    self.config.sim.control_dt,
+                )),
+                CommandMode::Live => Source::Live(self.kin.nominal_posture().to_array()),
+            },
+        };
+        let current = Command::new(&self.kin, next_command(&mut source, &self.kin, 0));
+        let start = Posture::from_array(current.projected);
+        let mut q = current.ik;
+        let noise = self.config.reset_noise_scale;
         for (i, qi) in q.iter_mut().enumerate() {
-            let noise = if self.config.reset_noise_scale > 0.0 {
-                self.rng
-                    .random_range(-self.config.reset_noise_scale..=self.config.reset_noise_scale)
+            let n = if noise > 0.0 {
+                rng.random_range(-noise..=noise)
             } else {
                 0.0
             };
-            *qi = (*qi + noise).clamp(self.lower[i], self.upper[i]);
+            *qi = (*qi + n).clamp(self.lower[i], self.upper[i]);
         }
         let rot = UnitQuaternion::from_rotation_matrix(&Rotation3::from(crate::kinematics::rotation(
             start.roll,
@@ -382,7 +673,11 @@ impl Env {
             start.yaw,
         )));
         // A fresh world each episode keeps episodes bit-identical whatever came before.
-        self.robot = Robot::new(&self.model, &self.config.sim, [0.0, 0.0, start.height], rot, &q)?;
+        let robot = Robot::new(&self.model, &self.config.sim, [0.0, 0.0, start.height], rot, &q)?;
+        self.robot = robot;
+        self.rng = rng;
+        self.source = source;
+        self.current = current;
         self.t = 0;
         self.prev_action = [0.0; 12];
         self.robot.write_state(&mut self.state);
@@ -390,121 +685,128 @@ impl Env {
         Ok(())
     }
 
-    /// The command (after projection) for the current step.
-    fn command_index(&self) -> usize {
-        self.t.min(self.projected.len() - 1)
+    /// Tracks `command` (roll, pitch, yaw, height) from the next step on, until changed or
+    /// the episode ends; returns it projected onto the feasible set and whether it was
+    /// clamped.
+    pub fn set_command(&mut self, command: [f64; 4]) -> Result<([f64; 4], bool)> {
+        check_finite("command", &command)?;
+        self.source = Source::Live(command);
+        self.current = Command::new(&self.kin, command);
+        Ok((self.current.projected, self.current.clamped))
     }
 
-    /// The analytic IK controller's joint targets for the current command.
+    /// The command the next step tracks, after projection.
+    pub fn command(&self) -> [f64; 4] {
+        self.current.projected
+    }
+
+    /// The analytic IK controller's joint targets for the command of the next step.
     pub fn ik_targets(&self) -> [f64; 12] {
-        self.ik_targets[self.command_index()]
+        self.current.ik
     }
 
     /// Applies one action and advances a control step.
+    ///
+    /// Terminated when the trunk touches the ground, tilts more than `max_tilt`, its origin
+    /// drops below `min_base_height`, it moves faster than `max_base_speed`, or the state is
+    /// not finite.
     pub fn step(&mut self, action: &[f64; 12], info: &mut StepInfo) -> Result<StepResult> {
         check_finite("action", action)?;
-        let k = self.command_index();
         let base = if self.config.residual {
-            self.ik_targets[k]
+            self.current.ik
         } else {
             standing_pose()
         };
-        let mut targets = [0.0; 12];
-        for i in 0..12 {
-            let a = action[i].clamp(-1.0, 1.0);
-            targets[i] = (base[i] + self.config.action_scale * a).clamp(self.lower[i], self.upper[i]);
-        }
+        let a: [f64; 12] = action.map(|v| v.clamp(-1.0, 1.0));
+        let targets: [f64; 12] = std::array::from_fn(|i| {
+            (base[i] + self.config.action_scale * a[i]).clamp(self.lower[i], self.upper[i])
+        });
         self.robot.step(&targets)?;
         self.robot.write_state(&mut self.state);
         self.t += 1;
 
         let posture = measured_posture(&self.state);
-        let command = self.projected[k];
-        let e = [
+        let command = self.current.projected;
+        let error = [
             wrap_angle(posture[0] - command[0]),
             wrap_angle(posture[1] - command[1]),
             wrap_angle(posture[2] - command[2]),
             posture[3] - command[3],
         ];
-        let c = &self.config;
-        let orientation =
-            (-(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]) / (c.orientation_sigma * c.orientation_sigma)).exp();
-        let height = (-(e[3] * e[3]) / (c.height_sigma * c.height_sigma)).exp();
-        let mut action_rate = 0.0;
-        let mut torque = 0.0;
-        let mut joint_limit = 0.0;
-        for i in 0..12 {
-            let a = action[i].clamp(-1.0, 1.0);
-            action_rate -= (a - self.prev_action[i]).powi(2);
-            torque -= self.state.joint_torque[i].powi(2);
-            let d = (self.state.joint_pos[i] - self.lower[i]).min(self.upper[i] - self.state.joint_pos[i]);
-            joint_limit -= (1.0 - d / c.joint_limit_margin).max(0.0);
-        }
-        let terms = [orientation, height, action_rate, torque, joint_limit];
-        let weights = [
-            c.w_orientation,
-            c.w_height,
-            c.w_action_rate,
-            c.w_torque,
-            c.w_joint_limit,
-        ];
-        let reward = terms.iter().zip(weights).map(|(t, w)| t * w).sum();
-
         let feet = self.robot.foot_positions();
+        let mut foot_slip = [0.0; 4];
         for (leg, (now, before)) in feet.iter().zip(&self.feet).enumerate() {
-            let moved = (now - before).xy().norm();
-            info.foot_slip[leg] = if self.state.foot_contact[leg] { moved } else { 0.0 };
+            if self.state.foot_contact[leg] {
+                foot_slip[leg] = (now - before).xy().norm();
+            }
         }
         self.feet = feet;
+        let inputs = RewardInputs {
+            error,
+            action: a,
+            prev_action: self.prev_action,
+            joint_pos: self.state.joint_pos,
+            joint_torque: self.state.joint_torque,
+            lower: self.lower,
+            upper: self.upper,
+            foot_slip,
+            config: self.config.reward,
+        };
+        let terms: [f64; REWARD.len()] = std::array::from_fn(|k| (REWARD[k].compute)(&inputs));
+        let reward = terms.iter().zip(&self.weights).map(|(t, w)| t * w).sum();
+
         let trunk_contact = self.robot.trunk_touches_ground();
         let up = base_rotation(&self.state) * Vector3::z();
         let tilt = up.z.clamp(-1.0, 1.0).acos();
+        let speed = Vector3::from(self.state.base_linvel).norm();
+        let finite = self
+            .state
+            .base_pos
+            .iter()
+            .chain(&self.state.base_linvel)
+            .all(|v| v.is_finite())
+            && self.state.joint_pos.iter().all(|v| v.is_finite());
+        let c = &self.config;
+        let terminated = trunk_contact
+            || !finite
+            || !(tilt <= c.max_tilt)
+            || !(self.state.base_pos[2] >= c.min_base_height)
+            || !(speed <= c.max_base_speed);
 
-        for i in 0..12 {
-            self.prev_action[i] = action[i].clamp(-1.0, 1.0);
+        self.prev_action = a;
+        *info = StepInfo {
+            reward_terms: terms,
+            posture,
+            command,
+            command_raw: self.current.raw,
+            command_clamped: self.current.clamped,
+            joint_targets: targets,
+            joint_torque: self.state.joint_torque,
+            foot_contact: self.state.foot_contact,
+            foot_slip,
+            trunk_contact,
+        };
+        let truncated = self.episode_steps().is_some_and(|n| self.t >= n);
+        // The command of the next step (a schedule holds its last row once it runs out).
+        let raw = next_command(&mut self.source, &self.kin, self.t);
+        if raw != self.current.raw {
+            self.current = Command::new(&self.kin, raw);
         }
-        info.reward_terms = terms;
-        info.posture = posture;
-        info.command = command;
-        info.command_clamped = self.clamped[k];
-        info.joint_targets = targets;
-        info.joint_torque = self.state.joint_torque;
-        info.foot_contact = self.state.foot_contact;
-        info.trunk_contact = trunk_contact;
         Ok(StepResult {
             reward,
-            terminated: trunk_contact
-                || tilt > c.max_tilt
-                || !self.state.base_pos.iter().all(|v| v.is_finite()),
-            truncated: self.t >= self.schedule.len(),
+            terminated,
+            truncated,
         })
     }
 
-    /// Writes the observation (see [`observation_layout`]) into `out`.
+    /// Writes the observation ([`OBSERVATION`]) into `out`.
     pub fn write_observation(&self, out: &mut [f32]) {
         assert_eq!(out.len(), OBS_DIM, "observation buffer");
-        let command = self.projected[self.command_index()];
-        let rot = base_rotation(&self.state);
-        let gravity = rot.inverse() * Vector3::new(0.0, 0.0, -1.0);
-        let w = Vector3::from(self.state.base_angvel);
-        let w_body = rot.inverse() * w;
-        let (_, _, yaw) = roll_pitch_yaw(&rot.to_rotation_matrix());
-        let stand = standing_pose();
         let mut o = 0;
-        let mut put = |v: f64| {
-            out[o] = v as f32;
-            o += 1;
-        };
-        command.iter().for_each(|&v| put(v));
-        gravity.iter().for_each(|&v| put(v));
-        put(wrap_angle(yaw - command[2]));
-        w_body.iter().for_each(|&v| put(v));
-        put(self.state.base_pos[2]);
-        for i in 0..12 {
-            put(self.state.joint_pos[i] - stand[i]);
+        for seg in OBSERVATION {
+            (seg.write)(self, &mut out[o..o + seg.size]);
+            o += seg.size;
         }
-        self.state.joint_vel.iter().for_each(|&v| put(v));
-        self.prev_action.iter().for_each(|&v| put(v));
     }
 
     /// Measured state of the robot after the last step or reset.
@@ -512,7 +814,7 @@ impl Env {
         &self.state
     }
 
-    /// Posture of the foot centres in the world, for slip metrics and tests.
+    /// Positions of the foot centres in the world, for slip metrics and tests.
     pub fn feet(&self) -> [Vector3<f64>; 4] {
         self.feet
     }
@@ -523,39 +825,71 @@ impl Env {
     }
 }
 
-/// Names and lengths of the observation's fields, in order.
-pub fn observation_layout() -> [(&'static str, usize); 8] {
-    [
-        ("command", 4),
-        ("gravity_body", 3),
-        ("yaw_error", 1),
-        ("angular_velocity_body", 3),
-        ("height", 1),
-        ("joint_pos_rel", 12),
-        ("joint_vel", 12),
-        ("prev_action", 12),
-    ]
+/// The command of control step `t` from `source`.
+fn next_command(source: &mut Source, kin: &Kinematics, t: usize) -> [f64; 4] {
+    match source {
+        Source::Schedule(rows) => rows[t.min(rows.len() - 1)],
+        Source::Random(g) => g.next(kin),
+        Source::Live(c) => *c,
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::spec::Value;
 
     /// A default task env with `residual: true` (a zero action is the IK controller).
     fn residual_env() -> Env {
         Env::new(
             &Model::a1(),
-            TaskConfig {
-                residual: true,
-                ..TaskConfig::default()
-            },
+            TaskConfig::from_pairs(&[("residual".into(), Value::Bool(true))]).unwrap(),
         )
         .unwrap()
     }
 
     #[test]
-    fn observation_layout_adds_up_to_obs_dim() {
-        assert_eq!(observation_layout().iter().map(|f| f.1).sum::<usize>(), OBS_DIM);
+    fn observation_segments_add_up_to_obs_dim_and_fill_every_slot() {
+        assert_eq!(OBSERVATION.iter().map(|f| f.size).sum::<usize>(), OBS_DIM);
+        let env = residual_env();
+        let mut obs = vec![f32::NAN; OBS_DIM];
+        env.write_observation(&mut obs);
+        assert!(obs.iter().all(|v| v.is_finite()), "{obs:?}");
+    }
+
+    #[test]
+    fn every_reward_weight_is_a_declared_reward_setting() {
+        for t in REWARD {
+            let s = TaskConfig::setting(t.weight).unwrap_or_else(|| panic!("{}", t.weight));
+            assert_eq!(s.group, Group::Reward, "{}", t.weight);
+        }
+    }
+
+    #[test]
+    fn residual_mode_defaults_action_scale_to_a_tenth_unless_given() {
+        assert_eq!(residual_env().config().action_scale, 0.1);
+        let c = TaskConfig::from_pairs(&[
+            ("residual".into(), Value::Bool(true)),
+            ("action_scale".into(), Value::Float(0.3)),
+        ])
+        .unwrap();
+        assert_eq!(c.action_scale, 0.3);
+        assert_eq!(TaskConfig::from_pairs(&[]).unwrap().action_scale, 1.0);
+    }
+
+    #[test]
+    fn cross_setting_ranges_are_checked() {
+        let bad = |pairs: &[(&str, f64)]| {
+            let pairs: Vec<_> = pairs
+                .iter()
+                .map(|(n, v)| (n.to_string(), Value::Float(*v)))
+                .collect();
+            TaskConfig::from_pairs(&pairs).unwrap_err().to_string()
+        };
+        assert!(bad(&[("physics_dt", 0.03), ("control_dt", 0.02)]).contains("control_dt"));
+        assert!(bad(&[("physics_dt", 1e-6)]).contains("physics_dt"));
+        assert!(bad(&[("kp", -1.0)]).contains("kp"));
+        assert!(bad(&[("control_dt", 0.0)]).contains("control_dt"));
     }
 
     #[test]
@@ -564,40 +898,71 @@ mod tests {
             let a = k as f64 * 0.7;
             let w = wrap_angle(a);
             assert!(w > -std::f64::consts::PI - 1e-12 && w <= std::f64::consts::PI + 1e-12);
-            assert!(
-                ((a - w) / (2.0 * std::f64::consts::PI)).fract().abs() < 1e-9
-                    || ((a - w) / (2.0 * std::f64::consts::PI)).fract().abs() > 1.0 - 1e-9
-            );
+            let turns = (a - w) / (2.0 * std::f64::consts::PI);
+            assert!((turns - turns.round()).abs() < 1e-9);
         }
     }
 
     #[test]
     fn random_schedules_are_feasible_and_deterministic() {
         let kin = Kinematics::a1();
-        let a = random_schedule(&kin, &mut ChaCha8Rng::seed_from_u64(3), 500, 0.02);
-        let b = random_schedule(&kin, &mut ChaCha8Rng::seed_from_u64(3), 500, 0.02);
+        let a = random_schedule(&kin, ChaCha8Rng::seed_from_u64(3), 2000, 0.02);
+        let b = random_schedule(&kin, ChaCha8Rng::seed_from_u64(3), 2000, 0.02);
         assert_eq!(a, b);
-        assert_eq!(a.len(), 500);
+        assert_eq!(a.len(), 2000);
         assert_eq!(a[0], kin.nominal_posture().to_array());
         assert!(a.iter().any(|r| *r != a[0]), "the schedule moves");
+        for (i, row) in a.iter().enumerate() {
+            let (p, clamped) = kin.project(&Posture::from_array(*row));
+            let moved = p
+                .to_array()
+                .iter()
+                .zip(row)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0, f64::max);
+            assert!(
+                !clamped || moved < 1e-9,
+                "row {i} {row:?} is infeasible (moved {moved})"
+            );
+        }
+    }
+
+    #[test]
+    fn a_long_random_episode_needs_no_precomputed_schedule() {
+        let c = TaskConfig::from_pairs(&[("max_episode_steps".into(), Value::Int(100_000_000))]).unwrap();
+        let mut env = Env::new(&Model::a1(), c).unwrap();
+        env.reset(Some(1), None).unwrap();
+        assert_eq!(env.episode_steps(), Some(100_000_000));
+        match &env.source {
+            Source::Random(g) => assert!(g.queue.len() < 1000, "{}", g.queue.len()),
+            _ => panic!("random source expected"),
+        }
     }
 
     #[test]
     fn reward_is_the_weighted_sum_of_its_terms() {
-        let mut env = residual_env();
+        let c = TaskConfig::from_pairs(&[
+            ("residual".into(), Value::Bool(true)),
+            ("w_foot_slip".into(), Value::Float(10.0)),
+            ("w_yaw".into(), Value::Float(1.0)),
+        ])
+        .unwrap();
+        let mut env = Env::new(&Model::a1(), c).unwrap();
         let mut info = StepInfo::default();
-        let c = *env.config();
-        for _ in 0..20 {
-            let r = env.step(&[0.1; 12], &mut info).unwrap();
-            let w = [
-                c.w_orientation,
-                c.w_height,
-                c.w_action_rate,
-                c.w_torque,
-                c.w_joint_limit,
-            ];
-            let sum: f64 = info.reward_terms.iter().zip(w).map(|(t, w)| t * w).sum();
+        for k in 0..40 {
+            let r = env.step(&[0.3 * ((k % 3) as f64 - 1.0); 12], &mut info).unwrap();
+            let sum: f64 = info
+                .reward_terms
+                .iter()
+                .zip(REWARD)
+                .map(|(t, term)| match c.get(term.weight) {
+                    Some(Value::Float(w)) => t * w,
+                    _ => unreachable!(),
+                })
+                .sum();
             assert!((r.reward - sum).abs() < 1e-12);
+            let slip: f64 = info.foot_slip.iter().sum();
+            assert_eq!(info.reward_terms[5], -slip);
         }
     }
 
@@ -646,17 +1011,67 @@ mod tests {
     }
 
     #[test]
-    fn bad_schedules_and_actions_are_errors() {
-        let mut env = Env::new(&Model::a1(), TaskConfig::default()).unwrap();
+    fn live_commands_are_followed_from_the_next_step_and_projected() {
+        let c = TaskConfig::from_pairs(&[
+            ("residual".into(), Value::Bool(true)),
+            ("commands".into(), Value::Str("live".into())),
+        ])
+        .unwrap();
+        let mut env = Env::new(&Model::a1(), c).unwrap();
+        let nominal = env.kinematics().nominal_posture().to_array();
+        assert_eq!(env.command(), nominal);
+        let mut info = StepInfo::default();
+        for _ in 0..10 {
+            env.step(&[0.0; 12], &mut info).unwrap();
+            assert_eq!(info.command, nominal);
+        }
+        let (p, clamped) = env.set_command([0.0, 0.15, 0.0, 0.25]).unwrap();
+        assert!(!clamped);
+        for _ in 0..60 {
+            env.step(&[0.0; 12], &mut info).unwrap();
+            assert_eq!(info.command, p);
+        }
+        assert!((info.posture[1] - 0.15).abs() < 0.03, "{:?}", info.posture);
+        let (p, clamped) = env.set_command([2.0, 0.0, 0.0, 0.5]).unwrap();
+        assert!(clamped && p[0] < 1.0 && p[3] < 0.5, "{p:?}");
+        assert!(env.ik_targets().iter().all(|q| q.is_finite()));
+        assert!(env.set_command([f64::NAN, 0.0, 0.0, 0.25]).is_err());
+        assert_eq!(env.command(), p, "a rejected command changes nothing");
+    }
+
+    #[test]
+    fn a_failed_reset_changes_nothing() {
+        let mut env = residual_env();
+        let mut info = StepInfo::default();
+        for _ in 0..5 {
+            env.step(&[0.0; 12], &mut info).unwrap();
+        }
+        let before = (env.elapsed_steps(), *env.state(), env.command());
         assert!(env.reset(None, Some(vec![])).is_err());
         assert!(env.reset(None, Some(vec![[0.0, f64::NAN, 0.0, 0.28]])).is_err());
+        assert_eq!((env.elapsed_steps(), *env.state(), env.command()), before);
+    }
+
+    #[test]
+    fn bad_schedules_and_actions_are_errors() {
+        let mut env = Env::new(&Model::a1(), TaskConfig::default()).unwrap();
         env.reset(None, Some(vec![[5.0, 0.0, 0.0, 0.28]; 3])).unwrap();
         let mut info = StepInfo::default();
         env.step(&[0.0; 12], &mut info).unwrap();
         assert!(info.command_clamped);
         assert!(info.command[0] < 1.0);
+        assert_eq!(info.command_raw, [5.0, 0.0, 0.0, 0.28]);
         let mut a = [0.0; 12];
         a[3] = f64::NAN;
         assert!(env.step(&a, &mut info).is_err());
+    }
+
+    #[test]
+    fn a_runaway_fall_terminates() {
+        let c = TaskConfig::from_pairs(&[("gravity".into(), Value::Float(100.0))]).unwrap();
+        let mut env = Env::new(&Model::a1(), c).unwrap();
+        let mut info = StepInfo::default();
+        let ended = (0..200).any(|_| env.step(&[1.0; 12], &mut info).unwrap().terminated);
+        assert!(ended);
     }
 }

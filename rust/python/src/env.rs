@@ -1,115 +1,16 @@
 //! `NativeEnv` and `NativeVecEnv`: the posture task, one env or a batch stepped in parallel.
 
 use crate::render::FrameMaker;
+use crate::spec::{config_dict, info_dict, task_config};
 use crate::to_py;
 use a1posture_core::batch::EnvBatch;
 use a1posture_core::model::Model;
-use a1posture_core::sim::{JointModel, SimConfig};
-use a1posture_core::task::{StepInfo, TaskConfig, OBS_DIM, REWARD_TERMS};
+use a1posture_core::spec::RenderConfig;
+use a1posture_core::task::OBS_DIM;
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArrayDyn, PyUntypedArrayMethods};
-use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-
-/// Builds a [`TaskConfig`] from a dict of env kwargs; an unknown key is a `TypeError`.
-fn task_config(kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<TaskConfig> {
-    let mut c = TaskConfig::default();
-    let Some(kwargs) = kwargs else { return Ok(c) };
-    for (key, value) in kwargs.iter() {
-        let key: String = key.extract()?;
-        let f = || -> PyResult<f64> {
-            value.extract::<f64>().map_err(|_| {
-                PyTypeError::new_err(format!("{key}: expected a number, got {}", value.get_type()))
-            })
-        };
-        let u = || -> PyResult<usize> {
-            value
-                .extract::<usize>()
-                .map_err(|_| PyTypeError::new_err(format!("{key}: expected an integer >= 1, got {value}")))
-        };
-        let b = || -> PyResult<bool> {
-            value.extract::<bool>().map_err(|_| {
-                PyTypeError::new_err(format!("{key}: expected a bool, got {}", value.get_type()))
-            })
-        };
-        let s: &mut SimConfig = &mut c.sim;
-        match key.as_str() {
-            "physics_dt" => s.physics_dt = f()?,
-            "control_dt" => s.control_dt = f()?,
-            "kp" => s.kp = f()?,
-            "kd" => s.kd = f()?,
-            "friction" => s.friction = f()?,
-            "gravity" => s.gravity = f()?,
-            "solver_iterations" => s.solver_iterations = u()?,
-            "pgs_iterations" => s.pgs_iterations = u()?,
-            "contact_frequency" => s.contact_frequency = f()?,
-            "contact_damping_ratio" => s.contact_damping_ratio = f()?,
-            "coulomb_friction" => s.coulomb_friction = b()?,
-            "joint_model" => {
-                let name: String = value.extract().map_err(|_| {
-                    PyTypeError::new_err(format!("{key}: expected a str, got {}", value.get_type()))
-                })?;
-                s.joint_model = JointModel::parse(&name).map_err(to_py)?;
-            }
-            "contact_recycling" => s.contact_recycling = b()?,
-            "explicit_pd_spring" => s.explicit_pd_spring = b()?,
-            "episode_seconds" => c.episode_seconds = f()?,
-            "residual" => c.residual = b()?,
-            "action_scale" => c.action_scale = f()?,
-            "w_orientation" => c.w_orientation = f()?,
-            "w_height" => c.w_height = f()?,
-            "w_action_rate" => c.w_action_rate = f()?,
-            "w_torque" => c.w_torque = f()?,
-            "w_joint_limit" => c.w_joint_limit = f()?,
-            "orientation_sigma" => c.orientation_sigma = f()?,
-            "height_sigma" => c.height_sigma = f()?,
-            "joint_limit_margin" => c.joint_limit_margin = f()?,
-            "max_tilt" => c.max_tilt = f()?,
-            "reset_noise_scale" => c.reset_noise_scale = f()?,
-            other => {
-                return Err(PyTypeError::new_err(format!(
-                    "unexpected keyword argument {other:?}"
-                )))
-            }
-        }
-    }
-    c.validate().map_err(to_py)?;
-    Ok(c)
-}
-
-/// The settings as a dict, the inverse of [`task_config`].
-fn config_dict<'py>(py: Python<'py>, c: &TaskConfig) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    let s = &c.sim;
-    d.set_item("physics_dt", s.physics_dt)?;
-    d.set_item("control_dt", s.control_dt)?;
-    d.set_item("kp", s.kp)?;
-    d.set_item("kd", s.kd)?;
-    d.set_item("friction", s.friction)?;
-    d.set_item("gravity", s.gravity)?;
-    d.set_item("solver_iterations", s.solver_iterations)?;
-    d.set_item("pgs_iterations", s.pgs_iterations)?;
-    d.set_item("contact_frequency", s.contact_frequency)?;
-    d.set_item("contact_damping_ratio", s.contact_damping_ratio)?;
-    d.set_item("coulomb_friction", s.coulomb_friction)?;
-    d.set_item("joint_model", s.joint_model.name())?;
-    d.set_item("contact_recycling", s.contact_recycling)?;
-    d.set_item("explicit_pd_spring", s.explicit_pd_spring)?;
-    d.set_item("episode_seconds", c.episode_seconds)?;
-    d.set_item("residual", c.residual)?;
-    d.set_item("action_scale", c.action_scale)?;
-    d.set_item("w_orientation", c.w_orientation)?;
-    d.set_item("w_height", c.w_height)?;
-    d.set_item("w_action_rate", c.w_action_rate)?;
-    d.set_item("w_torque", c.w_torque)?;
-    d.set_item("w_joint_limit", c.w_joint_limit)?;
-    d.set_item("orientation_sigma", c.orientation_sigma)?;
-    d.set_item("height_sigma", c.height_sigma)?;
-    d.set_item("joint_limit_margin", c.joint_limit_margin)?;
-    d.set_item("max_tilt", c.max_tilt)?;
-    d.set_item("reset_noise_scale", c.reset_noise_scale)?;
-    Ok(d)
-}
 
 fn schedule_rows(schedule: Option<PyReadonlyArrayDyn<'_, f64>>) -> PyResult<Option<Vec<[f64; 4]>>> {
     let Some(s) = schedule else { return Ok(None) };
@@ -125,74 +26,38 @@ fn schedule_rows(schedule: Option<PyReadonlyArrayDyn<'_, f64>>) -> PyResult<Opti
     ))
 }
 
-/// Writes the info of the envs in `infos` into a dict of arrays with leading dimension N.
-fn info_dict<'py>(py: Python<'py>, infos: &[StepInfo], squeeze: bool) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    let n = infos.len();
-    macro_rules! put {
-        ($name:expr, $vals:expr, $k:expr) => {{
-            let arr = PyArray1::from_vec(py, $vals);
-            if squeeze {
-                if $k == 1 {
-                    d.set_item($name, arr.get_item(0)?)?;
-                } else {
-                    d.set_item($name, arr)?;
-                }
-            } else if $k == 1 {
-                d.set_item($name, arr)?;
-            } else {
-                d.set_item($name, arr.reshape([n, $k])?)?;
-            }
-        }};
+fn command_row(c: &PyReadonlyArrayDyn<'_, f64>) -> PyResult<[f64; 4]> {
+    let shape = c.shape().to_vec();
+    if shape != [4] {
+        return Err(PyValueError::new_err(format!(
+            "command: expected shape (4,) of (roll, pitch, yaw, height), got {shape:?}"
+        )));
     }
-    for (t, name) in REWARD_TERMS.iter().enumerate() {
-        put!(
-            format!("reward_{name}"),
-            infos.iter().map(|i| i.reward_terms[t]).collect::<Vec<_>>(),
-            1
-        );
-    }
-    put!(
-        "posture",
-        infos.iter().flat_map(|i| i.posture).collect::<Vec<_>>(),
-        4
-    );
-    put!(
-        "command",
-        infos.iter().flat_map(|i| i.command).collect::<Vec<_>>(),
-        4
-    );
-    put!(
-        "command_clamped",
-        infos.iter().map(|i| i.command_clamped).collect::<Vec<_>>(),
-        1
-    );
-    put!(
-        "joint_targets",
-        infos.iter().flat_map(|i| i.joint_targets).collect::<Vec<_>>(),
-        12
-    );
-    put!(
-        "joint_torque",
-        infos.iter().flat_map(|i| i.joint_torque).collect::<Vec<_>>(),
-        12
-    );
-    put!(
-        "foot_contact",
-        infos.iter().flat_map(|i| i.foot_contact).collect::<Vec<_>>(),
-        4
-    );
-    put!(
-        "foot_slip",
-        infos.iter().flat_map(|i| i.foot_slip).collect::<Vec<_>>(),
-        4
-    );
-    put!(
-        "trunk_contact",
-        infos.iter().map(|i| i.trunk_contact).collect::<Vec<_>>(),
-        1
-    );
-    Ok(d)
+    let v: Vec<f64> = c.as_array().iter().copied().collect();
+    Ok([v[0], v[1], v[2], v[3]])
+}
+
+/// The camera of a frame: the env's render settings, overridden where given.
+fn camera(
+    render: &RenderConfig,
+    width: Option<usize>,
+    height: Option<usize>,
+    view: Option<&str>,
+    distance: Option<f64>,
+) -> PyResult<RenderConfig> {
+    use a1posture_core::spec::{Settings, Value};
+    let mut c = *render;
+    let mut set = |name: &str, v: Option<Value>| -> PyResult<()> {
+        if let Some(v) = v {
+            c.set(name, &v).map_err(to_py)?;
+        }
+        Ok(())
+    };
+    set("render_width", width.map(|w| Value::Int(w as i64)))?;
+    set("render_height", height.map(|h| Value::Int(h as i64)))?;
+    set("camera_view", view.map(|v| Value::Str(v.into())))?;
+    set("camera_distance", distance.map(Value::Float))?;
+    Ok(c)
 }
 
 fn action_rows(name: &str, a: &PyReadonlyArrayDyn<'_, f64>, rows: usize) -> PyResult<Vec<f64>> {
@@ -217,7 +82,7 @@ impl NativeEnv {
     #[new]
     #[pyo3(signature = (model_urdf, **kwargs))]
     fn new(model_urdf: &str, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-        let config = task_config(kwargs)?;
+        let config = task_config("A1PostureEnv", kwargs)?;
         let model = Model::from_urdf_str(model_urdf).map_err(to_py)?;
         Ok(Self {
             batch: EnvBatch::new(&model, config, 1, Some(1), 0).map_err(to_py)?,
@@ -277,11 +142,27 @@ impl NativeEnv {
         PyArray1::from_slice(py, &self.batch.envs()[0].ik_targets())
     }
 
-    /// The command schedule of this episode, (T, 4), as given or drawn (before projection).
-    fn command_schedule<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let s = self.batch.envs()[0].schedule();
-        let flat: Vec<f64> = s.iter().flatten().copied().collect();
-        Ok(PyArray1::from_vec(py, flat).reshape([s.len(), 4])?.into_any())
+    /// Tracks `command` (roll, pitch, yaw, height) from the next step on; returns it
+    /// projected onto the feasible set and whether it was clamped.
+    fn set_command<'py>(
+        &mut self,
+        py: Python<'py>,
+        command: PyReadonlyArrayDyn<'_, f64>,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, bool)> {
+        let c = command_row(&command)?;
+        let (p, clamped) = self.batch.env_mut(0).set_command(c).map_err(to_py)?;
+        self.batch.refresh_observation(0);
+        Ok((PyArray1::from_slice(py, &p), clamped))
+    }
+
+    /// The command the next step tracks, after projection, (4,).
+    fn command<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.batch.envs()[0].command())
+    }
+
+    /// The observation after the last step, reset or command change, (OBS_DIM,).
+    fn observation<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
+        PyArray1::from_slice(py, &self.batch.obs)
     }
 
     /// Control steps taken in this episode.
@@ -290,9 +171,9 @@ impl NativeEnv {
         self.batch.envs()[0].elapsed_steps()
     }
 
-    /// Steps in this episode's schedule.
+    /// Steps after which this episode truncates (None: never).
     #[getter]
-    fn episode_steps(&self) -> usize {
+    fn episode_steps(&self) -> Option<usize> {
         self.batch.envs()[0].episode_steps()
     }
 
@@ -301,18 +182,25 @@ impl NativeEnv {
         link_pose_rows(py, &self.batch, 0)
     }
 
-    /// An RGB frame (height, width, 3) uint8 from the software renderer.
-    #[pyo3(signature = (width=640, height=480, view="follow", distance=1.2))]
+    /// An RGB frame (height, width, 3) uint8 from the software renderer; settings not given
+    /// come from the env's render settings.
+    #[pyo3(signature = (width=None, height=None, view=None, distance=None))]
     fn render<'py>(
         &mut self,
         py: Python<'py>,
-        width: usize,
-        height: usize,
-        view: &str,
-        distance: f32,
+        width: Option<usize>,
+        height: Option<usize>,
+        view: Option<&str>,
+        distance: Option<f64>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        self.frames
-            .frame(py, self.batch.envs()[0].robot(), width, height, view, distance)
+        let camera = camera(
+            &self.batch.envs()[0].config().render,
+            width,
+            height,
+            view,
+            distance,
+        )?;
+        self.frames.frame(py, self.batch.envs()[0].robot(), &camera)
     }
 }
 
@@ -354,7 +242,7 @@ impl NativeVecEnv {
         seed: u64,
         kwargs: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
-        let config = task_config(kwargs)?;
+        let config = task_config("A1PostureVectorEnv", kwargs)?;
         let model = Model::from_urdf_str(model_urdf).map_err(to_py)?;
         let batch = py
             .detach(|| EnvBatch::new(&model, config, num_envs, num_threads, seed))
@@ -467,6 +355,44 @@ impl NativeVecEnv {
             .into_any())
     }
 
+    /// Tracks `commands` (N, 4) from the next step on in the envs where `mask` is true (all by
+    /// default); returns the commands after projection (N, 4) and the clamped flags (N,).
+    #[pyo3(signature = (commands, mask=None))]
+    fn set_command<'py>(
+        &mut self,
+        py: Python<'py>,
+        commands: PyReadonlyArrayDyn<'_, f64>,
+        mask: Option<PyReadonlyArray1<'_, bool>>,
+    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyArray1<bool>>)> {
+        let n = self.batch.len();
+        let shape = commands.shape().to_vec();
+        if shape != [n, 4] {
+            return Err(PyValueError::new_err(format!(
+                "commands: expected shape ({n}, 4) of (roll, pitch, yaw, height), got {shape:?}"
+            )));
+        }
+        let flat: Vec<f64> = commands.as_array().iter().copied().collect();
+        let mask: Option<Vec<bool>> = mask.map(|m| m.as_array().to_vec());
+        let (projected, clamped) = self.batch.set_commands(&flat, mask.as_deref()).map_err(to_py)?;
+        Ok((
+            PyArray1::from_vec(py, projected).reshape([n, 4])?.into_any(),
+            PyArray1::from_vec(py, clamped),
+        ))
+    }
+
+    /// The commands the next step tracks, after projection, (N, 4).
+    fn command<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let flat: Vec<f64> = self.batch.envs().iter().flat_map(|e| e.command()).collect();
+        Ok(PyArray1::from_vec(py, flat)
+            .reshape([self.batch.len(), 4])?
+            .into_any())
+    }
+
+    /// Steps after which each env's episode truncates (None: never).
+    fn episode_steps(&self) -> Vec<Option<usize>> {
+        self.batch.envs().iter().map(|e| e.episode_steps()).collect()
+    }
+
     /// Sets the command schedule of env `index` and resets it; returns its first observation.
     #[pyo3(signature = (index, command_schedule, seed=None))]
     fn reset_one<'py>(
@@ -496,17 +422,25 @@ impl NativeVecEnv {
         link_pose_rows(py, &self.batch, index)
     }
 
-    /// An RGB frame (height, width, 3) uint8 of env `index`.
-    #[pyo3(signature = (index, width=640, height=480, view="follow", distance=1.2))]
+    /// An RGB frame (height, width, 3) uint8 of env `index`; settings not given come from the
+    /// env's render settings.
+    #[pyo3(signature = (index, width=None, height=None, view=None, distance=None))]
     fn render<'py>(
         &mut self,
         py: Python<'py>,
         index: usize,
-        width: usize,
-        height: usize,
-        view: &str,
-        distance: f32,
+        width: Option<usize>,
+        height: Option<usize>,
+        view: Option<&str>,
+        distance: Option<f64>,
     ) -> PyResult<Bound<'py, PyAny>> {
+        let camera = camera(
+            &self.batch.envs()[0].config().render,
+            width,
+            height,
+            view,
+            distance,
+        )?;
         let robot = self
             .batch
             .envs()
@@ -515,6 +449,6 @@ impl NativeVecEnv {
                 PyValueError::new_err(format!("index: expected 0..{}, got {index}", self.batch.len()))
             })?
             .robot();
-        self.frames.frame(py, robot, width, height, view, distance)
+        self.frames.frame(py, robot, &camera)
     }
 }

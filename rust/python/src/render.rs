@@ -1,28 +1,12 @@
 //! Frames of a robot from the core's software renderer, as (H, W, 3) uint8 arrays.
 
-use a1posture_core::render::{Camera, Primitive, Renderer, View};
+use a1posture_core::render::{Camera, Primitive, Renderer};
 use a1posture_core::sim::Robot;
+use a1posture_core::spec::RenderConfig;
 use nalgebra::Point3;
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-
-/// Parses a view name: follow, side, front, rear, top, bottom.
-pub fn parse_view(name: &str) -> PyResult<View> {
-    Ok(match name {
-        "follow" => View::Follow,
-        "side" => View::Side,
-        "front" => View::Front,
-        "rear" => View::Rear,
-        "top" => View::Top,
-        "bottom" => View::Bottom,
-        other => {
-            return Err(PyValueError::new_err(format!(
-                "view: expected one of 'follow', 'side', 'front', 'rear', 'top', 'bottom', got {other:?}"
-            )))
-        }
-    })
-}
 
 /// A renderer with its reusable primitive list.
 #[derive(Default)]
@@ -32,19 +16,18 @@ pub struct FrameMaker {
 }
 
 impl FrameMaker {
-    /// Renders `robot` with the camera aimed at its trunk; releases the GIL while drawing.
+    /// Renders `robot` with the camera aimed at its trunk (size and view from `settings`, whose
+    /// ranges bound the allocation); releases the GIL while drawing.
     pub fn frame<'py>(
         &mut self,
         py: Python<'py>,
         robot: &Robot,
-        width: usize,
-        height: usize,
-        view: &str,
-        distance: f32,
+        settings: &RenderConfig,
     ) -> PyResult<Bound<'py, PyAny>> {
+        let (width, height) = (settings.render_width, settings.render_height);
         let camera = Camera {
-            view: parse_view(view)?,
-            distance,
+            view: settings.camera_view,
+            distance: settings.camera_distance as f32,
             width,
             height,
             ..Camera::default()

@@ -3,7 +3,8 @@
 use crate::to_py;
 use a1posture_core::batch::SimBatch;
 use a1posture_core::model::Model;
-use a1posture_core::sim::{JointModel, SimConfig};
+use a1posture_core::sim::SimConfig;
+use a1posture_core::spec::{apply, Settings};
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -40,54 +41,26 @@ pub struct Simulator {
 #[pymethods]
 impl Simulator {
     #[new]
-    #[pyo3(signature = (*, model_urdf, num_envs=1, num_threads=None, physics_dt=None, control_dt=None,
-        kp=None, kd=None, friction=None, gravity=None, solver_iterations=None, pgs_iterations=None,
-        contact_frequency=None, contact_damping_ratio=None, coulomb_friction=None, joint_model=None,
-        contact_recycling=None, explicit_pd_spring=None))]
-    #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (*, model_urdf, num_envs=1, num_threads=None, **physics))]
     fn new(
         model_urdf: &str,
         num_envs: usize,
         num_threads: Option<usize>,
-        physics_dt: Option<f64>,
-        control_dt: Option<f64>,
-        kp: Option<f64>,
-        kd: Option<f64>,
-        friction: Option<f64>,
-        gravity: Option<f64>,
-        solver_iterations: Option<usize>,
-        pgs_iterations: Option<usize>,
-        contact_frequency: Option<f64>,
-        contact_damping_ratio: Option<f64>,
-        coulomb_friction: Option<bool>,
-        joint_model: Option<&str>,
-        contact_recycling: Option<bool>,
-        explicit_pd_spring: Option<bool>,
+        physics: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
-        let d = SimConfig::default();
-        let config = SimConfig {
-            physics_dt: physics_dt.unwrap_or(d.physics_dt),
-            control_dt: control_dt.unwrap_or(d.control_dt),
-            kp: kp.unwrap_or(d.kp),
-            kd: kd.unwrap_or(d.kd),
-            friction: friction.unwrap_or(d.friction),
-            gravity: gravity.unwrap_or(d.gravity),
-            solver_iterations: solver_iterations.unwrap_or(d.solver_iterations),
-            pgs_iterations: pgs_iterations.unwrap_or(d.pgs_iterations),
-            contact_frequency: contact_frequency.unwrap_or(d.contact_frequency),
-            contact_damping_ratio: contact_damping_ratio.unwrap_or(d.contact_damping_ratio),
-            coulomb_friction: coulomb_friction.unwrap_or(d.coulomb_friction),
-            joint_model: match joint_model {
-                Some(name) => JointModel::parse(name).map_err(to_py)?,
-                None => d.joint_model,
-            },
-            contact_recycling: contact_recycling.unwrap_or(d.contact_recycling),
-            explicit_pd_spring: explicit_pd_spring.unwrap_or(d.explicit_pd_spring),
-        };
+        let pairs = crate::spec::pairs("Simulator", physics, &SimConfig::settings())?;
+        let mut config = SimConfig::default();
+        apply(&mut config, &pairs).map_err(to_py)?;
+        config.validate().map_err(to_py)?;
         let model = Model::from_urdf_str(model_urdf).map_err(to_py)?;
         Ok(Self {
             batch: SimBatch::new(&model, config, num_envs, num_threads).map_err(to_py)?,
         })
+    }
+
+    /// The physics settings in force, as keyword arguments.
+    fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        crate::spec::config_dict(py, self.batch.config())
     }
 
     /// Number of robots.

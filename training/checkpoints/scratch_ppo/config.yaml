@@ -12,6 +12,9 @@ env:
   action_scale: 1.0
   w_action_rate: 0.3
   height_sigma: 0.015
+  w_foot_slip: 10.0
+  w_yaw: 1.0
+  yaw_sigma: 0.3
 action_head:
   type: joint
   posture_scale:
@@ -57,10 +60,6 @@ sac:
   gradient_steps: 2
   ent_coef: auto
   target_entropy: auto
-shaping:
-  w_foot_slip: 10.0
-  w_yaw: 1.0
-  yaw_sigma: 0.3
 eval:
   every: 250000
   random_episodes: 4

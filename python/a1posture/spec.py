@@ -1,0 +1,183 @@
+"""The env's declared spec, read from the Rust core: settings, observation, info, reward.
+
+Every setting, observation segment, info key and reward term is declared once in the core
+(`rust/core/src/spec.rs` and the tables beside the code that uses them); this module turns
+the declarations into what Python needs: `ENV_KWARGS`, the allowed keyword arguments, the
+observation structure and the docstring tables.
+
+    >>> from a1posture import spec
+    >>> spec.ENV_KWARGS["kp"]
+    60.0
+    >>> spec.setting("kp").expected
+    'a finite number in [0, 1000]'
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from . import _native
+
+__all__ = [
+    "ENV_KWARGS",
+    "INFO",
+    "OBSERVATION",
+    "PHYSICS_KWARGS",
+    "REWARD",
+    "SETTINGS",
+    "InfoKey",
+    "ObsSegment",
+    "RewardTerm",
+    "Setting",
+    "check_kwargs",
+    "env_defaults",
+    "observation_structure",
+    "setting",
+]
+
+
+@dataclass(frozen=True)
+class Setting:
+    """One declared setting: an env keyword argument."""
+
+    name: str
+    group: str  # physics | task | reward | render
+    type: str  # float | int | bool | choice
+    default: Any
+    unit: str
+    doc: str
+    expected: str  # the accepted values in words
+    default_note: str = ""  # the default in words when it depends on other settings
+    min: float | None = None
+    max: float | None = None
+    min_exclusive: bool = False
+    choices: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class ObsSegment:
+    """One named slice `obs[start:start + size]` of the observation."""
+
+    name: str
+    start: int
+    size: int
+    unit: str
+    doc: str
+
+
+@dataclass(frozen=True)
+class InfoKey:
+    """One key of the per-step info dict: `size` values of `dtype` per env (1: a scalar)."""
+
+    name: str
+    size: int
+    dtype: str
+    unit: str
+    doc: str
+
+
+@dataclass(frozen=True)
+class RewardTerm:
+    """One reward term, reported unweighted as `info["reward_<name>"]`, weighted by `weight`."""
+
+    name: str
+    weight: str
+    doc: str
+
+
+SETTINGS: tuple[Setting, ...] = tuple(
+    Setting(**{**row, "choices": tuple(row.get("choices", ()))}) for row in _native.SETTINGS
+)
+OBSERVATION: tuple[ObsSegment, ...] = tuple(ObsSegment(**row) for row in _native.OBSERVATION)
+INFO: tuple[InfoKey, ...] = tuple(InfoKey(**row) for row in _native.INFO)
+REWARD: tuple[RewardTerm, ...] = tuple(RewardTerm(**row) for row in _native.REWARD)
+
+#: Every env keyword argument declared by the core, with its default.
+ENV_KWARGS: dict[str, Any] = {s.name: s.default for s in SETTINGS}
+#: The physics settings, which are also the `Simulator`'s keyword arguments.
+PHYSICS_KWARGS: dict[str, Any] = {s.name: s.default for s in SETTINGS if s.group == "physics"}
+
+_BY_NAME = {s.name: s for s in SETTINGS}
+
+
+def setting(name: str) -> Setting:
+    """The declaration of setting `name` (KeyError naming the known ones otherwise)."""
+    try:
+        return _BY_NAME[name]
+    except KeyError:
+        raise KeyError(f"no setting {name!r}; known: {sorted(_BY_NAME)}") from None
+
+
+def env_defaults(residual: bool = False) -> dict[str, Any]:
+    """The settings an env built with only `residual` given runs with (`action_scale` is 0.1
+    with `residual=True`, else 1.0)."""
+    out = dict(ENV_KWARGS, residual=bool(residual))
+    if residual:
+        out["action_scale"] = 0.1
+    return out
+
+
+def observation_structure() -> dict[str, int]:
+    """Name to size of each observation segment, in order (Gymnasium v5's attribute)."""
+    return {seg.name: seg.size for seg in OBSERVATION}
+
+
+def check_kwargs(kwargs: dict[str, Any], owner: str, allowed: Any = None) -> dict[str, Any]:
+    """Raises TypeError in Python's own wording for a keyword argument not in `allowed`
+    (default: every declared setting)."""
+    allowed = set(ENV_KWARGS if allowed is None else allowed)
+    for key in kwargs:
+        if key not in allowed:
+            raise TypeError(
+                f"{owner}.__init__() got an unexpected keyword argument {key!r}; "
+                f"allowed: {', '.join(sorted(allowed))}"
+            )
+    return kwargs
+
+
+# ------------------------------------------------------------------------------ docs
+def _default_text(s: Setting) -> str:
+    if s.default_note:
+        return s.default_note
+    if isinstance(s.default, str):
+        return repr(s.default)
+    return str(s.default)
+
+
+def arguments_table(groups: tuple[str, ...] = ("task", "reward", "physics", "render")) -> str:
+    """A Markdown table of the settings of `groups`: name, default, range, unit, doc."""
+    lines = ["| argument | default | accepts | unit | meaning |", "|---|---|---|---|---|"]
+    for group in groups:
+        for s in SETTINGS:
+            if s.group == group:
+                lines.append(f"| `{s.name}` | {_default_text(s)} | {s.expected} | {s.unit} | {s.doc} |")
+    return "\n".join(lines)
+
+
+def observation_table() -> str:
+    """A Markdown table of the observation segments."""
+    lines = ["| index | name | meaning | unit |", "|---|---|---|---|"]
+    for seg in OBSERVATION:
+        end = seg.start + seg.size - 1
+        index = str(seg.start) if seg.size == 1 else f"{seg.start}-{end}"
+        lines.append(f"| {index} | `{seg.name}` | {seg.doc} | {seg.unit} |")
+    return "\n".join(lines)
+
+
+def reward_table() -> str:
+    """A Markdown table of the reward terms with their weights' defaults."""
+    lines = ["| term | formula | weight (default) |", "|---|---|---|"]
+    for t in REWARD:
+        lines.append(f"| `{t.name}` | {t.doc} | `{t.weight}` ({ENV_KWARGS[t.weight]}) |")
+    return "\n".join(lines)
+
+
+def info_table() -> str:
+    """A Markdown table of the per-step info keys other than the reward terms."""
+    lines = ["| key | per env | dtype | meaning | unit |", "|---|---|---|---|---|"]
+    for k in INFO:
+        if not k.name.startswith("reward_"):
+            shape = "scalar" if k.size == 1 else f"({k.size},)"
+            lines.append(f"| `{k.name}` | {shape} | {k.dtype} | {k.doc} | {k.unit} |")
+    return "\n".join(lines)

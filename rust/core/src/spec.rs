@@ -1,0 +1,525 @@
+//! The declared env spec: every setting, observation segment, info field and reward term.
+//!
+//! Each setting is declared once, with its type, default, valid range, unit, group and a
+//! one-line doc, in a [`settings!`] block beside the struct that holds it ([`SimConfig`] in
+//! `sim.rs`, [`TaskConfig`] in `task.rs`, [`RenderConfig`] here). The bindings parse and
+//! emit configs through [`Setting`] and [`Settings::get`]/[`Settings::set`]; Python builds
+//! its keyword arguments, defaults and docstring tables from [`all_settings`]. The
+//! observation ([`ObsSegment`]), the info record ([`InfoField`]) and the reward
+//! ([`RewardTerm`]) are declared the same way in `task.rs`.
+//!
+//! [`SimConfig`]: crate::sim::SimConfig
+//! [`TaskConfig`]: crate::task::TaskConfig
+
+use crate::error::{Error, Result};
+
+/// What a setting is about; Python groups the docs and the Simulator's arguments by it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Group {
+    /// The rapier world, the PD controllers and the control rate.
+    Physics,
+    /// Episodes, commands, actions and termination.
+    Task,
+    /// Reward weights and kernel widths.
+    Reward,
+    /// The software renderer's camera and frame size.
+    Render,
+}
+
+impl Group {
+    /// The name used in Python.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Group::Physics => "physics",
+            Group::Task => "task",
+            Group::Reward => "reward",
+            Group::Render => "render",
+        }
+    }
+}
+
+/// The type of a setting and the values it accepts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Kind {
+    /// A finite float in `min..=max` (`min` itself excluded when `min_exclusive`).
+    Float { min: f64, max: f64, min_exclusive: bool },
+    /// An integer in `min..=max`.
+    Int { min: i64, max: i64 },
+    /// `true` or `false`.
+    Bool,
+    /// One of the names.
+    Choice(&'static [&'static str]),
+}
+
+/// A float in `min..=max`.
+pub const fn float(min: f64, max: f64) -> Kind {
+    Kind::Float {
+        min,
+        max,
+        min_exclusive: false,
+    }
+}
+
+/// A float in `(min, max]`.
+pub const fn float_above(min: f64, max: f64) -> Kind {
+    Kind::Float {
+        min,
+        max,
+        min_exclusive: true,
+    }
+}
+
+/// An integer in `min..=max`.
+pub const fn int(min: i64, max: i64) -> Kind {
+    Kind::Int { min, max }
+}
+
+impl Kind {
+    /// The accepted values in words, for error messages and docs.
+    pub fn expected(&self) -> String {
+        match *self {
+            Kind::Float {
+                min,
+                max,
+                min_exclusive,
+            } => {
+                let open = if min_exclusive { "(" } else { "[" };
+                format!("a finite number in {open}{}, {}]", short(min), short(max))
+            }
+            Kind::Int { min, max } => format!("an integer in [{min}, {max}]"),
+            Kind::Bool => "a bool".into(),
+            Kind::Choice(names) => {
+                let quoted: Vec<String> = names.iter().map(|n| format!("{n:?}")).collect();
+                format!("one of {}", quoted.join(", "))
+            }
+        }
+    }
+}
+
+/// A float printed short: at most 6 significant digits, so huge or tiny inputs stay readable.
+pub fn short(v: f64) -> String {
+    if v.is_finite() && v != 0.0 && (v.abs() >= 1e6 || v.abs() < 1e-4) {
+        format!("{v:.3e}")
+    } else {
+        let s = format!("{v:.6}");
+        let s = s.trim_end_matches('0').trim_end_matches('.');
+        if s.is_empty() || s == "-" {
+            "0".into()
+        } else {
+            s.into()
+        }
+    }
+}
+
+/// A setting's value.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Value {
+    Float(f64),
+    Int(i64),
+    Bool(bool),
+    Str(String),
+}
+
+impl Value {
+    fn describe(&self) -> String {
+        match self {
+            Value::Float(v) => short(*v),
+            Value::Int(v) => v.to_string(),
+            Value::Bool(v) => v.to_string(),
+            Value::Str(s) => format!("{s:?}"),
+        }
+    }
+}
+
+/// One declared setting.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Setting {
+    /// The keyword argument's name.
+    pub name: &'static str,
+    /// What it is about.
+    pub group: Group,
+    /// Its type and range.
+    pub kind: Kind,
+    /// Its unit ("" for none).
+    pub unit: &'static str,
+    /// One line of doc.
+    pub doc: &'static str,
+    /// The default in words when it depends on other settings (else the declared default).
+    pub default_note: &'static str,
+}
+
+impl Setting {
+    /// The error for a value outside this setting's range or of the wrong type.
+    pub fn reject(&self, got: &Value) -> Error {
+        Error::OutOfRange {
+            name: self.name.into(),
+            expected: self.kind.expected(),
+            got: got.describe(),
+        }
+    }
+}
+
+/// A type a setting can have.
+pub trait SettingValue: Sized {
+    /// The value as a [`Value`].
+    fn to_value(&self) -> Value;
+    /// Checks `v` against `setting`'s kind and range.
+    fn from_value(v: &Value, setting: &Setting) -> Result<Self>;
+}
+
+impl SettingValue for f64 {
+    fn to_value(&self) -> Value {
+        Value::Float(*self)
+    }
+    fn from_value(v: &Value, s: &Setting) -> Result<Self> {
+        let x = match v {
+            Value::Float(x) => *x,
+            Value::Int(i) => *i as f64,
+            _ => return Err(s.reject(v)),
+        };
+        match s.kind {
+            Kind::Float {
+                min,
+                max,
+                min_exclusive,
+            } => {
+                let above = if min_exclusive { x > min } else { x >= min };
+                if x.is_finite() && above && x <= max {
+                    Ok(x)
+                } else {
+                    Err(s.reject(v))
+                }
+            }
+            _ => Err(s.reject(v)),
+        }
+    }
+}
+
+impl SettingValue for usize {
+    fn to_value(&self) -> Value {
+        Value::Int(*self as i64)
+    }
+    fn from_value(v: &Value, s: &Setting) -> Result<Self> {
+        match (v, s.kind) {
+            (Value::Int(i), Kind::Int { min, max }) if (min..=max).contains(i) && *i >= 0 => Ok(*i as usize),
+            _ => Err(s.reject(v)),
+        }
+    }
+}
+
+impl SettingValue for bool {
+    fn to_value(&self) -> Value {
+        Value::Bool(*self)
+    }
+    fn from_value(v: &Value, s: &Setting) -> Result<Self> {
+        match v {
+            Value::Bool(b) => Ok(*b),
+            _ => Err(s.reject(v)),
+        }
+    }
+}
+
+/// Implements [`SettingValue`] for a fieldless enum named by strings.
+#[macro_export]
+macro_rules! choice_setting {
+    ($ty:ty { $($variant:path => $name:literal),+ $(,)? }) => {
+        impl $ty {
+            /// The names, in declaration order.
+            pub const NAMES: &'static [&'static str] = &[$($name),+];
+            /// The name used in configs and keyword arguments.
+            pub fn name(&self) -> &'static str {
+                match self { $($variant => $name),+ }
+            }
+        }
+        impl $crate::spec::SettingValue for $ty {
+            fn to_value(&self) -> $crate::spec::Value {
+                $crate::spec::Value::Str(self.name().to_string())
+            }
+            fn from_value(v: &$crate::spec::Value, s: &$crate::spec::Setting) -> $crate::Result<Self> {
+                match v {
+                    $($crate::spec::Value::Str(n) if n == $name => Ok($variant),)+
+                    _ => Err(s.reject(v)),
+                }
+            }
+        }
+    };
+}
+
+/// A struct of settings: get and set by name, and the declarations.
+pub trait Settings {
+    /// The declarations, nested structs' first.
+    fn settings() -> Vec<&'static Setting>;
+    /// The value of setting `name`, if this struct has it.
+    fn get(&self, name: &str) -> Option<Value>;
+    /// Sets `name` to `v` after checking its range; `Ok(false)` if this struct has no `name`.
+    fn set(&mut self, name: &str, v: &Value) -> Result<bool>;
+
+    /// Looks `name` up among [`Settings::settings`].
+    fn setting(name: &str) -> Option<&'static Setting> {
+        Self::settings().into_iter().find(|s| s.name == name)
+    }
+}
+
+/// Declares a struct of settings: its fields, their defaults, and one [`Setting`] each.
+///
+/// ```ignore
+/// settings! {
+///     /// Doc of the struct.
+///     pub struct Foo [Group::Task] {
+///         nested { sim: SimConfig }
+///         /// Doc of the setting.
+///         bar: f64 = 1.0, float(0.0, 2.0), "m";
+///     }
+/// }
+/// ```
+#[macro_export]
+macro_rules! settings {
+    (
+        $(#[$meta:meta])*
+        pub struct $name:ident [$group:expr] {
+            nested { $($(#[$nmeta:meta])* $nested:ident : $nty:ty),* $(,)? }
+            $(
+                $(#[doc = $doc:literal])+
+                $field:ident : $ty:ty = $default:expr, $kind:expr, $unit:literal $(, note $note:literal)?;
+            )*
+        }
+    ) => {
+        $(#[$meta])*
+        #[derive(Debug, Clone, Copy, PartialEq)]
+        pub struct $name {
+            $($(#[$nmeta])* pub $nested: $nty,)*
+            $($(#[doc = $doc])+ pub $field: $ty,)*
+        }
+
+        impl Default for $name {
+            fn default() -> Self {
+                Self {
+                    $($nested: <$nty>::default(),)*
+                    $($field: $default,)*
+                }
+            }
+        }
+
+        impl $name {
+            /// The settings declared on this struct itself (nested structs excluded).
+            pub const OWN_SETTINGS: &'static [$crate::spec::Setting] = &[
+                $($crate::spec::Setting {
+                    name: stringify!($field),
+                    group: $group,
+                    kind: $kind,
+                    unit: $unit,
+                    doc: concat!($($doc),+),
+                    default_note: concat!("" $(, $note)?),
+                },)*
+            ];
+        }
+
+        impl $crate::spec::Settings for $name {
+            fn settings() -> Vec<&'static $crate::spec::Setting> {
+                #[allow(unused_mut)]
+                let mut out: Vec<&'static $crate::spec::Setting> = Vec::new();
+                $(out.extend(<$nty as $crate::spec::Settings>::settings());)*
+                out.extend(Self::OWN_SETTINGS.iter());
+                out
+            }
+
+            fn get(&self, name: &str) -> Option<$crate::spec::Value> {
+                $(if let Some(v) = $crate::spec::Settings::get(&self.$nested, name) {
+                    return Some(v);
+                })*
+                match name {
+                    $(stringify!($field) => Some($crate::spec::SettingValue::to_value(&self.$field)),)*
+                    _ => None,
+                }
+            }
+
+            fn set(&mut self, name: &str, v: &$crate::spec::Value) -> $crate::Result<bool> {
+                $(if $crate::spec::Settings::set(&mut self.$nested, name, v)? {
+                    return Ok(true);
+                })*
+                match name {
+                    $(stringify!($field) => {
+                        let s = Self::OWN_SETTINGS
+                            .iter()
+                            .find(|s| s.name == name)
+                            .expect("declared");
+                        self.$field = $crate::spec::SettingValue::from_value(v, s)?;
+                        Ok(true)
+                    })*
+                    _ => Ok(false),
+                }
+            }
+        }
+    };
+}
+
+settings! {
+    /// Frame size and camera of `render()`.
+    pub struct RenderConfig [Group::Render] {
+        nested {}
+        /// Width of rendered frames.
+        render_width: usize = 640, int(16, 4096), "px";
+        /// Height of rendered frames.
+        render_height: usize = 480, int(16, 4096), "px";
+        /// Camera of rendered frames.
+        camera_view: crate::render::View = crate::render::View::Follow, Kind::Choice(crate::render::View::NAMES), "";
+        /// Distance of the camera from the trunk.
+        camera_distance: f64 = 1.2, float(0.2, 20.0), "m";
+    }
+}
+
+/// Every env setting: physics, reward, render and task, in declaration order.
+pub fn all_settings() -> Vec<&'static Setting> {
+    crate::task::TaskConfig::settings()
+}
+
+/// Applies `(name, value)` pairs to `config`; an unknown name is [`Error::UnknownSetting`].
+pub fn apply<S: Settings>(config: &mut S, pairs: &[(String, Value)]) -> Result<()> {
+    for (name, v) in pairs {
+        if !config.set(name, v)? {
+            return Err(Error::UnknownSetting {
+                name: name.clone(),
+                allowed: S::settings().iter().map(|s| s.name.to_string()).collect(),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// One named segment of the observation vector.
+#[derive(Debug, Clone, Copy)]
+pub struct ObsSegment<C> {
+    /// Name, as in `observation_structure`.
+    pub name: &'static str,
+    /// Number of floats.
+    pub size: usize,
+    /// Unit of its values.
+    pub unit: &'static str,
+    /// One line of doc.
+    pub doc: &'static str,
+    /// Writes exactly `size` floats.
+    pub write: fn(&C, &mut [f32]),
+}
+
+/// Total size of a list of observation segments.
+pub const fn obs_dim<C>(segments: &[ObsSegment<C>]) -> usize {
+    let mut n = 0;
+    let mut i = 0;
+    while i < segments.len() {
+        n += segments[i].size;
+        i += 1;
+    }
+    n
+}
+
+/// The element type of an info field.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Dtype {
+    Float64,
+    Bool,
+}
+
+impl Dtype {
+    /// numpy's name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Dtype::Float64 => "float64",
+            Dtype::Bool => "bool",
+        }
+    }
+}
+
+/// How an info field is read from a step's record.
+#[derive(Clone, Copy)]
+pub enum Read<I> {
+    Float(fn(&I) -> &[f64]),
+    Bool(fn(&I) -> &[bool]),
+}
+
+/// One key of the per-step info dict.
+#[derive(Clone, Copy)]
+pub struct InfoField<I> {
+    /// The key.
+    pub name: &'static str,
+    /// Values per env: 1 for a scalar.
+    pub size: usize,
+    /// Unit.
+    pub unit: &'static str,
+    /// One line of doc.
+    pub doc: &'static str,
+    /// Where its values are.
+    pub read: Read<I>,
+}
+
+impl<I> InfoField<I> {
+    /// The element type.
+    pub fn dtype(&self) -> Dtype {
+        match self.read {
+            Read::Float(_) => Dtype::Float64,
+            Read::Bool(_) => Dtype::Bool,
+        }
+    }
+}
+
+/// One named reward term; the reward is the sum of weight × term.
+#[derive(Clone, Copy)]
+pub struct RewardTerm<T> {
+    /// Reported as `info["reward_<name>"]`.
+    pub name: &'static str,
+    /// The setting holding its weight.
+    pub weight: &'static str,
+    /// The formula in words.
+    pub doc: &'static str,
+    /// The unweighted term.
+    pub compute: fn(&T) -> f64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::SimConfig;
+    use crate::task::TaskConfig;
+
+    #[test]
+    fn every_setting_round_trips_its_default_and_rejects_out_of_range_values() {
+        let mut c = TaskConfig::default();
+        for s in TaskConfig::settings() {
+            let v = c.get(s.name).expect("declared settings can be read");
+            assert!(c.set(s.name, &v).unwrap(), "{}", s.name);
+            let bad = match s.kind {
+                Kind::Float { max, .. } => Value::Float(max * 2.0 + 1.0),
+                Kind::Int { max, .. } => Value::Int(max + 1),
+                Kind::Bool => Value::Str("yes".into()),
+                Kind::Choice(_) => Value::Str("no such thing".into()),
+            };
+            let err = c.set(s.name, &bad).unwrap_err().to_string();
+            assert!(err.contains(s.name), "{err}");
+            assert_eq!(c.get(s.name), Some(v), "a rejected value changes nothing");
+        }
+    }
+
+    #[test]
+    fn setting_names_are_unique_across_groups() {
+        let all = all_settings();
+        let mut names: Vec<_> = all.iter().map(|s| s.name).collect();
+        names.sort();
+        names.dedup();
+        assert_eq!(names.len(), all.len());
+    }
+
+    #[test]
+    fn unknown_settings_are_named_with_the_allowed_ones() {
+        let mut c = SimConfig::default();
+        let err = apply(&mut c, &[("kpp".into(), Value::Float(1.0))]).unwrap_err();
+        assert!(matches!(err, Error::UnknownSetting { ref name, .. } if name == "kpp"));
+        assert!(err.to_string().contains("kp"));
+    }
+
+    #[test]
+    fn short_numbers_stay_short() {
+        assert_eq!(short(1e300), "1.000e300");
+        assert_eq!(short(0.25), "0.25");
+        assert_eq!(short(60.0), "60");
+        assert_eq!(short(5e-324), "4.941e-324");
+    }
+}
