@@ -235,7 +235,7 @@ pub struct RewardInputs {
 }
 
 /// The reward terms, each reported unweighted as `info["reward_<name>"]`.
-pub const REWARD: [RewardTerm<RewardInputs>; 7] = [
+pub const REWARD: &[RewardTerm<RewardInputs>] = &[
     RewardTerm {
         name: "orientation",
         weight: "w_orientation",
@@ -553,9 +553,9 @@ impl Env {
     pub fn new(model: &Model, config: TaskConfig) -> Result<Self> {
         config.validate()?;
         let kin = Kinematics::new(model.leg_geometry());
-        let weights = REWARD.map(|t| match config.get(t.weight) {
+        let weights = std::array::from_fn(|k| match config.get(REWARD[k].weight) {
             Some(crate::spec::Value::Float(w)) => w,
-            other => panic!("reward weight {} is not a float setting: {other:?}", t.weight),
+            other => panic!("reward weight {} is not a float setting: {other:?}", REWARD[k].weight),
         });
         let stand = standing_pose();
         let robot = Robot::new(
@@ -859,7 +859,7 @@ mod tests {
 
     #[test]
     fn every_reward_weight_is_a_declared_reward_setting() {
-        for t in REWARD {
+        for t in REWARD.iter() {
             let s = TaskConfig::setting(t.weight).unwrap_or_else(|| panic!("{}", t.weight));
             assert_eq!(s.group, Group::Reward, "{}", t.weight);
         }
@@ -954,7 +954,7 @@ mod tests {
             let sum: f64 = info
                 .reward_terms
                 .iter()
-                .zip(REWARD)
+                .zip(REWARD.iter())
                 .map(|(t, term)| match c.get(term.weight) {
                     Some(Value::Float(w)) => t * w,
                     _ => unreachable!(),

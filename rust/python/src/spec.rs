@@ -176,7 +176,7 @@ pub fn observation_table<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
 /// The info keys: the reward terms first, then [`INFO`].
 pub fn info_table<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
     let rows = PyList::empty(py);
-    for t in &REWARD {
+    for t in REWARD {
         let d = PyDict::new(py);
         d.set_item("name", format!("reward_{}", t.name))?;
         d.set_item("size", 1)?;
@@ -200,7 +200,7 @@ pub fn info_table<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
 /// The reward terms with their weight settings.
 pub fn reward_table<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
     let rows = PyList::empty(py);
-    for t in &REWARD {
+    for t in REWARD {
         let d = PyDict::new(py);
         d.set_item("name", t.name)?;
         d.set_item("weight", t.weight)?;
