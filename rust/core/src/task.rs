@@ -55,6 +55,8 @@ crate::settings! {
         w_foot_slip: f64 = 0.0, float(-1000.0, 1000.0), "1/m";
         /// Weight of the wide yaw term.
         w_yaw: f64 = 0.0, float(-1000.0, 1000.0), "";
+        /// Weight of the fall term.
+        w_fall: f64 = 0.0, float(-1000.0, 1000.0), "";
         /// Width σ of the orientation kernel.
         orientation_sigma: f64 = 0.1, float(1e-3, 10.0), "rad";
         /// Width σ of the height kernel.
@@ -230,6 +232,8 @@ pub struct RewardInputs {
     pub upper: [f64; 12],
     /// Horizontal foot travel in contact this step, m.
     pub foot_slip: [f64; 4],
+    /// The step terminated the episode.
+    pub terminated: bool,
     /// Kernel widths.
     pub config: RewardConfig,
 }
@@ -293,6 +297,12 @@ pub const REWARD: &[RewardTerm<RewardInputs>] = &[
         weight: "w_yaw",
         doc: "exp(-e_yaw² / yaw_sigma²), a wide kernel on the wrapped yaw error",
         compute: |r| (-(r.error[2] * r.error[2]) / (r.config.yaw_sigma * r.config.yaw_sigma)).exp(),
+    },
+    RewardTerm {
+        name: "fall",
+        weight: "w_fall",
+        doc: "-1 on the step that terminates the episode, else 0",
+        compute: |r| -f64::from(u8::from(r.terminated)),
     },
 ];
 
@@ -555,7 +565,10 @@ impl Env {
         let kin = Kinematics::new(model.leg_geometry());
         let weights = std::array::from_fn(|k| match config.get(REWARD[k].weight) {
             Some(crate::spec::Value::Float(w)) => w,
-            other => panic!("reward weight {} is not a float setting: {other:?}", REWARD[k].weight),
+            other => panic!(
+                "reward weight {} is not a float setting: {other:?}",
+                REWARD[k].weight
+            ),
         });
         let stand = standing_pose();
         let robot = Robot::new(
@@ -741,20 +754,6 @@ impl Env {
             }
         }
         self.feet = feet;
-        let inputs = RewardInputs {
-            error,
-            action: a,
-            prev_action: self.prev_action,
-            joint_pos: self.state.joint_pos,
-            joint_torque: self.state.joint_torque,
-            lower: self.lower,
-            upper: self.upper,
-            foot_slip,
-            config: self.config.reward,
-        };
-        let terms: [f64; REWARD.len()] = std::array::from_fn(|k| (REWARD[k].compute)(&inputs));
-        let reward = terms.iter().zip(&self.weights).map(|(t, w)| t * w).sum();
-
         let trunk_contact = self.robot.trunk_touches_ground();
         let up = base_rotation(&self.state) * Vector3::z();
         let tilt = up.z.clamp(-1.0, 1.0).acos();
@@ -772,6 +771,21 @@ impl Env {
             || !(tilt <= c.max_tilt)
             || !(self.state.base_pos[2] >= c.min_base_height)
             || !(speed <= c.max_base_speed);
+
+        let inputs = RewardInputs {
+            error,
+            action: a,
+            prev_action: self.prev_action,
+            joint_pos: self.state.joint_pos,
+            joint_torque: self.state.joint_torque,
+            lower: self.lower,
+            upper: self.upper,
+            foot_slip,
+            terminated,
+            config: self.config.reward,
+        };
+        let terms: [f64; REWARD.len()] = std::array::from_fn(|k| (REWARD[k].compute)(&inputs));
+        let reward = terms.iter().zip(&self.weights).map(|(t, w)| t * w).sum();
 
         self.prev_action = a;
         *info = StepInfo {
@@ -1073,5 +1087,10 @@ mod tests {
         let mut info = StepInfo::default();
         let ended = (0..200).any(|_| env.step(&[1.0; 12], &mut info).unwrap().terminated);
         assert!(ended);
+        assert_eq!(
+            info.reward_terms[REWARD.len() - 1],
+            -1.0,
+            "the fall term marks the last step"
+        );
     }
 }
