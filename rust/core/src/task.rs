@@ -514,7 +514,7 @@ fn sample_target(kin: &Kinematics, rng: &mut ChaCha8Rng) -> Posture {
 enum Source {
     /// One row per control step; the episode truncates after the last.
     Schedule(Vec<[f64; 4]>),
-    Random(RandomCommands),
+    Random(Box<RandomCommands>),
     /// Held until changed.
     Live([f64; 4]),
 }
@@ -660,11 +660,10 @@ impl Env {
         let mut source = match schedule {
             Some(rows) => Source::Schedule(rows),
             None => match self.config.commands {
-                CommandMode::Random => Source::Random(RandomCommands::new(
-                    &self.kin,
-                    command_rng,
-                    self.config.sim.control_dt,
-                )),
+                CommandMode::Random => {
+                    let dt = self.config.sim.control_dt;
+                    Source::Random(Box::new(RandomCommands::new(&self.kin, command_rng, dt)))
+                }
                 CommandMode::Live => Source::Live(self.kin.nominal_posture().to_array()),
             },
         };
@@ -762,15 +761,16 @@ impl Env {
             .state
             .base_pos
             .iter()
+            .chain(&self.state.base_quat)
             .chain(&self.state.base_linvel)
             .all(|v| v.is_finite())
             && self.state.joint_pos.iter().all(|v| v.is_finite());
         let c = &self.config;
         let terminated = trunk_contact
             || !finite
-            || !(tilt <= c.max_tilt)
-            || !(self.state.base_pos[2] >= c.min_base_height)
-            || !(speed <= c.max_base_speed);
+            || tilt > c.max_tilt
+            || self.state.base_pos[2] < c.min_base_height
+            || speed > c.max_base_speed;
 
         let inputs = RewardInputs {
             error,

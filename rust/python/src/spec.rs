@@ -21,7 +21,7 @@ fn to_value(setting: &Setting, value: &Bound<'_, PyAny>) -> PyResult<Value> {
             value.repr().map(|r| r.to_string()).unwrap_or_default()
         ))
     };
-    let is_bool = value.is_instance_of::<PyBool>() || value.get_type().name()?.to_string() == "bool_";
+    let is_bool = value.is_instance_of::<PyBool>() || value.get_type().name()? == "bool_";
     match setting.kind {
         Kind::Float { .. } => {
             if is_bool
