@@ -1,14 +1,17 @@
-# a1posture: `make run` builds and evaluates; `make test` runs every test. Both are re-runnable.
+# a1posture: `make run` builds and evaluates; `make test` runs every test; `make lint` checks the
+# style. All are re-runnable. Python packages come from pyproject.toml (tools/requirements.py).
 PY      ?= python3
 VENV    ?= .venv
 VPY     := $(VENV)/bin/python
 STAMP   := $(VENV)/.installed
 TSTAMP  := $(VENV)/.installed-training
+BSTAMP  := $(VENV)/.installed-bench
 POLICY  ?= training/checkpoints/residual_ppo
-EXTRAS  ?= test,render
+EXTRAS  ?= test,render,dev
 CARGO_TEST ?= cargo test --release --workspace --exclude a1posture-python
+REQS    := $(VPY) tools/requirements.py
 
-.PHONY: help run test test-rust test-python build xvfb lint bench reference train clean
+.PHONY: help run test test-rust test-python build xvfb lint lint-rust lint-python stubtest bench reference train clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-12s %s\n", $$1, $$2}'
@@ -16,14 +19,18 @@ help:  ## list the targets
 $(VPY):
 	$(PY) -m venv $(VENV)
 	$(VPY) -m pip install --quiet --upgrade pip
+	$(VPY) -c "import tomllib" 2>/dev/null || $(VPY) -m pip install --quiet tomli
 
-$(STAMP): pyproject.toml | $(VPY)
-	$(VPY) -m pip install --quiet "maturin>=1.5,<2" numpy "gymnasium>=1.0" pytest matplotlib imageio imageio-ffmpeg tqdm
-	touch $(STAMP)
+# The build requirements, the dependencies and the extras in EXTRAS, as pyproject.toml lists them.
+$(STAMP): pyproject.toml tools/requirements.py | $(VPY)
+	$(REQS) $(EXTRAS) > $(VENV)/requirements.txt
+	$(VPY) -m pip install --quiet -r $(VENV)/requirements.txt
+	touch $@
 
-$(TSTAMP): pyproject.toml | $(STAMP)
-	$(VPY) -m pip install --quiet stable-baselines3 torch pyyaml tensorboard rich
-	touch $(TSTAMP)
+$(VENV)/.installed-%: pyproject.toml tools/requirements.py | $(STAMP)
+	$(REQS) $* > $@.txt
+	$(VPY) -m pip install --quiet -r $@.txt
+	touch $@
 
 build: $(STAMP)  ## build the extension in release mode into the venv
 	VIRTUAL_ENV=$(abspath $(VENV)) PATH=$(abspath $(VENV))/bin:$$PATH $(VENV)/bin/maturin develop --release --quiet
@@ -44,18 +51,22 @@ xvfb:  # the demo's window test runs under Xvfb; without it (and without root) t
 	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq xvfb >/dev/null); } || \
 	  echo "Xvfb not installed: the demo window test will skip"
 
-lint: $(STAMP)  ## rustfmt, clippy, ruff
+lint: lint-rust lint-python stubtest  ## every style check, as CI runs it: rustfmt, clippy, ruff, stubtest
+
+lint-rust:  ## cargo fmt --check, clippy with warnings as errors
 	cargo fmt --all --check
 	cargo clippy --workspace --all-targets --release -- -D warnings
-	$(VPY) -m pip install --quiet ruff
+
+lint-python: $(STAMP)  ## ruff over the Python sources, tests, scripts and tools
 	$(VPY) -m ruff check python tests training benchmarks tools
 
-bench: build  ## throughput, scaling, overhead and memory against MuJoCo and PyBullet (BENCH_ARGS=--quick)
-	$(VPY) -m pip install --quiet mujoco pybullet
+stubtest: build  ## python/a1posture/_native.pyi against the built module (mypy.stubtest)
+	$(VPY) -m mypy.stubtest a1posture._native --allowlist python/stubtest-allowlist.txt
+
+bench: build $(BSTAMP)  ## throughput, scaling, overhead and memory against MuJoCo and PyBullet (BENCH_ARGS=--quick)
 	$(VPY) benchmarks/throughput.py $(BENCH_ARGS)
 
-reference: build  ## regenerate the MuJoCo reference trajectories in tests/data
-	$(VPY) -m pip install --quiet mujoco
+reference: build $(BSTAMP)  ## regenerate the MuJoCo reference trajectories in tests/data
 	$(VPY) benchmarks/mujoco_reference.py
 
 train: build $(TSTAMP)  ## train the shipped residual policy

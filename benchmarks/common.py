@@ -11,7 +11,7 @@ tests must agree on lives here (see /work/shared/WORKLOAD.md):
   the PyBullet world (`PyBulletA1`);
 * a median-of-repeats timing helper, a table printer and a JSON writer.
 
-Model notes (MuJoCo URDF import of python/a1posture/assets/a1.urdf):
+Model notes (MuJoCo URDF import of rust/core/assets/a1.urdf):
 
 * The URDF has no floating joint, so as imported the trunk is static and the
   importer's default `fusestatic="true"` merges it, box geom and all, into
@@ -66,7 +66,7 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-MODEL_PATH = REPO / "python" / "a1posture" / "assets" / "a1.urdf"
+MODEL_PATH = REPO / "rust" / "core" / "assets" / "a1.urdf"
 DATA_DIR = REPO / "tests" / "data"
 RESULTS_DIR = REPO / "benchmarks" / "results"
 

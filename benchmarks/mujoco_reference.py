@@ -1,6 +1,6 @@
 """MuJoCo reference trajectories for the fidelity scenarios F1-F3 of WORKLOAD.md.
 
-Runs the project's A1 model (python/a1posture/assets/a1.urdf, imported as in
+Runs the project's A1 model (rust/core/assets/a1.urdf, imported as in
 `common.build_mujoco_model`: free trunk, implicitfast, position actuators
 kp 60 / kv 2 clipped to the torque limits, friction 1.0) under the W1 gains:
 

@@ -182,7 +182,10 @@ def test_vector_env_without_render_mode_warns():
 
 # -- videos -------------------------------------------------------------------------------------
 
-imageio = pytest.importorskip("imageio", reason="videos need imageio: pip install imageio imageio-ffmpeg")
+@pytest.fixture(scope="module")
+def imageio():
+    """imageio, to read the videos back; without it only the tests that read videos skip."""
+    return pytest.importorskip("imageio", reason="reading videos back needs imageio: pip install imageio")
 
 
 def _frames(n=12, size=(96, 64)):
@@ -195,7 +198,7 @@ def _frames(n=12, size=(96, 64)):
     return out
 
 
-def test_write_gif_reads_back(tmp_path):
+def test_write_gif_reads_back(tmp_path, imageio):
     from a1posture.video import write_video
 
     frames = _frames()
@@ -205,7 +208,7 @@ def test_write_gif_reads_back(tmp_path):
     assert np.abs(back[..., :3].astype(int) - np.stack(frames)).mean() < 8  # 64-colour palette
 
 
-def test_write_mp4_reads_back(tmp_path):
+def test_write_mp4_reads_back(tmp_path, imageio):
     pytest.importorskip("imageio_ffmpeg", reason="MP4 needs imageio-ffmpeg")
     from a1posture.video import write_video
 
@@ -243,7 +246,7 @@ def evaluate_main():
 
 
 @pytest.mark.parametrize("suffix", [".gif", ".mp4"])
-def test_evaluate_video(tmp_path, evaluate_main, suffix, capsys):
+def test_evaluate_video(tmp_path, evaluate_main, suffix, capsys, imageio):
     if suffix == ".mp4":
         pytest.importorskip("imageio_ffmpeg", reason="MP4 needs imageio-ffmpeg")
     out = tmp_path / f"eval{suffix}"
@@ -261,7 +264,7 @@ def test_evaluate_video(tmp_path, evaluate_main, suffix, capsys):
     assert frames[0].shape[:2] == (120, 160)
 
 
-def test_record_episode_replays_the_evaluated_episode_with_a_policy(tmp_path):
+def test_record_episode_replays_the_evaluated_episode_with_a_policy(tmp_path, imageio):
     from a1posture import evaluation
     from a1posture.policies import IKBaseline
     from a1posture.video import record_episode

@@ -4,7 +4,7 @@ Writes the project's model file: 13 links, 12 revolute joints, collision
 primitives only (no meshes), masses and inertias combined exactly (parallel
 axis theorem), joint limits and efforts kept.
 
-    python tools/fold_urdf.py ../shared/reference/a1.urdf python/a1posture/assets/a1.urdf
+    python tools/fold_urdf.py ../shared/reference/a1.urdf rust/core/assets/a1.urdf
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 //! The A1 model: links, joints and collision primitives read from the project's URDF.
 //!
-//! The model file (`python/a1posture/assets/a1.urdf`) is the reference A1 description with
+//! The model file (`rust/core/assets/a1.urdf`) is the reference A1 description with
 //! its fixed-joint links folded into their parents by `tools/fold_urdf.py`: 13 links and 12
 //! revolute joints. The loader accepts that shape of URDF and nothing more exotic: revolute
 //! joints without origin rotation, boxes, cylinders and spheres.
@@ -9,8 +9,9 @@ use crate::error::{Error, Result};
 use crate::kinematics::{Leg, LegGeometry};
 use nalgebra::{Matrix3, Rotation3, Vector3};
 
-/// The model file shipped with the package, compiled in so the core needs no file system.
-pub const A1_URDF: &str = include_str!("../../../python/a1posture/assets/a1.urdf");
+/// The model file, compiled in so the core needs no file system (the Python package exposes
+/// it as `_native.MODEL_URDF`).
+pub const A1_URDF: &str = include_str!("../assets/a1.urdf");
 
 /// Joint names in the order every array of 12 uses: FR, FL, RR, RL × (hip, thigh, calf).
 pub const JOINT_NAMES: [&str; 12] = [

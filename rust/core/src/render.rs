@@ -1641,44 +1641,4 @@ mod tests {
         r.render(&small, target, &prims, &mut c).unwrap();
         assert_eq!(a, c);
     }
-
-    /// Frame-time measurement, not an assertion:
-    /// `cargo test --release -- --ignored --nocapture frame_time`.
-    #[test]
-    #[ignore]
-    fn frame_time() {
-        let mut prims = Vec::new();
-        for i in 0..40 {
-            let (x, y) = ((i % 8) as f32 * 0.08 - 0.28, (i / 8) as f32 * 0.08 - 0.16);
-            let pose = Isometry3::translation(x, y, 0.1 + 0.02 * (i % 3) as f32);
-            let shape = match i % 3 {
-                0 => Shape::Box {
-                    half_extents: Vector3::new(0.03, 0.02, 0.08),
-                },
-                1 => Shape::Cylinder {
-                    radius: 0.03,
-                    half_height: 0.04,
-                },
-                _ => Shape::Sphere { radius: 0.03 },
-            };
-            prims.push(Primitive {
-                shape,
-                pose,
-                color: [200, 120, 40],
-            });
-        }
-        let cam = Camera::default();
-        let mut r = Renderer::new();
-        let mut out = vec![0u8; cam.width * cam.height * 3];
-        let mut times = Vec::new();
-        for k in 0..101 {
-            let target = Point3::new(0.001 * k as f32, 0.0, 0.2);
-            let t = std::time::Instant::now();
-            r.render(&cam, target, &prims, &mut out).unwrap();
-            times.push(t.elapsed().as_secs_f64() * 1e3);
-        }
-        times.remove(0);
-        times.sort_by(f64::total_cmp);
-        println!("median frame time: {:.2} ms", times[times.len() / 2]);
-    }
 }

@@ -25,6 +25,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ACT_DIM", a1posture_core::task::ACT_DIM)?;
     m.add("REWARD_TERMS", a1posture_core::task::REWARD_TERMS.to_vec())?;
     m.add("JOINT_NAMES", a1posture_core::model::JOINT_NAMES.to_vec())?;
+    m.add("MODEL_URDF", a1posture_core::model::A1_URDF)?;
     m.add(
         "OBSERVATION_LAYOUT",
         a1posture_core::task::observation_layout().to_vec(),
