@@ -1,13 +1,13 @@
 """Evaluate posture-tracking policies on the fixed evaluation set and compare them.
 
     python training/evaluate.py --policy baseline
-    python training/evaluate.py --policy baseline --policy training/checkpoints/residual_ppo.zip
+    python training/evaluate.py --policy baseline --policy training/checkpoints/residual_ppo
 
 `baseline` is the analytic IK controller (the zero action of the residual env). Any other
-value is a checkpoint loaded with `a1posture.policies.load_policy`, run in the env it was
-trained in. Prints a table (one row per policy, pooled over the set), writes JSON with the
-per-episode metrics and a PNG of command against measured posture for one episode per
-policy. `--video out.mp4` (or `.gif`) also records that episode of each policy, replayed in a
+value is a checkpoint (its directory, policy.json or model.zip) loaded with
+`a1posture.policies.load_policy`, run in the env it was trained in. Prints a table (one row
+per policy, pooled over the set), writes JSON with the per-episode metrics and a PNG of
+command against measured posture for one episode per policy. `--video out.mp4` (or `.gif`) also records that episode of each policy, replayed in a
 rendering env (needs the render extra: imageio, imageio-ffmpeg):
 
     python training/evaluate.py --policy baseline --video runs/eval/combined.mp4
@@ -119,7 +119,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--policy", action="append", help="'baseline' or a checkpoint path; repeat to compare")
     ap.add_argument("--episodes", type=int, default=8, help="seeded random episodes besides the named scenarios")
-    ap.add_argument("--seed", type=int, default=12345, help="seed of the random episodes")
+    ap.add_argument("--seed", type=int, default=12345,
+                    help="evaluation seed: env i of the set runs with seed + i, the named scenarios first; "
+                         "the random episodes are labelled random_<seed>, random_<seed + 1>, ...")
     ap.add_argument("--episode", default="combined", help="episode plotted in the PNG")
     ap.add_argument("--json", type=Path, default=Path("runs/eval/evaluation.json"), help="where to write JSON")
     ap.add_argument("--plot", type=Path, default=Path("runs/eval/evaluation.png"), help="where to write the PNG")

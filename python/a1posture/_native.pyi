@@ -9,11 +9,32 @@ OBS_DIM: int
 ACT_DIM: int
 REWARD_TERMS: list[str]
 JOINT_NAMES: list[str]
+MODEL_URDF: str
 OBSERVATION_LAYOUT: list[tuple[str, int]]
 STANDING_POSE: list[float]
 
 class Simulator:
-    def __init__(self, *, model_urdf: str, num_envs: int = 1, num_threads: int | None = None, **physics: Any) -> None: ...
+    def __init__(
+        self,
+        *,
+        model_urdf: str,
+        num_envs: int = 1,
+        num_threads: int | None = None,
+        physics_dt: float | None = None,
+        control_dt: float | None = None,
+        kp: float | None = None,
+        kd: float | None = None,
+        friction: float | None = None,
+        gravity: float | None = None,
+        solver_iterations: int | None = None,
+        pgs_iterations: int | None = None,
+        contact_frequency: float | None = None,
+        contact_damping_ratio: float | None = None,
+        coulomb_friction: bool | None = None,
+        joint_model: str | None = None,
+        contact_recycling: bool | None = None,
+        explicit_pd_spring: bool | None = None,
+    ) -> None: ...
     @property
     def num_envs(self) -> int: ...
     @property
@@ -33,6 +54,9 @@ class NativeEnv:
     def ik_targets(self) -> npt.NDArray[np.float64]: ...
     def command_schedule(self) -> npt.NDArray[np.float64]: ...
     def link_poses(self) -> npt.NDArray[np.float64]: ...
+    def render(
+        self, width: int = 640, height: int = 480, view: str = "follow", distance: float = 1.2
+    ) -> npt.NDArray[np.uint8]: ...
     @property
     def elapsed_steps(self) -> int: ...
     @property
@@ -53,6 +77,9 @@ class NativeVecEnv:
     def ik_targets(self) -> npt.NDArray[np.float64]: ...
     def reset_one(self, index: int, command_schedule: npt.NDArray[np.float64] | None, seed: int | None = None) -> npt.NDArray[np.float32]: ...
     def link_poses(self, index: int) -> npt.NDArray[np.float64]: ...
+    def render(
+        self, index: int, width: int = 640, height: int = 480, view: str = "follow", distance: float = 1.2
+    ) -> npt.NDArray[np.uint8]: ...
 
 class Kinematics:
     def __init__(self, model_urdf: str) -> None: ...

@@ -3,7 +3,7 @@
 Body frame x forward, y left, z up; metres and radians. Legs are ordered FR, FL, RR, RL and
 each leg's joints (hip, thigh, calf), as in the URDF. Every function accepts any leading
 batch dimensions and never returns NaN joint angles: an unreachable target is projected to
-the nearest feasible configuration and flagged.
+a feasible configuration and flagged.
 
 A posture is (roll, pitch, yaw, height): the trunk turns to R = Rz(yaw)·Ry(pitch)·Rx(roll)
 with its centre `height` above the ground while the feet stay where they stand
@@ -84,7 +84,12 @@ def posture_ik(roll, pitch, yaw, height) -> tuple[np.ndarray, np.ndarray]:
 
 
 def project(roll, pitch, yaw, height) -> tuple[np.ndarray, np.ndarray]:
-    """The feasible posture nearest the request, (..., 4), and whether it was clamped (...)."""
+    """A feasible posture near the request, (..., 4), and whether it was clamped (...).
+
+    Not the nearest one: the request clamped into the command box if that is feasible, else
+    the farthest feasible point on the segment from the nominal posture towards it, with each
+    axis then pushed towards its requested value as far as stays feasible (docs/kinematics.md).
+    """
     p, shape = _postures(roll, pitch, yaw, height)
     out, clamped = _kin().project(p.reshape(-1))
     return out.reshape(*shape, 4), clamped.reshape(shape)
