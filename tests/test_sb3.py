@@ -151,7 +151,10 @@ def test_vecnormalize_round_trip(tmp_path):
     assert obs.shape == (4, 48) and np.all(np.abs(obs) <= loaded.clip_obs)
 
 
-def test_ppo_learns_a_few_thousand_steps_and_evaluate_policy_runs():
+def test_ppo_trains_through_vecnormalize_and_evaluate_policy_sees_whole_episodes():
+    # A smoke run of the SB3 stack on the adapter, not a learning test: 2048 PPO steps go
+    # through VecMonitor and VecNormalize, and evaluate_policy gets finite rewards and
+    # episodes of exactly the env's length.
     venv = VecNormalize(VecMonitor(make_vec_env(8, num_threads=2, seed=0, residual=True, episode_seconds=1.0)))
     model = PPO("MlpPolicy", venv, n_steps=64, batch_size=256, n_epochs=2, seed=0, device="cpu",
                 policy_kwargs=dict(net_arch=[32, 32], log_std_init=-1.5))

@@ -31,14 +31,7 @@ fn main() {
     let mut renderer = Renderer::new();
     let mut out = vec![0u8; width * height * 3];
     println!("{width}x{height}, {frames} frames per view: median / p10 / p90 ms");
-    for view in [
-        View::Follow,
-        View::Side,
-        View::Front,
-        View::Rear,
-        View::Top,
-        View::Bottom,
-    ] {
+    for view in View::ALL {
         let camera = Camera {
             view,
             width,

@@ -155,6 +155,16 @@ pub enum View {
 }
 
 impl View {
+    /// Every view, in the order the docs list them.
+    pub const ALL: [View; 6] = [
+        View::Follow,
+        View::Side,
+        View::Front,
+        View::Rear,
+        View::Top,
+        View::Bottom,
+    ];
+
     /// Unit direction from the target to the eye, and the world vector that
     /// should point up in the image.
     fn eye_direction(self) -> (Vector3<f32>, Vector3<f32>) {
@@ -1405,14 +1415,7 @@ mod tests {
     #[test]
     fn every_view_shows_a_box_at_the_target() {
         let target = [0.3, -0.2, 0.28];
-        for view in [
-            View::Follow,
-            View::Side,
-            View::Front,
-            View::Rear,
-            View::Top,
-            View::Bottom,
-        ] {
+        for view in View::ALL {
             let cam = small_camera(view);
             let img = render(&cam, target, &[cube(target, 0.1, RED)]);
             let (n, x, y) = centroid(&img, cam.width, is_red);
