@@ -1,9 +1,23 @@
 """Type stubs of the native core (a1posture._native)."""
 
-from typing import Any
+from typing import Any, final
 
 import numpy as np
 import numpy.typing as npt
+
+__all__ = [
+    "OBS_DIM",
+    "ACT_DIM",
+    "REWARD_TERMS",
+    "JOINT_NAMES",
+    "MODEL_URDF",
+    "OBSERVATION_LAYOUT",
+    "STANDING_POSE",
+    "Simulator",
+    "NativeEnv",
+    "NativeVecEnv",
+    "Kinematics",
+]
 
 OBS_DIM: int
 ACT_DIM: int
@@ -13,9 +27,10 @@ MODEL_URDF: str
 OBSERVATION_LAYOUT: list[tuple[str, int]]
 STANDING_POSE: list[float]
 
+@final
 class Simulator:
-    def __init__(
-        self,
+    def __new__(
+        cls,
         *,
         model_urdf: str,
         num_envs: int = 1,
@@ -34,7 +49,7 @@ class Simulator:
         joint_model: str | None = None,
         contact_recycling: bool | None = None,
         explicit_pd_spring: bool | None = None,
-    ) -> None: ...
+    ) -> Simulator: ...
     @property
     def num_envs(self) -> int: ...
     @property
@@ -46,8 +61,9 @@ class Simulator:
     def state(self) -> dict[str, np.ndarray]: ...
     def link_poses(self, env: int) -> npt.NDArray[np.float64]: ...
 
+@final
 class NativeEnv:
-    def __init__(self, model_urdf: str, **kwargs: Any) -> None: ...
+    def __new__(cls, model_urdf: str, **kwargs: Any) -> NativeEnv: ...
     def config(self) -> dict[str, Any]: ...
     def reset(self, seed: int | None = None, command_schedule: npt.NDArray[np.float64] | None = None) -> npt.NDArray[np.float32]: ...
     def step(self, action: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float32], float, bool, bool, dict[str, Any]]: ...
@@ -62,8 +78,11 @@ class NativeEnv:
     @property
     def episode_steps(self) -> int: ...
 
+@final
 class NativeVecEnv:
-    def __init__(self, model_urdf: str, num_envs: int, num_threads: int | None = None, seed: int = 0, **kwargs: Any) -> None: ...
+    def __new__(
+        cls, model_urdf: str, num_envs: int, num_threads: int | None = None, seed: int = 0, **kwargs: Any
+    ) -> NativeVecEnv: ...
     @property
     def num_envs(self) -> int: ...
     @property
@@ -81,8 +100,9 @@ class NativeVecEnv:
         self, index: int, width: int = 640, height: int = 480, view: str = "follow", distance: float = 1.2
     ) -> npt.NDArray[np.uint8]: ...
 
+@final
 class Kinematics:
-    def __init__(self, model_urdf: str) -> None: ...
+    def __new__(cls, model_urdf: str) -> Kinematics: ...
     def leg_fk(self, q: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
     def leg_ik(self, p: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.bool_]]: ...
     def posture_ik(self, postures: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.bool_]]: ...
