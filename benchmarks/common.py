@@ -143,7 +143,7 @@ def model_sha256() -> str:
 # fidelity reference (mujoco_reference.py): an elliptic cone with impratio 100 and a noslip
 # pass remove the soft-contact creep (feet sliding under a tangential load well inside the
 # friction cone), and a 5 ms contact time constant at dt 0.0005 makes the contact ~16x
-# stiffer (foot sink 0.1 mm instead of 1-2 mm). docs/physics.md has the study behind it.
+# stiffer (foot sink 0.1 mm instead of 1-2 mm). docs/notes/physics-calibration.md has the study.
 MUJOCO_CONTACT: dict[str, dict[str, object]] = {
     "workload": {
         "timestep": 0.002,

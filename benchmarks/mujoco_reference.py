@@ -34,8 +34,8 @@ Two contact settings (`common.MUJOCO_CONTACT`), both written by default:
   which lowers the base 4.4 mm (0.2733 against 0.2777 m) and pitches it
   -7.9 mrad more (-13.7 against -5.8). Against its own stiff,
   creep-free limit ("rigid") it misses WORKLOAD.md's tolerances on F2 (pitch
-  11.6 mrad) and F3 (yaw 29.8 mrad, drift 17.8 mm). docs/physics.md has the
-  study.
+  11.6 mrad) and F3 (yaw 29.8 mrad, drift 17.8 mm). docs/notes/physics-calibration.md
+  has the study.
 
 On F3's +0.2 rad yaw step both settings do saturate friction (max |Ft|/Fn =
 1.00 at some foot in every MuJoCo setting tried) and the feet slide 20-33 mm:
