@@ -9,9 +9,12 @@ __all__ = [
     "OBS_DIM",
     "ACT_DIM",
     "REWARD_TERMS",
+    "SETTINGS",
+    "OBSERVATION",
+    "INFO",
+    "REWARD",
     "JOINT_NAMES",
     "MODEL_URDF",
-    "OBSERVATION_LAYOUT",
     "STANDING_POSE",
     "Simulator",
     "NativeEnv",
@@ -24,32 +27,18 @@ ACT_DIM: int
 REWARD_TERMS: list[str]
 JOINT_NAMES: list[str]
 MODEL_URDF: str
-OBSERVATION_LAYOUT: list[tuple[str, int]]
 STANDING_POSE: list[float]
+SETTINGS: list[dict[str, Any]]
+OBSERVATION: list[dict[str, Any]]
+INFO: list[dict[str, Any]]
+REWARD: list[dict[str, Any]]
 
 @final
 class Simulator:
     def __new__(
-        cls,
-        *,
-        model_urdf: str,
-        num_envs: int = 1,
-        num_threads: int | None = None,
-        physics_dt: float | None = None,
-        control_dt: float | None = None,
-        kp: float | None = None,
-        kd: float | None = None,
-        friction: float | None = None,
-        gravity: float | None = None,
-        solver_iterations: int | None = None,
-        pgs_iterations: int | None = None,
-        contact_frequency: float | None = None,
-        contact_damping_ratio: float | None = None,
-        coulomb_friction: bool | None = None,
-        joint_model: str | None = None,
-        contact_recycling: bool | None = None,
-        explicit_pd_spring: bool | None = None,
+        cls, *, model_urdf: str, num_envs: int = 1, num_threads: int | None = None, **physics: Any
     ) -> Simulator: ...
+    def config(self) -> dict[str, Any]: ...
     @property
     def num_envs(self) -> int: ...
     @property
@@ -68,15 +57,17 @@ class NativeEnv:
     def reset(self, seed: int | None = None, command_schedule: npt.NDArray[np.float64] | None = None) -> npt.NDArray[np.float32]: ...
     def step(self, action: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float32], float, bool, bool, dict[str, Any]]: ...
     def ik_targets(self) -> npt.NDArray[np.float64]: ...
-    def command_schedule(self) -> npt.NDArray[np.float64]: ...
+    def set_command(self, command: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float64], bool]: ...
+    def command(self) -> npt.NDArray[np.float64]: ...
+    def observation(self) -> npt.NDArray[np.float32]: ...
     def link_poses(self) -> npt.NDArray[np.float64]: ...
     def render(
-        self, width: int = 640, height: int = 480, view: str = "follow", distance: float = 1.2
+        self, width: int | None = None, height: int | None = None, view: str | None = None, distance: float | None = None
     ) -> npt.NDArray[np.uint8]: ...
     @property
     def elapsed_steps(self) -> int: ...
     @property
-    def episode_steps(self) -> int: ...
+    def episode_steps(self) -> int | None: ...
 
 @final
 class NativeVecEnv:
@@ -94,10 +85,20 @@ class NativeVecEnv:
         self, actions: npt.NDArray[np.float64], autoreset: bool, active: npt.NDArray[np.bool_] | None = None
     ) -> tuple[Any, Any, Any, Any, dict[str, Any], Any]: ...
     def ik_targets(self) -> npt.NDArray[np.float64]: ...
+    def set_command(
+        self, commands: npt.NDArray[np.float64], mask: npt.NDArray[np.bool_] | None = None
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.bool_]]: ...
+    def command(self) -> npt.NDArray[np.float64]: ...
+    def episode_steps(self) -> list[int | None]: ...
     def reset_one(self, index: int, command_schedule: npt.NDArray[np.float64] | None, seed: int | None = None) -> npt.NDArray[np.float32]: ...
     def link_poses(self, index: int) -> npt.NDArray[np.float64]: ...
     def render(
-        self, index: int, width: int = 640, height: int = 480, view: str = "follow", distance: float = 1.2
+        self,
+        index: int,
+        width: int | None = None,
+        height: int | None = None,
+        view: str | None = None,
+        distance: float | None = None,
     ) -> npt.NDArray[np.uint8]: ...
 
 @final

@@ -154,6 +154,15 @@ pub enum View {
     Bottom,
 }
 
+crate::choice_setting!(View {
+    View::Follow => "follow",
+    View::Side => "side",
+    View::Front => "front",
+    View::Rear => "rear",
+    View::Top => "top",
+    View::Bottom => "bottom",
+});
+
 impl View {
     /// Every view, in the order the docs list them.
     pub const ALL: [View; 6] = [
