@@ -21,8 +21,8 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import a1posture
+import numpy as np
 from a1posture import evaluation
 
 COLUMNS = [

@@ -37,9 +37,9 @@ from typing import Any
 
 import numpy as np
 
-from .spec import ENV_KWARGS
 from .env import A1PostureEnv
 from .kinematics import AXES, feasible_range, nominal_posture, posture_ik, posture_limits, project
+from .spec import ENV_KWARGS
 
 __all__ = [
     "SCRIPT",
