@@ -121,8 +121,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--policy", action="append", help="'baseline' or a checkpoint path; repeat to compare")
     ap.add_argument("--episodes", type=int, default=8, help="seeded random episodes besides the named scenarios")
     ap.add_argument("--seed", type=int, default=12345,
-                    help="evaluation seed: env i of the set runs with seed + i, the named scenarios first; "
-                         "the random episodes are labelled random_<seed>, random_<seed + 1>, ...")
+                    help="the random episodes are random_<seed>, random_<seed + 1>, ..., each run with that "
+                         "env seed; the named scenarios run with seed + their index")
     ap.add_argument("--episode", default="combined", help="episode plotted in the PNG")
     ap.add_argument("--json", type=Path, default=Path("runs/eval/evaluation.json"), help="where to write JSON")
     ap.add_argument("--plot", type=Path, default=Path("runs/eval/evaluation.png"), help="where to write the PNG")
