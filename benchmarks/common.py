@@ -11,7 +11,7 @@ tests must agree on lives here (see /work/shared/WORKLOAD.md):
   the PyBullet world (`PyBulletA1`);
 * a median-of-repeats timing helper, a table printer and a JSON writer.
 
-Model notes (MuJoCo URDF import of python/a1posture/assets/a1.urdf):
+Model notes (MuJoCo URDF import of rust/core/assets/a1.urdf):
 
 * The URDF has no floating joint, so as imported the trunk is static and the
   importer's default `fusestatic="true"` merges it, box geom and all, into
@@ -66,7 +66,7 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-MODEL_PATH = REPO / "python" / "a1posture" / "assets" / "a1.urdf"
+MODEL_PATH = REPO / "rust" / "core" / "assets" / "a1.urdf"
 DATA_DIR = REPO / "tests" / "data"
 RESULTS_DIR = REPO / "benchmarks" / "results"
 
@@ -143,7 +143,7 @@ def model_sha256() -> str:
 # fidelity reference (mujoco_reference.py): an elliptic cone with impratio 100 and a noslip
 # pass remove the soft-contact creep (feet sliding under a tangential load well inside the
 # friction cone), and a 5 ms contact time constant at dt 0.0005 makes the contact ~16x
-# stiffer (foot sink 0.1 mm instead of 1-2 mm). docs/physics.md has the study behind it.
+# stiffer (foot sink 0.1 mm instead of 1-2 mm). docs/notes/physics-calibration.md has the study.
 MUJOCO_CONTACT: dict[str, dict[str, object]] = {
     "workload": {
         "timestep": 0.002,

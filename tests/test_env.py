@@ -180,9 +180,3 @@ def test_info_has_posture_command_and_every_reward_term():
     for term in a1posture.spec.REWARD:
         assert "reward_" + term.name in info
     assert info["posture"].shape == (4,) and info["foot_contact"].dtype == bool
-
-
-def test_model_file_ships_inside_the_package():
-    path = a1posture.model_path()
-    assert path.is_file() and path.parent.name == "assets"
-    assert "FR_hip_joint" in path.read_text()

@@ -1,22 +1,43 @@
 """Type stubs of the native core (a1posture._native)."""
 
-from typing import Any
+from typing import Any, final
 
 import numpy as np
 import numpy.typing as npt
+
+__all__ = [
+    "OBS_DIM",
+    "ACT_DIM",
+    "REWARD_TERMS",
+    "SETTINGS",
+    "OBSERVATION",
+    "INFO",
+    "REWARD",
+    "JOINT_NAMES",
+    "MODEL_URDF",
+    "STANDING_POSE",
+    "Simulator",
+    "NativeEnv",
+    "NativeVecEnv",
+    "Kinematics",
+]
 
 OBS_DIM: int
 ACT_DIM: int
 REWARD_TERMS: list[str]
 JOINT_NAMES: list[str]
+MODEL_URDF: str
 STANDING_POSE: list[float]
 SETTINGS: list[dict[str, Any]]
 OBSERVATION: list[dict[str, Any]]
 INFO: list[dict[str, Any]]
 REWARD: list[dict[str, Any]]
 
+@final
 class Simulator:
-    def __init__(self, *, model_urdf: str, num_envs: int = 1, num_threads: int | None = None, **physics: Any) -> None: ...
+    def __new__(
+        cls, *, model_urdf: str, num_envs: int = 1, num_threads: int | None = None, **physics: Any
+    ) -> Simulator: ...
     def config(self) -> dict[str, Any]: ...
     @property
     def num_envs(self) -> int: ...
@@ -29,8 +50,9 @@ class Simulator:
     def state(self) -> dict[str, np.ndarray]: ...
     def link_poses(self, env: int) -> npt.NDArray[np.float64]: ...
 
+@final
 class NativeEnv:
-    def __init__(self, model_urdf: str, **kwargs: Any) -> None: ...
+    def __new__(cls, model_urdf: str, **kwargs: Any) -> NativeEnv: ...
     def config(self) -> dict[str, Any]: ...
     def reset(self, seed: int | None = None, command_schedule: npt.NDArray[np.float64] | None = None) -> npt.NDArray[np.float32]: ...
     def step(self, action: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float32], float, bool, bool, dict[str, Any]]: ...
@@ -47,8 +69,11 @@ class NativeEnv:
     @property
     def episode_steps(self) -> int | None: ...
 
+@final
 class NativeVecEnv:
-    def __init__(self, model_urdf: str, num_envs: int, num_threads: int | None = None, seed: int = 0, **kwargs: Any) -> None: ...
+    def __new__(
+        cls, model_urdf: str, num_envs: int, num_threads: int | None = None, seed: int = 0, **kwargs: Any
+    ) -> NativeVecEnv: ...
     @property
     def num_envs(self) -> int: ...
     @property
@@ -76,8 +101,9 @@ class NativeVecEnv:
         distance: float | None = None,
     ) -> npt.NDArray[np.uint8]: ...
 
+@final
 class Kinematics:
-    def __init__(self, model_urdf: str) -> None: ...
+    def __new__(cls, model_urdf: str) -> Kinematics: ...
     def leg_fk(self, q: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
     def leg_ik(self, p: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.bool_]]: ...
     def posture_ik(self, postures: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.bool_]]: ...

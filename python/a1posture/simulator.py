@@ -14,9 +14,10 @@ __all__ = ["Simulator"]
 class Simulator:
     """N simulated A1 robots on flat ground, each in its own rapier3d world.
 
-    The PD law `tau = kp (q* - q) - kd qdot`, clipped to the URDF efforts, is solved
-    implicitly by rapier's joint motors, so a physics step as long as the control step stays
-    stable. Joints are ordered FR, FL, RR, RL x (hip, thigh, calf).
+    The PD law `tau = kp (q* - q) - kd qdot`, clipped to the URDF efforts, runs inside
+    rapier's joint motors: by default (`explicit_pd_spring`) the spring acts on the measured
+    angle and the damping is implicit, which keeps a 2.5 ms solver substep stable. Joints are
+    ordered FR, FL, RR, RL x (hip, thigh, calf).
 
     Args:
         num_envs: robots in the batch.

@@ -7,7 +7,7 @@
 //! clipped to the URDF effort.
 //!
 //! The default settings are the fastest the sweep (benchmarks/sim_sweep.py) found within
-//! every WORKLOAD.md tolerance of the converged MuJoCo reference; docs/physics.md has the
+//! every fidelity tolerance against the converged MuJoCo reference; docs/physics.md has the
 //! table, the reasons behind each setting and the profile.
 
 use crate::error::{check_finite, check_len, Error, Result};

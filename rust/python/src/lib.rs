@@ -40,6 +40,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("INFO", spec::info_table(m.py())?)?;
     m.add("REWARD", spec::reward_table(m.py())?)?;
     m.add("JOINT_NAMES", a1posture_core::model::JOINT_NAMES.to_vec())?;
+    m.add("MODEL_URDF", a1posture_core::model::A1_URDF)?;
     m.add("STANDING_POSE", a1posture_core::sim::standing_pose().to_vec())?;
     m.add_class::<sim::Simulator>()?;
     m.add_class::<env::NativeEnv>()?;
