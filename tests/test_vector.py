@@ -155,3 +155,84 @@ def test_memory_does_not_grow_while_stepping():
         envs.step(a)
     rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     assert rss1 - rss0 < 20_000  # KiB; the benchmark measures the 10^5-10^6 step figure
+
+
+def episode(envs, steps=120):
+    obs, _ = envs.reset()
+    for _ in range(steps):
+        obs, *_ = envs.step(np.zeros((envs.num_envs, 12), np.float32))
+    return obs
+
+
+def test_unseeded_vector_envs_draw_fresh_entropy():
+    a = episode(gym.make_vec("A1Posture-v0", num_envs=2))
+    b = episode(gym.make_vec("A1Posture-v0", num_envs=2))
+    assert not np.array_equal(a, b)
+
+
+def test_seed_list_seeds_env_i_with_its_own_seed():
+    seeds = (5, 9, 2)
+    envs = A1PostureVectorEnv(num_envs=3, residual=True)
+    obs, info = envs.reset(seed=list(seeds))
+    first = obs.copy()
+    for _ in range(60):
+        obs, *_ = envs.step(np.zeros((3, 12), np.float32))
+    for i, s in enumerate(seeds):
+        single = gym.make("A1Posture-v0", residual=True)
+        o, single_info = single.reset(seed=s)
+        np.testing.assert_array_equal(o, first[i])
+        np.testing.assert_array_equal(single_info["command"], info["command"][i])
+        for _ in range(60):
+            o, *_ = single.step(np.zeros(12, np.float32))
+        np.testing.assert_array_equal(o, obs[i])
+    # with a mask, only the masked envs take their seed
+    before = obs.copy()
+    obs, _ = envs.reset(seed=[1, 2, 3], options={"reset_mask": np.array([False, True, False])})
+    np.testing.assert_array_equal(obs[[0, 2]], before[[0, 2]])
+    np.testing.assert_array_equal(obs[1], gym.make("A1Posture-v0", residual=True).reset(seed=2)[0])
+
+
+@pytest.mark.parametrize(
+    "seed, msg",
+    [([1, 2], r"one seed per env \(3\), got 2"), ([1, -2, 3], r"seed\[1\].*non-negative"), ([1, 2.5, 3], r"seed\[1\]")],
+)
+def test_bad_seed_lists_raise(seed, msg):
+    envs = A1PostureVectorEnv(num_envs=3)
+    with pytest.raises(ValueError, match=msg):
+        envs.reset(seed=seed)
+
+
+def test_reset_info_holds_the_command_with_a_mask():
+    envs = A1PostureVectorEnv(num_envs=3, residual=True)
+    _, info = envs.reset(seed=0)
+    assert info["command"].shape == (3, 4) and info["_command"].all()
+    single = gym.make("A1Posture-v0", residual=True)
+    np.testing.assert_array_equal(single.reset(seed=1)[1]["command"], info["command"][1])
+    _, info = envs.reset(options={"reset_mask": np.array([False, True, False])})
+    assert info["_command"].tolist() == [False, True, False]
+
+
+def test_disabled_autoreset_needs_an_explicit_reset():
+    envs = A1PostureVectorEnv(num_envs=2, residual=True, max_episode_steps=3, autoreset_mode="disabled")
+    assert envs.metadata["autoreset_mode"] == AutoresetMode.DISABLED
+    envs.reset(seed=0)
+    a = np.zeros((2, 12), np.float32)
+    for _ in range(3):
+        obs, r, term, trunc, _ = envs.step(a)
+    assert trunc.all()
+    with pytest.raises(RuntimeError, match=r"ended and autoreset_mode is 'disabled'"):
+        envs.step(a)
+    obs, _ = envs.reset(options={"reset_mask": np.array([True, True])})
+    assert np.allclose(obs[:, 24:36], 0.0)
+    obs, r, term, trunc, info = envs.step(a)
+    assert (r > 0).all() and info["_posture"].all()
+
+
+def test_step_and_reset_after_close_raise_a_clear_error():
+    envs = A1PostureVectorEnv(num_envs=2)
+    envs.reset(seed=0)
+    envs.close()
+    with pytest.raises(RuntimeError, match="is closed"):
+        envs.step(np.zeros((2, 12), np.float32))
+    with pytest.raises(RuntimeError, match="is closed"):
+        envs.reset(seed=0)

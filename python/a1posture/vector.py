@@ -21,13 +21,20 @@ class A1PostureVectorEnv(gym.vector.VectorEnv):
     """`num_envs` A1Posture envs in one native batch; not a Sync/AsyncVectorEnv.
 
     The worlds are stepped by `num_threads` threads (default: all cores): the calling thread
-    and `num_threads - 1` rayon helpers take the envs one at a time, with the GIL released. `reset(seed=s)` seeds env i with s + i; `reset(options={"reset_mask": m})`
-    resets only the envs where m is True. Infos are dicts of arrays with `_key` masks.
+    and `num_threads - 1` rayon helpers take the envs one at a time, with the GIL released.
+
+    Seeding: `reset(seed=s)` seeds env i with s + i; `reset(seed=[s0, s1, ...])` seeds env i
+    with s_i (None entries continue their env's generator); the first reset without a seed
+    draws fresh entropy, as Gymnasium's envs do, so two unseeded batches differ.
+    `reset(options={"reset_mask": m})` resets only the envs where m is True. Infos are dicts
+    of arrays with `_key` masks; the reset info holds each reset env's first `command` (N, 4).
 
     Autoreset: `autoreset_mode="next_step"` (default, Gymnasium's NEXT_STEP) resets an env on
     the step after it ended, ignoring that step's action; `"same_step"` resets it within the
     step that ended it and puts the last observation in `info["final_obs"]` and its info in
-    `info["final_info"]`, with masks `_final_obs` and `_final_info`.
+    `info["final_info"]`, with masks `_final_obs` and `_final_info`; `"disabled"` never resets
+    by itself: the caller resets ended envs with `reset(options={"reset_mask": m})`, and
+    stepping an env that ended without a reset raises RuntimeError.
 
     Keyword arguments are those of `A1PostureEnv` (see `a1posture.ENV_KWARGS`); episodes
     with random or live commands truncate after `max_episode_steps` (0: never).
@@ -56,9 +63,12 @@ class A1PostureVectorEnv(gym.vector.VectorEnv):
             "nextstep": AutoresetMode.NEXT_STEP,
             "same_step": AutoresetMode.SAME_STEP,
             "samestep": AutoresetMode.SAME_STEP,
+            "disabled": AutoresetMode.DISABLED,
         }.get(autoreset_mode.lower().replace("-", "_"))
-        if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
-            raise ValueError(f"autoreset_mode: expected 'next_step' or 'same_step', got {autoreset_mode!r}")
+        if mode is None:
+            raise ValueError(
+                f"autoreset_mode: expected 'next_step', 'same_step' or 'disabled', got {autoreset_mode!r}"
+            )
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode: expected 'rgb_array' or None, got {render_mode!r}")
         self.num_envs = int(num_envs)
@@ -73,6 +83,7 @@ class A1PostureVectorEnv(gym.vector.VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
+        self._seeded = False
         self._all = np.ones(self.num_envs, dtype=bool)
         self._all.flags.writeable = False
 
@@ -91,18 +102,30 @@ class A1PostureVectorEnv(gym.vector.VectorEnv):
                 raise ValueError(
                     f"reset_mask: expected a bool array of shape ({self.num_envs},), got {mask.dtype} {mask.shape}"
                 )
+        native = self._live()
+        reset = self._all if mask is None else mask
         if isinstance(seed, (list, tuple, np.ndarray)):
-            raise ValueError("seed: expected one integer (env i gets seed + i) or None, got a sequence")
-        if seed is not None and (not isinstance(seed, (int, np.integer)) or seed < 0):
-            raise ValueError(f"seed: expected a non-negative integer, got {seed!r}")
-        if seed is not None:
-            self._np_random, self._np_random_seed = gym.utils.seeding.np_random(int(seed))
-        obs = self._native.reset(None if seed is None else int(seed), mask)
-        if mask is None:
-            self._needs_reset[:] = False
+            seeds = [_check_seed(s, f"seed[{i}]") for i, s in enumerate(_seed_list(seed, self.num_envs))]
+            if not self._seeded:
+                seeds = [_fresh_seed() if s is None else s for s in seeds]
+            first = next((s for s in seeds if s is not None), None)
+            if first is not None:
+                self._np_random, self._np_random_seed = gym.utils.seeding.np_random(first)
+            for i in np.flatnonzero(reset):
+                native.reset_one(int(i), None, seeds[i])
+            obs = native.obs()
         else:
-            self._needs_reset[mask] = False
-        return obs, {}
+            seed = _check_seed(seed, "seed")
+            if seed is None and not self._seeded:
+                # No seed on the first reset: fresh entropy, as Gymnasium's envs draw it.
+                seed = _fresh_seed(self.num_envs)
+            if seed is not None:
+                self._np_random, self._np_random_seed = gym.utils.seeding.np_random(seed)
+            obs = native.reset(seed, mask)
+        self._seeded = True
+        self._needs_reset[reset] = False
+        info = {"command": native.command()}
+        return obs, _with_masks(info, reset)
 
     def step(self, actions):
         a = np.asarray(actions)
@@ -113,8 +136,9 @@ class A1PostureVectorEnv(gym.vector.VectorEnv):
         # NaN and inf are rejected by the core ("actions: expected finite values ...") before
         # any env moves, so the hot path only converts.
         a = np.ascontiguousarray(a, dtype=np.float64)
+        native = self._live()
         if self.autoreset_mode == AutoresetMode.SAME_STEP:
-            obs, rew, term, trunc, info, final_obs = self._native.step(a, True)
+            obs, rew, term, trunc, info, final_obs = native.step(a, True)
             done = term | trunc
             info = _with_masks(info, self._all)
             if done.any():
@@ -131,20 +155,25 @@ class A1PostureVectorEnv(gym.vector.VectorEnv):
             return obs, rew, term, trunc, info
 
         resetting = self._needs_reset
+        if resetting.any() and self.autoreset_mode == AutoresetMode.DISABLED:
+            raise RuntimeError(
+                f"step: envs {np.flatnonzero(resetting).tolist()} ended and autoreset_mode is 'disabled'; "
+                "reset them first with reset(options={'reset_mask': mask})"
+            )
         if resetting.any():
-            self._native.reset(None, resetting)
+            native.reset(None, resetting)
             active = ~resetting
-            obs, rew, term, trunc, info, _ = self._native.step(a, False, active)
+            obs, rew, term, trunc, info, _ = native.step(a, False, active)
         else:
             active = self._all
-            obs, rew, term, trunc, info, _ = self._native.step(a, False)
+            obs, rew, term, trunc, info, _ = native.step(a, False)
         info = _with_masks(info, active)
         self._needs_reset = term | trunc
         return obs, rew, term, trunc, info
 
     def ik_targets(self) -> np.ndarray:
         """The IK controller's joint targets for each env's current command, (N, 12)."""
-        return self._native.ik_targets()
+        return self._live().ik_targets()
 
     def set_command(self, commands, mask=None) -> tuple[np.ndarray, np.ndarray]:
         """Tracks `commands` (N, 4) of (roll, pitch, yaw, height) from the next step on, in the
@@ -155,14 +184,12 @@ class A1PostureVectorEnv(gym.vector.VectorEnv):
             mask = np.asarray(mask)
             if mask.dtype != np.bool_ or mask.shape != (self.num_envs,):
                 raise ValueError(f"mask: expected a bool array of shape ({self.num_envs},), got {mask.dtype} {mask.shape}")
-        return self._native.set_command(c, mask)
+        return self._live().set_command(c, mask)
 
     def reset_one(self, index: int, seed: int | None = None) -> np.ndarray:
         """Resets env `index` alone (random or live commands, per `commands`); returns its
         observation."""
-        if seed is not None and (not isinstance(seed, (int, np.integer)) or seed < 0):
-            raise ValueError(f"seed: expected a non-negative integer, got {seed!r}")
-        obs = self._native.reset_one(int(index), None, None if seed is None else int(seed))
+        obs = self._live().reset_one(int(index), None, _check_seed(seed, "seed"))
         self._needs_reset[index] = False
         return obs
 
@@ -171,7 +198,7 @@ class A1PostureVectorEnv(gym.vector.VectorEnv):
         s = float_array("command_schedule", schedule)
         if s.ndim != 2 or s.shape[1] != 4 or s.shape[0] < 1:
             raise ValueError(f"command_schedule: expected shape (T, 4), got {s.shape}")
-        obs = self._native.reset_one(int(index), s, seed)
+        obs = self._live().reset_one(int(index), s, _check_seed(seed, "seed"))
         self._needs_reset[index] = False
         return obs
 
@@ -184,10 +211,36 @@ class A1PostureVectorEnv(gym.vector.VectorEnv):
 
     def frame(self, index: int, view: str | None = None) -> np.ndarray:
         """An (H, W, 3) uint8 frame of env `index` (view: follow, side, front, rear, top, bottom)."""
-        return self._native.render(int(index), None, None, view, None)
+        return self._live().render(int(index), None, None, view, None)
 
     def close_extras(self, **kwargs):
         self._native = None
+
+    def _live(self):
+        if self._native is None:
+            raise RuntimeError("A1PostureVectorEnv is closed; build a new one")
+        return self._native
+
+
+def _check_seed(seed: Any, name: str) -> int | None:
+    """`seed` as an int, or None; ValueError for anything but a non-negative integer."""
+    if seed is None:
+        return None
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"{name}: expected a non-negative integer or None, got {seed!r}")
+    return int(seed)
+
+
+def _fresh_seed(num_envs: int = 1) -> int:
+    """A seed from OS entropy, small enough that seed + i stays a valid u64 seed."""
+    return int(np.random.SeedSequence().entropy % (2**63 - num_envs))
+
+
+def _seed_list(seed: Any, num_envs: int) -> list[Any]:
+    seeds = list(seed)
+    if len(seeds) != num_envs:
+        raise ValueError(f"seed: expected one seed per env ({num_envs}), got {len(seeds)}")
+    return seeds
 
 
 def _with_masks(info: dict[str, Any], mask: np.ndarray) -> dict[str, Any]:
