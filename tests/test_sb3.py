@@ -163,3 +163,62 @@ def test_ppo_learns_a_few_thousand_steps_and_evaluate_policy_runs():
     assert np.isfinite(mean) and mean > 0
     rewards, lengths = evaluate_policy(model, venv, n_eval_episodes=8, return_episode_rewards=True)
     assert len(lengths) == 8 and all(ln == 50 for ln in lengths)
+
+
+def sb3_episode(venv, steps=120):
+    venv.reset()
+    for _ in range(steps):
+        obs, *_ = venv.step(np.zeros((venv.num_envs, 12), np.float32))
+    return obs
+
+
+def test_unseeded_make_vec_env_draws_fresh_entropy():
+    assert not np.array_equal(sb3_episode(make_vec_env(2, seed=None)), sb3_episode(make_vec_env(2, seed=None)))
+    np.testing.assert_array_equal(sb3_episode(make_vec_env(2, seed=3)), sb3_episode(make_vec_env(2, seed=3)))
+
+
+def test_get_images_gives_one_frame_per_env():
+    venv = make_vec_env(2, num_threads=1, render_mode="rgb_array", render_width=96, render_height=64)
+    assert venv.render_mode == "rgb_array" and venv.get_attr("render_mode") == ["rgb_array"] * 2
+    venv.reset()
+    frames = venv.get_images()
+    assert len(frames) == 2 and frames[0].shape == (64, 96, 3) and frames[0].dtype == np.uint8
+    assert venv.render().ndim == 3  # SB3 tiles the frames into one image
+    with pytest.raises(ValueError, match="render_mode"):
+        make_vec_env(1, render_mode="human")
+
+
+def test_vec_video_recorder_writes_a_video(tmp_path):
+    pytest.importorskip("moviepy")
+    from stable_baselines3.common.vec_env import VecVideoRecorder
+
+    venv = make_vec_env(2, num_threads=1, seed=0, render_mode="rgb_array", render_width=96, render_height=64)
+    rec = VecVideoRecorder(venv, str(tmp_path), record_video_trigger=lambda step: step == 0, video_length=5)
+    rec.reset()
+    for _ in range(6):
+        rec.step(np.zeros((2, 12), np.float32))
+    rec.close()
+    assert list(tmp_path.glob("*.mp4"))
+
+
+def test_get_attr_reaches_spec_np_random_and_render_mode():
+    venv = make_vec_env(2, num_threads=1, seed=4, residual=True, kp=30.0)
+    spec = venv.get_attr("spec")[0]
+    assert spec.id == "A1Posture-v0" and spec.kwargs["residual"] is True and spec.kwargs["kp"] == 30.0
+    assert gym.make(spec).unwrapped.config["kp"] == 30.0
+    assert venv.get_attr("render_mode") == [None, None]
+    venv.reset()
+    draws = [g.integers(1 << 30) for g in venv.get_attr("np_random")]
+    venv.seed(4)
+    venv.reset()
+    assert [g.integers(1 << 30) for g in venv.get_attr("np_random")] == draws
+    assert draws[0] != draws[1]
+
+
+def test_set_attr_of_a_setting_says_it_is_fixed_at_construction():
+    venv = make_vec_env(2, num_threads=1, kp=30.0)
+    with pytest.raises(AttributeError, match=r"'kp' is a setting .* fixed when the batch is built; build a new one"):
+        venv.set_attr("kp", 10.0)
+    assert venv.get_attr("config")[0]["kp"] == 30.0
+    with pytest.raises(AttributeError, match="fixed"):
+        venv.set_attr("render_mode", "rgb_array")

@@ -23,6 +23,8 @@ from __future__ import annotations
 from collections.abc import Iterable, Sequence
 from typing import Any
 
+import dataclasses
+
 import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
@@ -31,6 +33,7 @@ from . import _native, spec
 from ._checks import float_array
 from ._model import model_text
 from .env import check_kwargs, render_fps
+from .vector import _fresh_seed
 
 __all__ = ["A1PostureSB3VecEnv", "make_vec_env"]
 
@@ -43,14 +46,46 @@ _ROW_INFO = tuple(k.name for k in spec.INFO if k.size > 1)
 class _EnvView:
     """What `get_attr`/`set_attr`/`env_method` see as env i of the batch.
 
-    Attributes set with `set_attr` are stored here (per env); they do not reach the physics,
-    whose settings are fixed at construction (`config`).
+    Other attributes set with `set_attr` are stored here (per env), for wrappers and
+    callbacks; the env's settings (`a1posture.ENV_KWARGS`) are fixed at construction and
+    `set_attr` of one raises.
     """
 
     def __init__(self, owner: A1PostureSB3VecEnv, index: int):
         self._owner = owner
         self._index = index
-        self.render_mode = None
+        self._np_random: np.random.Generator | None = None
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name in spec.ENV_KWARGS or name in ("config", "render_mode", "model_path"):
+            raise AttributeError(
+                f"set_attr: {name!r} is a setting of the A1Posture env, fixed when the batch is built; "
+                f"build a new one, e.g. make_vec_env(num_envs, {name}=...)"
+            )
+        object.__setattr__(self, name, value)
+
+    @property
+    def render_mode(self) -> str | None:
+        return self._owner._render_mode
+
+    @property
+    def spec(self) -> gym.envs.registration.EnvSpec:
+        """The `A1Posture-v0` registration with this batch's keyword arguments."""
+        base = gym.spec("A1Posture-v0")
+        kwargs = {**base.kwargs, **self._owner.env_kwargs}
+        if self.render_mode is not None:
+            kwargs["render_mode"] = self.render_mode
+        return dataclasses.replace(base, kwargs=kwargs)
+
+    @property
+    def np_random(self) -> np.random.Generator:
+        """A generator seeded by this env's last seeded reset (fresh entropy before one)."""
+        if self._np_random is None:
+            self._np_random, _ = gym.utils.seeding.np_random()
+        return self._np_random
+
+    def _seed(self, seed: int) -> None:
+        self._np_random, _ = gym.utils.seeding.np_random(int(seed))
 
     # attributes every env has
     @property
@@ -104,7 +139,9 @@ class A1PostureSB3VecEnv(VecEnv):
         num_envs: batch size N >= 1.
         num_threads: threads stepping the batch, the caller included (default: all cores).
         seed: seed of the first `reset()` (env i gets seed + i); `seed(s)` changes it for the
-            next reset, as in SB3.
+            next reset, as in SB3. None draws fresh entropy, so two unseeded batches differ.
+        render_mode: None or "rgb_array" (`get_images()` gives one frame per env, which
+            `VecVideoRecorder` needs).
         model_path: a URDF shaped like the shipped one (default: the shipped A1).
         **env_kwargs: those of `A1PostureEnv` (see `a1posture.ENV_KWARGS`).
     """
@@ -114,6 +151,7 @@ class A1PostureSB3VecEnv(VecEnv):
         num_envs: int,
         num_threads: int | None = None,
         seed: int | None = 0,
+        render_mode: str | None = None,
         model_path: str | None = None,
         **env_kwargs: Any,
     ):
@@ -126,10 +164,13 @@ class A1PostureSB3VecEnv(VecEnv):
             raise ValueError(f"num_threads: expected None or an integer >= 1, got {num_threads!r}")
         if seed is not None and (not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0):
             raise ValueError(f"seed: expected None or a non-negative integer, got {seed!r}")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode: expected 'rgb_array' or None, got {render_mode!r}")
+        self._render_mode = render_mode
         env_kwargs = dict(env_kwargs)
         n = int(num_envs)
         self._native = _native.NativeVecEnv(
-            model_text(model_path), n, num_threads, 0 if seed is None else int(seed), **env_kwargs
+            model_text(model_path), n, num_threads, _fresh_seed(n) if seed is None else int(seed), **env_kwargs
         )
         self.config: dict[str, Any] = dict(self._native.config())
         #: The keyword arguments this batch was built with (what `gym.make` needs to rebuild one env).
@@ -142,7 +183,7 @@ class A1PostureSB3VecEnv(VecEnv):
             gym.spaces.Box(-np.inf, np.inf, (_native.OBS_DIM,), np.float32),
             gym.spaces.Box(-1.0, 1.0, (_native.ACT_DIM,), np.float32),
         )
-        self.metadata = {"render_modes": [], "render_fps": render_fps(self.config["control_dt"])}
+        self.metadata = dict(self.metadata, render_fps=render_fps(self.config["control_dt"]))
         self._actions: np.ndarray | None = None
         if seed is not None:
             VecEnv.seed(self, int(seed))
@@ -153,6 +194,9 @@ class A1PostureSB3VecEnv(VecEnv):
         seeds, options = self._seeds, self._options
         self._reset_seeds()
         self._reset_options()
+        for i, s in enumerate(seeds):
+            if s is not None:
+                self._views[i]._seed(s)
         if all(s is None for s in seeds):
             obs = native.reset(None, None)
         elif all(s is not None for s in seeds) and all(int(s) - i == int(seeds[0]) for i, s in enumerate(seeds)):
@@ -225,7 +269,12 @@ class A1PostureSB3VecEnv(VecEnv):
         return [False for _ in self._get_indices(indices)]
 
     def get_images(self) -> Sequence[np.ndarray | None]:
-        return [None for _ in range(self.num_envs)]
+        """With render_mode "rgb_array": one (H, W, 3) uint8 frame per env."""
+        if self.render_mode != "rgb_array":
+            gym.logger.warn("get_images() needs render_mode='rgb_array'")
+            return [None for _ in range(self.num_envs)]
+        native = self._live()
+        return [native.render(i) for i in range(self.num_envs)]
 
     def ik_targets(self) -> np.ndarray:
         """The IK controller's joint targets for each env's current command, (N, 12)."""
@@ -272,6 +321,9 @@ class A1PostureSB3VecEnv(VecEnv):
         return infos
 
 
-def make_vec_env(num_envs: int, num_threads: int | None = None, seed: int | None = 0, **env_kwargs: Any) -> A1PostureSB3VecEnv:
-    """An SB3 `VecEnv` of `num_envs` A1Posture envs in one native batch (see the module doc)."""
+def make_vec_env(
+    num_envs: int, num_threads: int | None = None, seed: int | None = 0, **env_kwargs: Any
+) -> A1PostureSB3VecEnv:
+    """An SB3 `VecEnv` of `num_envs` A1Posture envs in one native batch (see the module doc);
+    `render_mode` and `model_path` pass through with the settings."""
     return A1PostureSB3VecEnv(num_envs, num_threads=num_threads, seed=seed, **env_kwargs)
