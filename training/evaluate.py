@@ -21,8 +21,8 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import a1posture
+import numpy as np
 from a1posture import evaluation
 
 COLUMNS = [
@@ -148,6 +148,14 @@ def main(argv: list[str] | None = None) -> int:
             ap.error(f"--video-size: expected WxH within 16-4096, e.g. 320x240, got {args.video_size!r}")
         if args.video_every is not None and args.video_every < 1:
             ap.error(f"--video-every: expected >= 1, got {args.video_every}")
+
+    # Optional packages are checked before any evaluation runs, not after the table.
+    from a1posture._checks import require
+
+    require("matplotlib", "render", "evaluate.py's plot")
+    if args.video is not None and args.video.suffix.lower() in FFMPEG_SUFFIXES:
+        require("imageio", "render", f"evaluate.py --video {args.video.suffix}")
+        require("imageio_ffmpeg", "render", f"evaluate.py --video {args.video.suffix}")
 
     schedules = evaluation.evaluation_set(args.episodes, args.seed)
     if args.episode not in schedules:

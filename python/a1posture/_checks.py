@@ -28,3 +28,34 @@ def float_array(name: str, value: Any, shape: tuple[int, ...] | None = None) -> 
             f"{name}: expected finite values, got {arr[tuple(bad)]} at index {tuple(int(i) for i in bad)}"
         )
     return arr
+
+
+#: The packages of each optional extra, as `pyproject.toml` declares them (a test keeps the two
+#: equal). Error messages give the pip command for them, which works for a wheel and a checkout
+#: alike, since the project is not on a package index.
+EXTRAS: dict[str, tuple[str, ...]] = {
+    "render": ("imageio>=2.30", "imageio-ffmpeg>=0.4", "matplotlib>=3.7"),
+    "training": ("stable-baselines3>=2.3", "torch", "tensorboard", "tqdm", "rich", "pyyaml", "matplotlib>=3.7"),
+}
+
+
+def missing_extra(module: str, extra: str, purpose: str) -> ImportError:
+    """The ImportError for an optional `module` of `extra` that is not installed: it names the
+    extra and the pip commands that install the package alone and the whole extra."""
+    dist = module.split(".")[0].replace("_", "-")
+    reqs = EXTRAS[extra]
+    req = next((r for r in reqs if r.split(">")[0].split("=")[0] == dist), dist)
+    return ImportError(
+        f"{purpose} needs {dist}, which is not installed (it is in a1posture's '{extra}' extra). "
+        f"Install it with: pip install '{req}' (the whole extra: pip install {' '.join(repr(r) for r in reqs)})"
+    )
+
+
+def require(module: str, extra: str, purpose: str) -> Any:
+    """Imports `module`, or raises `missing_extra(module, extra, purpose)`."""
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError as e:
+        raise missing_extra(module, extra, purpose) from e

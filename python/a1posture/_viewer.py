@@ -6,11 +6,14 @@ import os
 
 import numpy as np
 
+from ._checks import require
+
 
 class Window:
     """Shows frames in one matplotlib figure, updated in place."""
 
     def __init__(self, title: str):
+        require("matplotlib", "render", "render_mode='human'")
         if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
             raise RuntimeError("render_mode='human' needs a display (DISPLAY is not set); use 'rgb_array'")
         import matplotlib.pyplot as plt

@@ -37,9 +37,10 @@ from typing import Any
 
 import numpy as np
 
-from .spec import ENV_KWARGS
+from ._checks import require
 from .env import A1PostureEnv
 from .kinematics import AXES, feasible_range, nominal_posture, posture_ik, posture_limits, project
+from .spec import ENV_KWARGS
 
 __all__ = [
     "SCRIPT",
@@ -223,6 +224,7 @@ class SliderDemo:
 
     def __init__(self, view: str = "follow", width: int = 480, height: int = 360, script: bool = False,
                  history_seconds: float = 8.0, rate=DEFAULT_RATE):
+        require("matplotlib", "render", "the posture demo")
         import matplotlib.pyplot as plt
         from matplotlib.widgets import Button, RadioButtons, Slider
 
@@ -473,8 +475,7 @@ def _clamp_digest(clamps: list[dict[str, Any]]) -> list[dict[str, Any]]:
 def run_headless(seconds: float | None = None, out: str | Path | None = None, gif: str | Path | None = None,
                  every: int = 5, view: str = "follow", width: int = 480, height: int = 360) -> dict[str, Any]:
     """Runs the scripted slider sequence without a window; writes figure frames; returns a summary."""
-    import matplotlib
-
+    matplotlib = require("matplotlib", "render", "the posture demo")
     matplotlib.use("Agg", force=True)
     if not isinstance(every, (int, np.integer)) or every < 1:
         raise ValueError(f"every: expected an integer >= 1, got {every!r}")
@@ -531,7 +532,7 @@ def run_window(seconds: float | None = None, script: bool = False, screenshot: s
     """Opens the slider window; the robot runs in real time until the window closes (or `seconds`)."""
     if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY") and sys.platform.startswith("linux"):
         raise SystemExit("a1posture.demo: no display (DISPLAY is not set); use --headless, or run under xvfb-run")
-    import matplotlib
+    matplotlib = require("matplotlib", "render", "the posture demo")
     import matplotlib.pyplot as plt
 
     backend = matplotlib.get_backend()

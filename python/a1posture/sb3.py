@@ -20,20 +20,27 @@ stable-baselines3 is imported when this module is imported, never by `import a1p
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterable, Sequence
 from typing import Any
 
-import dataclasses
-
 import gymnasium as gym
 import numpy as np
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
 from . import _native, spec
-from ._checks import float_array
+from ._checks import float_array, missing_extra
 from ._model import model_text
 from .env import check_kwargs, render_fps
 from .vector import _fresh_seed
+
+try:
+    from stable_baselines3.common.vec_env.base_vec_env import (
+        VecEnv,
+        VecEnvIndices,
+        VecEnvStepReturn,
+    )
+except ImportError as e:
+    raise missing_extra("stable_baselines3", "training", "a1posture.sb3") from e
 
 __all__ = ["A1PostureSB3VecEnv", "make_vec_env"]
 

@@ -5,7 +5,7 @@
 
 MP4 (also .mkv, .mov, .webm, .avi) goes through imageio's ffmpeg plugin (the `imageio-ffmpeg`
 package ships the ffmpeg binary), GIF through Pillow with one shared palette. Both are in the
-`render` extra: `pip install "a1posture[render]"`.
+`render` extra; a missing one raises ImportError with the pip command that installs it.
 """
 
 from __future__ import annotations
@@ -17,6 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from ._checks import require
+
 __all__ = ["VideoWriter", "overlay", "record_episode", "write_video"]
 
 FFMPEG_SUFFIXES = (".mp4", ".mkv", ".mov", ".webm", ".avi")
@@ -24,13 +26,7 @@ GIF_SUFFIXES = (".gif",)
 
 
 def _imageio():
-    try:
-        import imageio.v2 as iio2
-    except ImportError as e:  # pragma: no cover - depends on the install
-        raise ImportError(
-            "writing MP4 needs imageio and imageio-ffmpeg: pip install \"a1posture[render]\""
-        ) from e
-    return iio2
+    return require("imageio.v2", "render", "writing videos")
 
 
 class VideoWriter:
@@ -63,10 +59,7 @@ class VideoWriter:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         if not self.gif:
             iio2 = _imageio()
-            try:
-                import imageio_ffmpeg  # noqa: F401
-            except ImportError as e:
-                raise ImportError(f"writing {suffix} needs imageio-ffmpeg: pip install imageio-ffmpeg") from e
+            require("imageio_ffmpeg", "render", f"writing {suffix}")
             self._writer = iio2.get_writer(
                 str(self.path), format="FFMPEG", mode="I", fps=self.fps, codec="libx264", quality=quality,
                 pixelformat="yuv420p", macro_block_size=1, ffmpeg_log_level="error",
