@@ -220,8 +220,8 @@ def test_select_best_ships_the_best_quick_evaluation(tmp_path):
     with (out / "learning_curve.csv").open() as f:
         rows = [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
     train = _train_module()
-    scores = [train.validation_score(row, rows[0]) for row in rows[1:]]
-    best = rows[1 + int(np.argmin(scores))]
+    scores = [train.validation_score(row, rows[0]) for row in rows]  # step 0 included
+    best = rows[int(np.argmin(scores))]
     assert info["selected"]["by"] == "validation_score"
     assert info["selected"]["timesteps"] == best["timesteps"]
     assert info["selected"]["score"] == pytest.approx(min(scores), abs=1e-4)
@@ -250,3 +250,33 @@ def test_shipped_policy_beats_the_ik_controller_on_the_named_scenarios():
     assert ours["rms_orientation_deg"] < 0.5 * base["rms_orientation_deg"]
     assert ours["rms_height_mm"] < 0.5 * base["rms_height_mm"]
     assert ours["fall_rate"] <= base["fall_rate"]
+
+
+def test_step_0_is_a_candidate_for_best(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    pytest.importorskip("yaml")
+    # Only step 0 is evaluated: "best" keeps it (the IK controller) rather than the last policy.
+    r = _smoke_train(tmp_path, 0, 512, "eval.every=1000000", "checkpoint_every=0", "eval.select=best")
+    assert "shipped the best quick evaluation, at 0 timesteps" in r.stderr
+    info = json.loads((tmp_path / "ck" / "train_info.json").read_text())
+    assert info["selected"]["timesteps"] == 0 and info["selected"]["score"] == pytest.approx(2.0)
+    from a1posture.policies import load_policy
+
+    policy = load_policy(tmp_path / "ck")
+    obs, _ = gym.make("A1Posture-v0", **policy.env_kwargs).reset(seed=0)
+    np.testing.assert_allclose(policy.predict(obs)[0], 0.0, atol=1e-6)  # zero residual: the IK controller
+
+
+def test_output_goes_to_runs_unless_shipping(tmp_path, capsys):
+    train = _train_module()
+    shipped_cfg = train.load_config(ROOT / "training/configs/residual_ppo.yaml", [])
+    assert shipped_cfg["out"] == "training/checkpoints/residual_ppo"
+    assert train.output_dir(shipped_cfg, None, ship=False) == Path("runs/residual_ppo")
+    assert "pass --ship to update it" in capsys.readouterr().err
+    assert train.output_dir(shipped_cfg, None, ship=True) == ROOT / "training/checkpoints/residual_ppo"
+    inside = ROOT / "training/checkpoints/x"
+    assert train.output_dir(shipped_cfg, inside, ship=False) == Path("runs/residual_ppo")
+    assert train.output_dir(shipped_cfg, tmp_path / "ck", ship=False) == tmp_path / "ck"
+    assert train.output_dir(dict(shipped_cfg, out=None), None, ship=False) == Path("runs/residual_ppo")
+    sac = train.load_config(ROOT / "training/configs/residual_sac.yaml", [])
+    assert train.output_dir(sac, None, ship=False) == Path(sac["out"])

@@ -3,7 +3,8 @@
     python training/train.py --config training/configs/residual_ppo.yaml
     python training/train.py --config training/configs/scratch_ppo.yaml --seed 1 --timesteps 500000
     python training/train.py --config training/configs/residual_ppo.yaml --set ppo.learning_rate=1e-4 \
-        --set env.w_height=2.0 --out runs/train/try1
+        --set env.w_height=2.0 --out runs/try1
+    python training/train.py --config training/configs/residual_ppo.yaml --ship   # update the shipped one
     python training/train.py --plot-curves docs/learning_curve_residual_ppo.csv \
         docs/learning_curve_scratch_ppo.csv --plot-out docs/learning_curves.png
 
@@ -17,11 +18,17 @@ Every `eval.every` timesteps the current deterministic policy runs on the named 
 plus a few seeded random episodes (a quick `a1posture.evaluation.evaluate`, with a seed
 other than the final evaluation set's) and one row is appended to `learning_curve.csv`:
 pooled RMS errors, fall rate, the training episode return, wall time. With `eval.select: best`
-the shipped policy is the one with the best quick evaluation (`validation_score`: a
-validation set, never the final evaluation set); with `last` (the default) it is the final
-one. It goes to `--out` (policy.json + policy.npz for `a1posture.policies.load_policy`, model.zip and
-vecnormalize.pkl for SB3, config.yaml, learning_curve.csv/.png, train_info.json);
-TensorBoard logs (when tensorboard is installed) and periodic checkpoints go to `--logdir`.
+the kept policy is the one with the best quick evaluation (`validation_score`: a validation
+set, never the final evaluation set), step 0 (the untrained policy: the IK controller for a
+residual run) included, so training never keeps a policy worse than where it started; with
+`last` (the default) it is the final one.
+
+It goes to `--out`, else the config's `out:`, else `runs/<name>/` (policy.json + policy.npz for
+`a1posture.policies.load_policy`, model.zip and vecnormalize.pkl for SB3, config.yaml,
+learning_curve.csv/.png, train_info.json). The shipped checkpoints in `training/checkpoints/`
+are only written with `--ship`; without it a run aimed there goes to `runs/<name>/` and says
+so. TensorBoard logs (when tensorboard is installed) and periodic checkpoints go to
+`--logdir` (default: `<out>/logs`).
 """
 
 from __future__ import annotations
@@ -52,8 +59,8 @@ DEFAULTS: dict[str, Any] = {
     "num_envs": 32,
     "num_threads": 2,  # rayon threads stepping the batch
     "torch_threads": 1,
-    "out": None,  # default: runs/train/<name>-s<seed>
-    "logdir": None,  # default: runs/train/<name>-s<seed>/logs
+    "out": None,  # default: runs/<name>; into training/checkpoints only with --ship
+    "logdir": None,  # default: <out>/logs
     "env": {"residual": True},  # A1Posture-v0 kwargs (action_scale default: 0.1 residual, 1.0 otherwise)
     # joint: the policy outputs the env's 12 joint actions. posture: 16 outputs, a posture
     # correction (roll, pitch, yaw, height) * posture_scale fed to the IK on top of the command,
@@ -341,7 +348,7 @@ def make_callback(cfg: dict[str, Any], venv, curve_path: Path, logdir: Path, t_s
                 "eval_seconds": round(dt, 2),
             }
             self.rows.append(row)
-            if select_best and len(self.rows) > 1:
+            if select_best:  # step 0 is a candidate: its score is the reference, 2.0
                 score = validation_score(row, self.rows[0])
                 if self.best is None or score < self.best[0]:
                     self.best = (score, row)
@@ -509,13 +516,39 @@ def train(cfg: dict[str, Any], out: Path, logdir: Path, progress: bool = True) -
     return info
 
 
+SHIPPED = ROOT / "training" / "checkpoints"
+
+
+def output_dir(cfg: dict[str, Any], cli_out: Path | None, ship: bool) -> Path:
+    """Where the run's policy goes: `--out`, else the config's `out:` (relative to the
+    checkout when it names training/checkpoints/), else runs/<name>. An output inside the
+    shipped checkpoints needs `ship`; without it the run goes to runs/<name> and says so."""
+    default = Path("runs") / cfg["name"]
+    if cli_out is not None:
+        out, where = cli_out, cli_out.resolve()
+    elif cfg["out"]:
+        out = Path(cfg["out"])
+        where = ROOT / out if not out.is_absolute() and out.parts[:2] == ("training", "checkpoints") else out.resolve()
+        out = where if where.is_relative_to(SHIPPED.resolve()) else out
+    else:
+        return default
+    if where.resolve().is_relative_to(SHIPPED.resolve()) and not ship:
+        print(f"{out} is a shipped checkpoint; writing to {default} instead (pass --ship to update it)",
+              file=sys.stderr)
+        return default
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--config", type=Path, help="YAML config (training/configs/*.yaml)")
     ap.add_argument("--seed", type=int, help="override the config's seed")
     ap.add_argument("--timesteps", type=int, help="override total_timesteps")
     ap.add_argument("--out", type=Path, help="final checkpoint directory (overrides the config's out)")
-    ap.add_argument("--logdir", type=Path, help="TensorBoard logs and periodic checkpoints")
+    ap.add_argument("--logdir", type=Path, help="TensorBoard logs and periodic checkpoints (default: <out>/logs)")
+    ap.add_argument("--ship", action="store_true",
+                    help="allow writing into training/checkpoints/ (the shipped policies); without it such an "
+                         "output goes to runs/<name>/")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="override any config entry, e.g. --set ppo.n_steps=64 --set env.w_height=2")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -547,9 +580,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.timesteps < 1:
             ap.error(f"--timesteps: expected >= 1, got {args.timesteps}")
         cfg["total_timesteps"] = args.timesteps
-    tag = f"{cfg['name']}-s{cfg['seed']}"
-    out = args.out or (Path(cfg["out"]) if cfg["out"] else Path("runs/train") / tag)
-    logdir = args.logdir or (Path(cfg["logdir"]) if cfg["logdir"] else Path("runs/train") / tag / "logs")
+    out = output_dir(cfg, args.out, args.ship)
+    logdir = args.logdir or (Path(cfg["logdir"]) if cfg["logdir"] else out / "logs")
     cfg["out"], cfg["logdir"] = str(out), str(logdir)
     train(cfg, out, logdir, progress=not args.no_progress)
     return 0
