@@ -59,7 +59,7 @@ reference: build  ## regenerate the MuJoCo reference trajectories in tests/data
 	$(VPY) benchmarks/mujoco_reference.py
 
 train: build $(TSTAMP)  ## train the shipped residual policy
-	$(VPY) training/train.py --config training/configs/residual_ppo.yaml
+	$(VPY) training/train.py --config training/configs/residual_ppo.yaml --ship
 
 clean:  ## remove build products and the venv
 	cargo clean

@@ -58,10 +58,16 @@ def test_rollouts_are_bit_identical_with_one_and_two_threads():
     assert rollout(1) == rollout(2)
 
 
+def short_batch(mode: str) -> tuple[A1PostureVectorEnv, np.ndarray]:
+    """Two seeded residual envs in autoreset `mode` with 5-step episodes, and a zero action."""
+    envs = A1PostureVectorEnv(num_envs=2, residual=True, max_episode_steps=5, autoreset_mode=mode)
+    assert envs.metadata["autoreset_mode"] == AutoresetMode(mode.title().replace("_", ""))
+    envs.reset(seed=0)
+    return envs, np.zeros((2, 12), np.float32)
+
+
 def test_next_step_autoreset_resets_on_the_following_step():
-    envs = A1PostureVectorEnv(num_envs=2, residual=True, max_episode_steps=5)  # 5 steps
-    obs, _ = envs.reset(seed=0)
-    a = np.zeros((2, 12), np.float32)
+    envs, a = short_batch("next_step")
     for _ in range(5):
         obs, r, term, trunc, _ = envs.step(a)
     assert trunc.all() and not term.any()
@@ -75,10 +81,7 @@ def test_next_step_autoreset_resets_on_the_following_step():
 
 
 def test_same_step_autoreset_returns_final_obs_and_info():
-    envs = A1PostureVectorEnv(num_envs=2, residual=True, max_episode_steps=5, autoreset_mode="same_step")
-    assert envs.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
-    envs.reset(seed=0)
-    a = np.zeros((2, 12), np.float32)
+    envs, a = short_batch("same_step")
     for _ in range(4):
         obs, _, _, trunc, info = envs.step(a)
         assert "final_obs" not in info
@@ -213,11 +216,8 @@ def test_reset_info_holds_the_command_with_a_mask():
 
 
 def test_disabled_autoreset_needs_an_explicit_reset():
-    envs = A1PostureVectorEnv(num_envs=2, residual=True, max_episode_steps=3, autoreset_mode="disabled")
-    assert envs.metadata["autoreset_mode"] == AutoresetMode.DISABLED
-    envs.reset(seed=0)
-    a = np.zeros((2, 12), np.float32)
-    for _ in range(3):
+    envs, a = short_batch("disabled")
+    for _ in range(5):
         obs, r, term, trunc, _ = envs.step(a)
     assert trunc.all()
     with pytest.raises(RuntimeError, match=r"ended and autoreset_mode is 'disabled'"):
