@@ -70,7 +70,7 @@ reference: build $(BSTAMP)  ## regenerate the MuJoCo reference trajectories in t
 	$(VPY) benchmarks/mujoco_reference.py
 
 train: build $(TSTAMP)  ## train the shipped residual policy
-	$(VPY) training/train.py --config training/configs/residual_ppo.yaml
+	$(VPY) training/train.py --config training/configs/residual_ppo.yaml --ship
 
 clean:  ## remove build products and the venv
 	cargo clean

@@ -151,6 +151,14 @@ def main(argv: list[str] | None = None) -> int:
         if args.video_every is not None and args.video_every < 1:
             ap.error(f"--video-every: expected >= 1, got {args.video_every}")
 
+    # Optional packages are checked before any evaluation runs, not after the table.
+    from a1posture._checks import require
+
+    require("matplotlib", "render", "evaluate.py's plot")
+    if args.video is not None and args.video.suffix.lower() in FFMPEG_SUFFIXES:
+        require("imageio", "render", f"evaluate.py --video {args.video.suffix}")
+        require("imageio_ffmpeg", "render", f"evaluate.py --video {args.video.suffix}")
+
     schedules = evaluation.evaluation_set(args.episodes, args.seed)
     if args.episode not in schedules:
         ap.error(f"--episode: expected one of {sorted(schedules)}, got {args.episode!r}")
