@@ -8,7 +8,7 @@ POLICY  ?= training/checkpoints/residual_ppo
 EXTRAS  ?= test,render
 CARGO_TEST ?= cargo test --release --workspace --exclude a1posture-python
 
-.PHONY: help run test test-rust test-python build xvfb lint bench reference train clean
+.PHONY: help run test test-rust test-python vendor-check build xvfb lint bench reference train clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-12s %s\n", $$1, $$2}'
@@ -31,10 +31,13 @@ build: $(STAMP)  ## build the extension in release mode into the venv
 run: build  ## build, then evaluate the IK controller against the shipped residual policy
 	$(VPY) training/evaluate.py --policy baseline --policy $(POLICY) $(RUN_ARGS)
 
-test: test-rust test-python  ## every test: cargo tests, then pytest
+test: vendor-check test-rust test-python  ## every test: the vendor check, cargo tests, then pytest
 
 test-rust:  ## Rust unit and property tests of the core
 	$(CARGO_TEST)
+
+vendor-check:  ## vendor/rapier3d = the crates.io release + vendor/*.patch (fetches it with cargo)
+	$(PY) tools/vendor_check.py
 
 test-python: build xvfb $(TSTAMP)  ## pytest suites (the training smoke tests need the training extra)
 	$(VPY) -m pytest -q tests
