@@ -8,8 +8,9 @@ no patch section), checks the ``.crate`` against the checksum recorded in
 (files that are not in the crate, each with its sha256) and compares the result with
 ``vendor/rapier3d`` file by file. Exits 1 with a message on any difference.
 
-Needs only cargo (and crates.io), ``patch`` and ``diff``. ``--keep DIR`` leaves the patched
-upstream tree in DIR, which is the starting point for rebasing the patch.
+Needs only cargo (and crates.io), ``patch`` and ``diff``. ``--write-patch`` first rewrites
+the patch as the diff from the release to ``vendor/rapier3d`` (after an edit there);
+``--upstream DIR`` leaves the unpatched release in DIR (for rebasing onto a new release).
 """
 
 from __future__ import annotations
@@ -94,9 +95,42 @@ def compare(expected: Path, actual: Path) -> list[str]:
     return diffs
 
 
+def added_files() -> list[tuple[str, str]]:
+    """(sha256, path) of each file vendor/ADDED lists."""
+    out = []
+    for line in (VENDOR / "ADDED").read_text().splitlines():
+        if line.strip() and not line.startswith("#"):
+            digest, rel = line.split(maxsplit=1)
+            out.append((digest, rel))
+    return out
+
+
+def write_patch(work: Path, pristine: Path, patch: Path, added: list[tuple[str, str]]) -> None:
+    """Rewrites `patch` as `diff -ruN a b` from the release (a) to vendor/rapier3d (b)."""
+    shutil.copytree(pristine, work / "a")
+    shutil.copytree(VENDOR / CRATE, work / "b")
+    for _, rel in added:
+        (work / "b" / rel).unlink()
+    res = subprocess.run(["diff", "-ruN", "a", "b"], cwd=work, capture_output=True, text=True)
+    if res.returncode > 1:
+        fail(f"diff failed: {res.stderr}")
+    # No timestamps in the file headers: the patch then changes only with the code.
+    lines = [
+        line.split("\t", 1)[0] if line.startswith(("--- ", "+++ ")) else line
+        for line in res.stdout.splitlines(keepends=True)
+    ]
+    patch.write_text("".join(line if line.endswith("\n") else line + "\n" for line in lines))
+    print(f"vendor-check: wrote {patch.relative_to(ROOT)}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--keep", type=Path, help="leave the patched upstream tree here")
+    ap.add_argument("--upstream", type=Path, help="leave the unpatched release here")
+    ap.add_argument(
+        "--write-patch",
+        action="store_true",
+        help="rewrite the patch as the diff from the release to vendor/rapier3d, then check",
+    )
     args = ap.parse_args()
 
     want = recorded_checksum()
@@ -117,8 +151,16 @@ def main() -> None:
                 tar.extractall(work / "src", filter="data")
             except TypeError:  # Python < 3.11.4 has no extraction filters
                 tar.extractall(work / "src")
-        tree = work / "src" / f"{CRATE}-{VERSION}"
+        pristine = work / "src" / f"{CRATE}-{VERSION}"
+        if args.upstream:
+            shutil.rmtree(args.upstream, ignore_errors=True)
+            shutil.copytree(pristine, args.upstream)
         patch = VENDOR / f"{CRATE}-{VERSION}-a1posture.patch"
+        added = added_files()
+        if args.write_patch:
+            write_patch(work, pristine, patch, added)
+        tree = work / "tree"
+        shutil.copytree(pristine, tree)
         res = subprocess.run(
             ["patch", "-p1", "--quiet", "--batch", "--no-backup-if-mismatch", "-d", str(tree)],
             stdin=patch.open("rb"),
@@ -128,10 +170,7 @@ def main() -> None:
         if res.returncode != 0:
             fail(f"{patch.name} does not apply to the crates.io release:\n{res.stdout}{res.stderr}")
 
-        for line in (VENDOR / "ADDED").read_text().splitlines():
-            if not line.strip() or line.startswith("#"):
-                continue
-            digest, rel = line.split(maxsplit=1)
+        for digest, rel in added:
             src = VENDOR / CRATE / rel
             if not src.is_file():
                 fail(f"vendor/ADDED lists {rel}, which is not in vendor/{CRATE}")
@@ -143,9 +182,6 @@ def main() -> None:
             shutil.copyfile(src, tree / rel)
 
         diffs = compare(tree, VENDOR / CRATE)
-        if args.keep:
-            shutil.rmtree(args.keep, ignore_errors=True)
-            shutil.copytree(tree, args.keep)
         if diffs:
             for d in [d for d in diffs if d.startswith("differs: ")][:3]:
                 rel = d.removeprefix("differs: ")
