@@ -9,6 +9,11 @@ velocities, foot contacts). Reported: env steps per second, median of
 Measured in the same invocation:
 
 * MuJoCo, one process, physics dt 0.002 and 0.005 (`mj_step` with nstep);
+* MuJoCo, one process, at the settings that reach our fidelity against the rigid
+  reference (docs/physics.md): elliptic cone, impratio 100, 20 noslip iterations at
+  dt 0.004 (the fastest within every tolerance) and 0.005, and without noslip at
+  dt 0.005 (both dt 0.005 rows miss only the drift tolerance), all with the reference's
+  stiff solref 0.005 (MuJoCo raises it to 2 dt);
 * MuJoCo, two processes, each with its own model, run concurrently;
 * `mujoco.rollout` (persistent thread pool), 64 envs, nthread 2, one
   `rollout` call of 10 (or 4) physics steps per env step, states fed back;
@@ -28,7 +33,7 @@ fully concurrent). "per CPU-s" divides the same env steps by the CPU time
 the workers got (all their threads): it shows efficiency and is much less
 sensitive to other load than the wall-clock figure, but cannot show how well
 two processes or threads scale. Ratios (wall clock) are against the MuJoCo rows at dt 0.002 and 0.005,
-one and two processes. The load average before and after is printed and
+one and two processes, and against the three equal-fidelity MuJoCo rows. The load average before and after is printed and
 stored; compare ratios from one run, not absolute figures across runs.
 
 Run:  .venv/bin/python benchmarks/peers.py                 (about 3 s x 3 per row)
@@ -38,6 +43,7 @@ Run:  .venv/bin/python benchmarks/peers.py                 (about 3 s x 3 per ro
 from __future__ import annotations
 
 import argparse
+import json
 import multiprocessing as mp
 import os
 import time
@@ -63,11 +69,12 @@ def batched_targets(num_envs: int) -> np.ndarray:
 class MujocoEnv:
     """One MuJoCo model stepped with mj_step."""
 
-    def __init__(self, physics_dt: float):
+    def __init__(self, physics_dt: float, **contact):
+        """`contact`: build_mujoco_model's contact options (default: WORKLOAD.md's)."""
         import mujoco
 
         self.mujoco = mujoco
-        self.model = common.build_mujoco_model(physics_dt)
+        self.model = common.build_mujoco_model(physics_dt, **contact)
         self.data = mujoco.MjData(self.model)
         self.substeps = round(common.CONTROL_DT / physics_dt)
         self.num_envs = 1
@@ -156,7 +163,8 @@ class PyBulletEnv(common.PyBulletA1):
 class OursEnv:
     """a1posture.Simulator with num_envs envs on num_threads threads."""
 
-    def __init__(self, num_envs: int, num_threads: int, physics_dt: float | None):
+    def __init__(self, num_envs: int, num_threads: int, physics_dt: float | None, **settings):
+        """`settings`: further Simulator keyword arguments (default: the simulator's own)."""
         import a1posture
 
         self.sim = a1posture.Simulator(
@@ -167,6 +175,7 @@ class OursEnv:
             kp=common.KP,
             kd=common.KD,
             friction=common.FRICTION,
+            **settings,
         )
         self.num_envs = num_envs
         self.targets = batched_targets(num_envs)
@@ -287,12 +296,38 @@ class Case:
     result: dict = field(default_factory=dict)
 
 
+def equal_fidelity(physics_dt: float, noslip: bool = True) -> dict:
+    """MuJoCo kwargs for the rigid reference's contact model at a coarser dt."""
+    rigid = common.MUJOCO_CONTACT["rigid"]
+    return {
+        "physics_dt": physics_dt,
+        "cone": rigid["cone"],
+        "impratio": rigid["impratio"],
+        "noslip_iterations": rigid["noslip_iterations"] if noslip else 0,
+        "solref": rigid["solref"],
+    }
+
+
 def cases(args: argparse.Namespace) -> list[Case]:
     n, nthread, ours_dt = args.rollout_envs, args.nthread, args.ours_physics_dt
     ours = f"dt {ours_dt:g}" if ours_dt else "default dt"
+    extra = [
+        Case(
+            f"ours_1x1_{i}",
+            "ours",
+            f"{ours}, {json.dumps(settings, separators=(',', ':'))}, 1 env",
+            {"num_envs": 1, "num_threads": 1, "physics_dt": ours_dt, **settings},
+        )
+        for i, settings in enumerate(getattr(args, "ours_also", []))
+    ]
     all_cases = [
         Case("mj1_002", "mujoco", "dt 0.002", {"physics_dt": 0.002}, workload_md=7.5e3),
         Case("mj1_005", "mujoco", "dt 0.005", {"physics_dt": 0.005}, workload_md=16.5e3),
+        Case("mj1_e004", "mujoco", "elliptic, noslip, dt 0.004", equal_fidelity(0.004)),
+        Case("mj1_e005", "mujoco", "elliptic, noslip, dt 0.005", equal_fidelity(0.005)),
+        Case(
+            "mj1_e005n", "mujoco", "elliptic, no noslip, dt 0.005", equal_fidelity(0.005, False)
+        ),
         Case(
             "mj2_002", "mujoco", "dt 0.002", {"physics_dt": 0.002}, processes=2, workload_md=13.5e3
         ),
@@ -333,6 +368,7 @@ def cases(args: argparse.Namespace) -> list[Case]:
             {"num_envs": 64, "num_threads": 2, "physics_dt": ours_dt},
             threads=2,
         ),
+        *extra,
     ]
     return [c for c in all_cases if c.engine in args.only]
 
@@ -411,6 +447,9 @@ BASELINES = (
     ("mj1_005", "MJ 1p .005"),
     ("mj2_002", "MJ 2p .002"),
     ("mj2_005", "MJ 2p .005"),
+    ("mj1_e004", "MJ 1p ell .004"),
+    ("mj1_e005", "MJ 1p ell .005"),
+    ("mj1_e005n", "MJ 1p ell-ns .005"),
 )
 
 
@@ -479,6 +518,14 @@ def main() -> None:
         type=float,
         default=None,
         help="physics dt for a1posture.Simulator (default: its own)",
+    )
+    parser.add_argument(
+        "--ours-also",
+        type=json.loads,
+        nargs="*",
+        default=[],
+        metavar="JSON",
+        help='more 1-env rows of a1posture.Simulator with these settings, e.g. \'{"joint_model": "articulated"}\'',
     )
     parser.add_argument(
         "--json",
