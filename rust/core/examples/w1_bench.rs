@@ -1,20 +1,29 @@
 //! W1 throughput of one robot on one thread, the core alone (no Python): median of repeats.
 //!
-//!     cargo run --release -p a1posture-core --example w1_bench -- [steps] [repeats]
+//!     cargo run --release -p a1posture-core --example w1_bench -- [steps] [repeats] [joint_model [solver_iterations [pgs_iterations]]]
+//!
+//! Without the optional settings, the default `SimConfig`.
 use a1posture_core::model::Model;
-use a1posture_core::sim::{standing_pose, Robot, RobotState, SimConfig};
+use a1posture_core::sim::{standing_pose, JointModel, Robot, RobotState, SimConfig};
 use nalgebra::UnitQuaternion;
 use std::time::Instant;
 
 fn main() {
-    let args: Vec<usize> = std::env::args()
-        .skip(1)
-        .map(|a| a.parse().expect("integer"))
-        .collect();
-    let steps = args.first().copied().unwrap_or(5000);
-    let repeats = args.get(1).copied().unwrap_or(5);
+    let raw: Vec<String> = std::env::args().skip(1).collect();
+    let int = |i: usize, default: usize| {
+        raw.get(i)
+            .map(|a| a.parse().expect("integer"))
+            .unwrap_or(default)
+    };
+    let steps = int(0, 5000);
+    let repeats = int(1, 5);
+    let mut cfg = SimConfig::default();
+    if let Some(name) = raw.get(2) {
+        cfg.joint_model = JointModel::parse(name).expect("joint model");
+        cfg.solver_iterations = int(3, cfg.solver_iterations);
+        cfg.pgs_iterations = int(4, cfg.pgs_iterations);
+    }
     let model = Model::a1();
-    let cfg = SimConfig::default();
     let stand = standing_pose();
     let mut rates = Vec::new();
     for _ in 0..repeats {

@@ -1,9 +1,10 @@
 //! One rapier3d world per robot: flat ground, the A1, PD position control.
 //!
-//! Units: metres, radians, seconds; world frame z up. The twelve joints are rapier revolute
-//! joints, impulse joints between thirteen rigid bodies by default or one reduced-coordinate
-//! multibody ([`JointModel`]). Their motors run in `ForceBased` mode: the PD law
-//! `τ = kp (q* − q) − kd q̇`, solved inside the constraint solver (damping implicit) and
+//! Units: metres, radians, seconds; world frame z up. By default the robot is stepped by our
+//! own reduced-coordinate solver ([`crate::articulated`]; rapier then only holds the bodies).
+//! The other [`JointModel`]s step it in rapier: twelve revolute impulse joints between
+//! thirteen rigid bodies, or one rapier multibody, whose motors run in `ForceBased` mode.
+//! Every model applies the PD law `τ = kp (q* − q) − kd q̇` with the damping implicit,
 //! clipped to the URDF effort.
 //!
 //! The default settings are the fastest the sweep (benchmarks/sim_sweep.py) found within
@@ -12,6 +13,7 @@
 
 use crate::error::{check_finite, check_len, Error, Result};
 use crate::kinematics::Leg;
+use crate::articulated::{self, Articulated};
 use crate::model::{Geometry, Model};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
@@ -28,10 +30,14 @@ pub fn standing_pose() -> [f64; 12] {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum JointModel {
     /// Reduced coordinates: one rapier multibody, the joints exact by construction.
-    #[default]
     Multibody,
     /// Thirteen free rigid bodies held together by impulse-joint constraints.
     Impulse,
+    /// Our own reduced-coordinate solver ([`crate::articulated`]): the mass matrix factored
+    /// once per substep with the PD damping folded in, rows only for contacts and limits.
+    /// rapier only holds the bodies for queries; it is not stepped.
+    #[default]
+    Articulated,
 }
 
 impl JointModel {
@@ -40,6 +46,7 @@ impl JointModel {
         match self {
             JointModel::Multibody => "multibody",
             JointModel::Impulse => "impulse",
+            JointModel::Articulated => "articulated",
         }
     }
 
@@ -48,9 +55,10 @@ impl JointModel {
         match name {
             "multibody" => Ok(JointModel::Multibody),
             "impulse" => Ok(JointModel::Impulse),
+            "articulated" => Ok(JointModel::Articulated),
             other => Err(Error::OutOfRange {
                 name: "joint_model".into(),
-                expected: "\"multibody\" or \"impulse\"".into(),
+                expected: "\"multibody\", \"impulse\" or \"articulated\"".into(),
                 got: format!("{other:?}"),
             }),
         }
@@ -73,29 +81,32 @@ pub struct SimConfig {
     pub friction: f64,
     /// Gravity magnitude, m/s², pointing down −z.
     pub gravity: f64,
-    /// rapier `num_solver_iterations`: solver substeps per physics step (each of
-    /// `physics_dt / solver_iterations`; each rebuilds a multibody's mass matrix).
+    /// Solver substeps per physics step, each of `physics_dt / solver_iterations` (rapier's
+    /// `num_solver_iterations`; each rebuilds a multibody's or the articulated solver's mass
+    /// matrix).
     pub solver_iterations: usize,
-    /// rapier `num_internal_pgs_iterations`: PGS sweeps of the contact/joint solve per substep.
+    /// PGS sweeps per substep over the constraint rows: contacts and joints in rapier
+    /// (`num_internal_pgs_iterations`), contacts and limits in the articulated solver.
     pub pgs_iterations: usize,
     /// Natural frequency of contacts against the ground, Hz (rapier's static contact softness).
     pub contact_frequency: f64,
     /// Damping ratio of contacts against the ground.
     pub contact_damping_ratio: f64,
     /// Use rapier's full Coulomb friction model instead of its simplified one (rigid-body
-    /// contacts only: rapier's multibodies always use Coulomb).
+    /// contacts only: rapier's multibodies and the articulated solver always use Coulomb).
     pub coulomb_friction: bool,
     /// Multibody (reduced coordinates) or impulse joints.
     pub joint_model: JointModel,
     /// rapier's contact recycling: keep a contact pair's points (and frozen lever arms) while
-    /// the pair moved less than 5 cm since its last full narrow-phase update.
+    /// the pair moved less than 5 cm since its last full narrow-phase update (rapier only).
     pub contact_recycling: bool,
     /// Discretise the PD law as `τ = kp (q* − q_n) − kd q̇_{n+1}`: spring on the measured
     /// angle, damping implicit (MuJoCo's implicitfast, and a real PD loop, which acts on the
     /// measured state). rapier's ForceBased motor is backward Euler in both terms,
     /// `kp (q* − q_{n+1}) − kd q̇_{n+1}` with `q_{n+1} = q_n + h q̇_{n+1}`, i.e. `kd + kp h` of
     /// damping; with this on rapier is handed `kd − kp h` (h = physics_dt / solver_iterations,
-    /// floored at 0). Off: rapier's motor as is.
+    /// floored at 0). Off: rapier's motor as is. The articulated solver always uses the
+    /// MuJoCo law.
     pub explicit_pd_spring: bool,
 }
 
@@ -108,9 +119,11 @@ impl Default for SimConfig {
             kd: 2.0,
             friction: 1.0,
             gravity: 9.81,
-            // One collision detection per control step, eight solver substeps of 2.5 ms.
-            solver_iterations: 8,
-            pgs_iterations: 16,
+            // One physics step per control step, four substeps of 5 ms; the PGS sweeps only see
+            // the foot contacts (and limits near reach). (The impulse joints' setting, the
+            // default before, was 8 substeps of 16 sweeps: docs/physics.md.)
+            solver_iterations: 4,
+            pgs_iterations: 8,
             // Stiff, critically damped ground contact (rapier's default is 60 Hz, ζ = 10).
             contact_frequency: 200.0,
             contact_damping_ratio: 1.0,
@@ -118,7 +131,7 @@ impl Default for SimConfig {
             // model on the single-point foot contacts, as fast, and per-point friction
             // impulses to read (foot_contact_forces).
             coulomb_friction: true,
-            joint_model: JointModel::Impulse,
+            joint_model: JointModel::Articulated,
             contact_recycling: true,
             explicit_pd_spring: true,
         }
@@ -259,6 +272,7 @@ fn pose_to_iso(pose: &Pose) -> Isometry3<f64> {
 enum Joints {
     Multibody([MultibodyJointHandle; 12]),
     Impulse([ImpulseJointHandle; 12]),
+    Articulated(Box<Articulated>),
 }
 
 /// One robot on flat ground in its own rapier world.
@@ -463,6 +477,7 @@ impl Robot {
                     .collect();
                 Joints::Impulse(handles.try_into().expect("12 joints"))
             }
+            JointModel::Articulated => Joints::Articulated(Box::new(Articulated::new(model, root_pose, q))),
         };
         let joint_links = std::array::from_fn(|i| {
             let j = &model.joints[i];
@@ -530,6 +545,10 @@ impl Robot {
                     self.qd[i] = mb.joint_velocity(link)[0] as f64;
                 }
             }
+            Joints::Articulated(a) => {
+                self.q = a.q;
+                self.qd = a.qd;
+            }
             Joints::Impulse(_) => {
                 use std::f64::consts::{PI, TAU};
                 for (i, &(parent, child, axis)) in self.joint_links.iter().enumerate() {
@@ -592,9 +611,28 @@ impl Robot {
                     joint.data.limit_axes.set(JointAxesMask::ANG_X, near);
                 }
             }
+            Joints::Articulated(_) => {}
         }
-        for _ in 0..self.substeps {
-            self.world.step();
+        if let Joints::Articulated(a) = &mut self.joints {
+            let c = &self.config;
+            let h = c.physics_dt / c.solver_iterations as f64;
+            let omega = std::f64::consts::TAU * c.contact_frequency;
+            let params = articulated::Params {
+                gravity: c.gravity,
+                friction: c.friction,
+                kp: c.kp,
+                kd: c.kd,
+                h,
+                sweeps: c.pgs_iterations,
+                erp_inv_dt: omega / (h * omega + 2.0 * c.contact_damping_ratio),
+            };
+            for _ in 0..self.substeps {
+                a.step(&params, c.solver_iterations, targets);
+            }
+        } else {
+            for _ in 0..self.substeps {
+                self.world.step();
+            }
         }
         self.update_joint_state();
         self.time += self.config.control_dt;
@@ -610,6 +648,9 @@ impl Robot {
     /// against the ground over the last physics step, N. A diagnostic: their ratio is the
     /// friction the foot needed.
     pub fn foot_contact_forces(&self) -> [[f64; 2]; 4] {
+        if let Joints::Articulated(a) = &self.joints {
+            return a.foot_forces(self.config.physics_dt);
+        }
         let inv_dt = 1.0 / self.config.physics_dt;
         std::array::from_fn(|k| {
             let mut out = [0.0; 2];
@@ -628,6 +669,18 @@ impl Robot {
 
     /// Writes the measured state into `out`.
     pub fn write_state(&self, out: &mut RobotState) {
+        if let Joints::Articulated(a) = &self.joints {
+            let t = a.base.translation.vector;
+            let r = a.base.rotation;
+            let (v, w) = a.base_velocity();
+            out.base_pos = [t.x, t.y, t.z];
+            out.base_quat = [r.w, r.i, r.j, r.k];
+            out.base_linvel = [v.x, v.y, v.z];
+            out.base_angvel = [w.x, w.y, w.z];
+            out.foot_contact = a.foot_contact();
+            self.write_joint_state(out);
+            return;
+        }
         let trunk = &self.world.bodies[self.links[0]];
         let t = trunk.translation();
         let r = trunk.rotation();
@@ -637,13 +690,7 @@ impl Robot {
         out.base_quat = [r.w as f64, r.x as f64, r.y as f64, r.z as f64];
         out.base_linvel = [v.x as f64, v.y as f64, v.z as f64];
         out.base_angvel = [w.x as f64, w.y as f64, w.z as f64];
-        let (q, qd) = (self.q, self.qd);
-        out.joint_pos = q;
-        out.joint_vel = qd;
-        for i in 0..12 {
-            let tau = self.config.kp * (self.targets[i] - q[i]) - self.config.kd * qd[i];
-            out.joint_torque[i] = tau.clamp(-self.efforts[i], self.efforts[i]);
-        }
+        self.write_joint_state(out);
         for (k, &foot) in self.feet.iter().enumerate() {
             out.foot_contact[k] = self
                 .world
@@ -653,8 +700,22 @@ impl Robot {
         }
     }
 
+    /// Joint angles, rates and PD torques into `out`.
+    fn write_joint_state(&self, out: &mut RobotState) {
+        let (q, qd) = (self.q, self.qd);
+        out.joint_pos = q;
+        out.joint_vel = qd;
+        for i in 0..12 {
+            let tau = self.config.kp * (self.targets[i] - q[i]) - self.config.kd * qd[i];
+            out.joint_torque[i] = tau.clamp(-self.efforts[i], self.efforts[i]);
+        }
+    }
+
     /// Whether any collision primitive of the trunk touches the ground.
     pub fn trunk_touches_ground(&self) -> bool {
+        if let Joints::Articulated(a) = &self.joints {
+            return a.trunk_contact();
+        }
         self.trunk_colliders.iter().any(|&c| {
             self.world
                 .narrow_phase
@@ -672,6 +733,9 @@ impl Robot {
 
     /// World pose of every link (model order, the trunk first).
     pub fn link_poses(&self) -> Vec<Isometry3<f64>> {
+        if let Joints::Articulated(a) = &self.joints {
+            return a.link_poses();
+        }
         self.links
             .iter()
             .map(|&h| pose_to_iso(self.world.bodies[h].position()))
@@ -790,6 +854,16 @@ mod tests {
         );
     }
 
+    /// rapier's impulse joints at the setting that holds the fidelity tolerances.
+    fn impulse() -> SimConfig {
+        SimConfig {
+            joint_model: JointModel::Impulse,
+            solver_iterations: 8,
+            pgs_iterations: 16,
+            ..SimConfig::default()
+        }
+    }
+
     fn robot_with(config: &SimConfig) -> Robot {
         Robot::new(
             &Model::a1(),
@@ -805,10 +879,10 @@ mod tests {
     fn both_joint_models_start_at_the_given_angles_and_stand_alike() {
         let stand = standing_pose();
         let mut heights = Vec::new();
-        for joint_model in [JointModel::Impulse, JointModel::Multibody] {
+        for joint_model in [JointModel::Impulse, JointModel::Multibody, JointModel::Articulated] {
             let mut robot = robot_with(&SimConfig {
                 joint_model,
-                ..SimConfig::default()
+                ..impulse()
             });
             let (q, _) = robot.joint_state();
             assert!(
@@ -828,29 +902,38 @@ mod tests {
             heights.push(s.base_pos[2]);
         }
         assert!((heights[0] - heights[1]).abs() < 0.002, "{heights:?}");
+        assert!((heights[0] - heights[2]).abs() < 0.002, "{heights:?}");
     }
 
     #[test]
     fn standing_feet_carry_the_weight_inside_the_friction_cone() {
-        let mut robot = w1_robot();
-        for _ in 0..100 {
-            robot.step(&standing_pose()).unwrap();
+        for config in [impulse(), SimConfig::default()] {
+            let joint_model = config.joint_model;
+            let mut robot = robot_with(&config);
+            for _ in 0..100 {
+                robot.step(&standing_pose()).unwrap();
+            }
+            assert!(robot.state().foot_contact.iter().all(|&c| c), "{joint_model:?}");
+            assert!(!robot.trunk_touches_ground(), "{joint_model:?}");
+            let forces = robot.foot_contact_forces();
+            let weight = Model::a1().links.iter().map(|l| l.inertial.mass).sum::<f64>() * 9.81;
+            let normal: f64 = forces.iter().map(|f| f[0]).sum();
+            assert!(
+                (normal - weight).abs() < 0.05 * weight,
+                "{joint_model:?}: {normal} vs {weight}"
+            );
+            // The splayed legs push the feet outwards; static friction holds it (MuJoCo's
+            // rigid reference: |Ft|/Fn = 0.20-0.22).
+            assert!(
+                forces.iter().all(|f| f[1] > 0.1 * f[0] && f[1] < 0.4 * f[0]),
+                "{joint_model:?}: {forces:?}"
+            );
         }
-        let forces = robot.foot_contact_forces();
-        let weight = Model::a1().links.iter().map(|l| l.inertial.mass).sum::<f64>() * 9.81;
-        let normal: f64 = forces.iter().map(|f| f[0]).sum();
-        assert!((normal - weight).abs() < 0.05 * weight, "{normal} vs {weight}");
-        // The splayed legs push the feet outwards; static friction holds it (MuJoCo's rigid
-        // reference: |Ft|/Fn = 0.20-0.22).
-        assert!(
-            forces.iter().all(|f| f[1] > 0.1 * f[0] && f[1] < 0.4 * f[0]),
-            "{forces:?}"
-        );
     }
 
     #[test]
     fn joint_model_names_and_pd_discretisation() {
-        for m in [JointModel::Multibody, JointModel::Impulse] {
+        for m in [JointModel::Multibody, JointModel::Impulse, JointModel::Articulated] {
             assert_eq!(JointModel::parse(m.name()).unwrap(), m);
         }
         assert!(JointModel::parse("featherstone").is_err());
