@@ -5,16 +5,19 @@
 //! patches are switched through a process-wide flag, so this file holds one test (its own
 //! test binary, no other test shares the flag).
 use a1posture_core::model::Model;
-use a1posture_core::sim::{standing_pose, Robot, SimConfig};
+use a1posture_core::sim::{standing_pose, JointModel, Robot, SimConfig};
 use nalgebra::UnitQuaternion;
 use rapier3d::dynamics::a1posture_patches as patches;
 
 /// Base position, base orientation (w, x, y, z) and joint angles after each control step.
 type Trajectory = Vec<([f64; 3], [f64; 4], [f64; 12])>;
 
-/// 3 s from the W1 start: the W1 squat, then an instant roll-like target jump (friction-
-/// saturated foot slides), then one hip commanded next to its limit (the limit row on).
-fn run(config: &SimConfig) -> Trajectory {
+/// 2.5 s from the W1 start: the W1 squat, then an instant roll-like target jump (friction-
+/// saturated foot slides), then one hip commanded next to its limit (its limit row in the
+/// solve). Longer runs of the last phase turn chaotic: a 1e-7 rad nudge of the targets then
+/// moves the base by centimetres, and so does any other rounding. `perturb` (rad) is added
+/// to the first thigh target.
+fn run(config: &SimConfig, perturb: f64) -> Trajectory {
     let stand = standing_pose();
     let mut robot = Robot::new(
         &Model::a1(),
@@ -24,7 +27,7 @@ fn run(config: &SimConfig) -> Trajectory {
         &stand,
     )
     .unwrap();
-    let steps = (3.0 / config.control_dt).round() as usize;
+    let steps = (2.5 / config.control_dt).round() as usize;
     (0..steps)
         .map(|k| {
             let t = k as f64 * config.control_dt;
@@ -38,8 +41,9 @@ fn run(config: &SimConfig) -> Trajectory {
                 q[4] -= 0.2;
             }
             if t >= 2.0 {
-                q[3] = -0.79;
+                q[3] = -0.77;
             }
+            q[1] += perturb;
             robot.step(&q).unwrap();
             let s = robot.state();
             (s.base_pos, s.base_quat, s.joint_pos)
@@ -52,8 +56,11 @@ fn max_diff(a: &Trajectory, b: &Trajectory) -> (f64, f64, f64) {
     let mut out = (0.0f64, 0.0f64, 0.0f64);
     for ((pa, qa, ja), (pb, qb, jb)) in a.iter().zip(b) {
         let dp = (0..3).map(|i| (pa[i] - pb[i]).powi(2)).sum::<f64>().sqrt();
-        let dot = (0..4).map(|i| qa[i] * qb[i]).sum::<f64>().abs().min(1.0);
-        let dq = 2.0 * dot.acos();
+        // Twice the distance of the unit quaternions (q and -q alike): the rotation angle
+        // between them for small angles, and well conditioned there (acos of the dot is not).
+        let minus = (0..4).map(|i| (qa[i] - qb[i]).powi(2)).sum::<f64>();
+        let plus = (0..4).map(|i| (qa[i] + qb[i]).powi(2)).sum::<f64>();
+        let dq = 2.0 * minus.min(plus).sqrt();
         let dj = (0..12).map(|i| (ja[i] - jb[i]).abs()).fold(0.0, f64::max);
         out = (out.0.max(dp), out.1.max(dq), out.2.max(dj));
     }
@@ -62,9 +69,24 @@ fn max_diff(a: &Trajectory, b: &Trajectory) -> (f64, f64, f64) {
 
 #[test]
 fn every_patched_solver_path_follows_upstream_rapier_to_f32_rounding() {
-    let config = SimConfig::default();
+    // rapier's impulse joints, at the setting that holds the fidelity tolerances.
+    let config = SimConfig {
+        joint_model: JointModel::Impulse,
+        solver_iterations: 8,
+        pgs_iterations: 16,
+        ..SimConfig::default()
+    };
     patches::set_enabled(0);
-    let upstream = run(&config);
+    let upstream = run(&config, 0.0);
+    // The scale of f32 rounding here: upstream again, with the thigh targets moved by 1e-7 rad.
+    let nudged = run(&config, 1e-7);
+    let (np, nq, nj) = max_diff(&nudged, &upstream);
+    let mut report = vec![format!(
+        "upstream, targets nudged by 1e-7 rad: base {:.2} um, attitude {:.2} urad, joints {:.2} urad",
+        np * 1e6,
+        nq * 1e6,
+        nj * 1e6
+    )];
     let cases = [
         ("all patches", patches::ALL),
         ("wide revolute motor rows", patches::WIDE_REVOLUTE_MOTOR),
@@ -79,26 +101,42 @@ fn every_patched_solver_path_follows_upstream_rapier_to_f32_rounding() {
         ("velocities per joint alone", patches::VELOCITIES_PER_JOINT),
         ("all but velocities per joint", patches::ALL & !patches::VELOCITIES_PER_JOINT),
     ];
-    let mut report = Vec::new();
+    let mut failed = false;
+    let mut all_patches = Vec::new();
+    let mut runs = Vec::new();
     for (name, mask) in cases {
         patches::set_enabled(mask);
-        let patched = run(&config);
+        let patched = run(&config, 0.0);
         let (dp, dq, dj) = max_diff(&patched, &upstream);
+        // Another row order within a joint rounds differently: about a micrometre and a few
+        // microradians here, like the nudge above. A wrong row shows up as millimetres and
+        // milliradians.
+        let ok = dp < 20e-6 && dq < 50e-6 && dj < 100e-6;
+        failed |= !ok;
         report.push(format!(
-            "{name}: base {:.2} um, attitude {:.2} urad, joints {:.2} urad",
+            "{name}: base {:.2} um, attitude {:.2} urad, joints {:.2} urad{}",
             dp * 1e6,
             dq * 1e6,
-            dj * 1e6
+            dj * 1e6,
+            if ok { "" } else { "  <- FAILED" }
         ));
-        // f32 rounding from another row order within a joint, grown over 150 steps with
-        // friction-saturated slides: a few µm / µrad (docs: F1–F3 differ by ≤ 1.7 µm and
-        // 1.4 µrad). A wrong row shows up as millimetres and milliradians.
-        assert!(
-            dp < 20e-6 && dq < 20e-6 && dj < 200e-6,
-            "{name} left upstream rapier's trajectory:\n{}",
-            report.join("\n")
-        );
+        if mask == patches::VELOCITIES_PER_JOINT {
+            // Without SIMD chunks the per-joint gather does exactly upstream's arithmetic.
+            failed |= patched != upstream;
+        }
+        if mask == patches::ALL {
+            all_patches = patched.clone();
+        }
+        runs.push(patched);
     }
+    report.push(format!(
+        "the chunk-filling coloring changes the trajectory bitwise: {}",
+        runs[2] != runs[3]
+    ));
     patches::set_enabled(patches::ALL);
-    eprintln!("{}", report.join("\n"));
+    let report = report.join("\n");
+    eprintln!("{report}");
+    assert!(!failed, "a patched path left upstream rapier's trajectory:\n{report}");
+    // Otherwise the patches are not in use and the comparison above proves nothing.
+    assert!(all_patches != upstream, "the patched run is upstream's, bit for bit");
 }
