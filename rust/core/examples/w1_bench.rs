@@ -10,11 +10,7 @@ use std::time::Instant;
 
 fn main() {
     let raw: Vec<String> = std::env::args().skip(1).collect();
-    let int = |i: usize, default: usize| {
-        raw.get(i)
-            .map(|a| a.parse().expect("integer"))
-            .unwrap_or(default)
-    };
+    let int = |i: usize, default: usize| raw.get(i).map(|a| a.parse().expect("integer")).unwrap_or(default);
     let steps = int(0, 5000);
     let repeats = int(1, 5);
     let mut cfg = SimConfig::default();

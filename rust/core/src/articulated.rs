@@ -239,8 +239,7 @@ impl Articulated {
             self.origin[child] = self.origin[parent] + d;
             self.angvel[child] = wp + a * self.qd[i];
             ang_bias[child] = ang_bias[parent] + wp.cross(&(a * self.qd[i]));
-            lin_bias[child] =
-                lin_bias[parent] + ang_bias[parent].cross(&d) + wp.cross(&wp.cross(&d));
+            lin_bias[child] = lin_bias[parent] + ang_bias[parent].cross(&d) + wp.cross(&wp.cross(&d));
         }
 
         // Mass matrix and bias forces from each link's centre-of-mass Jacobian, over the
@@ -321,8 +320,7 @@ impl Articulated {
         self.base_vel = Vector3::new(nu_free[0], nu_free[1], nu_free[2]);
         self.base_angvel = Vector3::new(nu_free[3], nu_free[4], nu_free[5]);
         self.base.translation.vector += self.base_vel * h;
-        self.base.rotation =
-            UnitQuaternion::from_scaled_axis(self.base_angvel * h) * self.base.rotation;
+        self.base.rotation = UnitQuaternion::from_scaled_axis(self.base_angvel * h) * self.base.rotation;
         self.base.rotation.renormalize_fast();
         for i in 0..12 {
             self.qd[i] = nu_free[6 + i];
@@ -331,7 +329,13 @@ impl Articulated {
     }
 
     /// The velocity Jacobian row of a world point on `link` along `dir`.
-    fn point_row(&self, link: usize, point: &Vector3<f64>, dir: &Vector3<f64>, axes: &[Vector3<f64>; 12]) -> VecN {
+    fn point_row(
+        &self,
+        link: usize,
+        point: &Vector3<f64>,
+        dir: &Vector3<f64>,
+        axes: &[Vector3<f64>; 12],
+    ) -> VecN {
         let mut j = VecN::zeros();
         let rb = point - self.base.translation.vector;
         let ang = rb.cross(dir);
@@ -366,17 +370,19 @@ impl Articulated {
         let mut points = [(Vector3::zeros(), 0.0); 8];
         for pi in 0..self.primitives.len() {
             let prim = self.primitives[pi];
-            let pose = Isometry3::from_parts(
-                Translation3::from(self.origin[prim.link]),
-                self.rot[prim.link],
-            ) * prim.pose;
+            let pose = Isometry3::from_parts(Translation3::from(self.origin[prim.link]), self.rot[prim.link])
+                * prim.pose;
             let count = lowest_points(&pose, &prim.geometry, &mut points);
             for &(point, dist) in &points[..count] {
                 if dist > CONTACT_MARGIN {
                     continue;
                 }
                 // Push out a penetration at the contact's rate; close a gap in one substep.
-                let target = if dist < 0.0 { -dist * p.erp_inv_dt } else { -dist / p.h };
+                let target = if dist < 0.0 {
+                    -dist * p.erp_inv_dt
+                } else {
+                    -dist / p.h
+                };
                 let first = self.rows.len();
                 let dn = self.push_row(chol, self.point_row(prim.link, &point, &z, axes));
                 self.push_row(chol, self.point_row(prim.link, &point, &tx, axes));
@@ -404,8 +410,16 @@ impl Articulated {
                 j[6 + i] = sign;
                 let row = self.rows.len();
                 let diag = self.push_row(chol, j);
-                let target = if gap < 0.0 { -gap * p.erp_inv_dt } else { -gap / p.h };
-                self.blocks.push(Block::Limit { row, target, inv: 1.0 / diag });
+                let target = if gap < 0.0 {
+                    -gap * p.erp_inv_dt
+                } else {
+                    -gap / p.h
+                };
+                self.blocks.push(Block::Limit {
+                    row,
+                    target,
+                    inv: 1.0 / diag,
+                });
             }
         }
     }
@@ -420,7 +434,13 @@ impl Articulated {
         for _ in 0..p.sweeps {
             for block in &self.blocks {
                 match *block {
-                    Block::Contact { first, target, tangent_inv, normal_inv, .. } => {
+                    Block::Contact {
+                        first,
+                        target,
+                        tangent_inv,
+                        normal_inv,
+                        ..
+                    } => {
                         let un = rows[first].j.dot(nu);
                         let old = rows[first].impulse;
                         let new = (old + (target - un) * normal_inv).max(0.0);
@@ -450,7 +470,10 @@ impl Articulated {
             }
         }
         for block in &self.blocks {
-            if let Block::Contact { first, foot, trunk, .. } = *block {
+            if let Block::Contact {
+                first, foot, trunk, ..
+            } = *block
+            {
                 let normal = rows[first].impulse;
                 if normal > 0.0 {
                     if let Some(k) = foot {
@@ -501,7 +524,11 @@ fn lowest_points(pose: &Isometry3<f64>, geometry: &Geometry, out: &mut [(Vector3
             let axis = pose.rotation * Vector3::z();
             // The rim point furthest down: along −z projected off the axis.
             let down = -Vector3::z() + axis * axis.z;
-            let rim = if down.norm() > 1e-9 { down.normalize() * radius } else { Vector3::zeros() };
+            let rim = if down.norm() > 1e-9 {
+                down.normalize() * radius
+            } else {
+                Vector3::zeros()
+            };
             for (k, s) in [-0.5, 0.5].into_iter().enumerate() {
                 let p = c + axis * (s * length) + rim;
                 out[k] = (p, p.z);
@@ -556,7 +583,11 @@ mod tests {
         for _ in 0..100 {
             a.step(&params(0.0), 1, &targets);
         }
-        assert!((centre_of_mass(&a) - c0).norm() < 1e-4, "{}", centre_of_mass(&a) - c0);
+        assert!(
+            (centre_of_mass(&a) - c0).norm() < 1e-4,
+            "{}",
+            centre_of_mass(&a) - c0
+        );
         assert!((a.q[4] - targets[4]).abs() < 0.05, "the joints moved: {:?}", a.q);
         // Gravity: the centre of mass falls freely, whatever the joints do.
         let mut a = Articulated::new(&model, base, &standing_pose());

@@ -11,9 +11,9 @@
 //! every WORKLOAD.md tolerance of the converged MuJoCo reference; docs/physics.md has the
 //! table, the reasons behind each setting and the profile.
 
+use crate::articulated::{self, Articulated};
 use crate::error::{check_finite, check_len, Error, Result};
 use crate::kinematics::Leg;
-use crate::articulated::{self, Articulated};
 use crate::model::{Geometry, Model};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
@@ -879,7 +879,11 @@ mod tests {
     fn both_joint_models_start_at_the_given_angles_and_stand_alike() {
         let stand = standing_pose();
         let mut heights = Vec::new();
-        for joint_model in [JointModel::Impulse, JointModel::Multibody, JointModel::Articulated] {
+        for joint_model in [
+            JointModel::Impulse,
+            JointModel::Multibody,
+            JointModel::Articulated,
+        ] {
             let mut robot = robot_with(&SimConfig {
                 joint_model,
                 ..impulse()
@@ -933,7 +937,11 @@ mod tests {
 
     #[test]
     fn joint_model_names_and_pd_discretisation() {
-        for m in [JointModel::Multibody, JointModel::Impulse, JointModel::Articulated] {
+        for m in [
+            JointModel::Multibody,
+            JointModel::Impulse,
+            JointModel::Articulated,
+        ] {
             assert_eq!(JointModel::parse(m.name()).unwrap(), m);
         }
         assert!(JointModel::parse("featherstone").is_err());

@@ -99,7 +99,10 @@ fn every_patched_solver_path_follows_upstream_rapier_to_f32_rounding() {
             patches::WIDE_REVOLUTE_MOTOR | patches::SMALL_COLORS_SIMD | patches::SIMD_AWARE_COLORING,
         ),
         ("velocities per joint alone", patches::VELOCITIES_PER_JOINT),
-        ("all but velocities per joint", patches::ALL & !patches::VELOCITIES_PER_JOINT),
+        (
+            "all but velocities per joint",
+            patches::ALL & !patches::VELOCITIES_PER_JOINT,
+        ),
     ];
     let mut failed = false;
     let mut all_patches = Vec::new();
@@ -136,7 +139,13 @@ fn every_patched_solver_path_follows_upstream_rapier_to_f32_rounding() {
     patches::set_enabled(patches::ALL);
     let report = report.join("\n");
     eprintln!("{report}");
-    assert!(!failed, "a patched path left upstream rapier's trajectory:\n{report}");
+    assert!(
+        !failed,
+        "a patched path left upstream rapier's trajectory:\n{report}"
+    );
     // Otherwise the patches are not in use and the comparison above proves nothing.
-    assert!(all_patches != upstream, "the patched run is upstream's, bit for bit");
+    assert!(
+        all_patches != upstream,
+        "the patched run is upstream's, bit for bit"
+    );
 }
