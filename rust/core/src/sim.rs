@@ -1,15 +1,17 @@
 //! One rapier3d world per robot: flat ground, the A1, PD position control.
 //!
-//! Units: metres, radians, seconds; world frame z up. The twelve joints are rapier revolute
-//! joints, impulse joints between thirteen rigid bodies by default or one reduced-coordinate
-//! multibody ([`JointModel`]). Their motors run in `ForceBased` mode: the PD law
-//! `τ = kp (q* − q) − kd q̇`, solved inside the constraint solver (damping implicit) and
+//! Units: metres, radians, seconds; world frame z up. By default rapier steps the robot as
+//! twelve revolute impulse joints between thirteen rigid bodies; it can also be one rapier
+//! multibody, whose motors run in `ForceBased` mode, or be stepped by the project's own
+//! reduced-coordinate solver ([`crate::articulated`]; rapier then only holds the bodies).
+//! Every model applies the PD law `τ = kp (q* − q) − kd q̇` with the damping implicit,
 //! clipped to the URDF effort.
 //!
 //! The default settings are the fastest the sweep (benchmarks/sim_sweep.py) found within
 //! every fidelity tolerance against the converged MuJoCo reference; docs/physics.md has the
 //! table, the reasons behind each setting and the profile.
 
+use crate::articulated::{self, Articulated};
 use crate::error::{check_finite, check_len, Error, Result};
 use crate::kinematics::Leg;
 use crate::model::{Geometry, Model};
@@ -33,11 +35,16 @@ pub enum JointModel {
     /// Thirteen free rigid bodies held together by impulse-joint constraints.
     #[default]
     Impulse,
+    /// Our own reduced-coordinate solver ([`crate::articulated`]): the mass matrix factored
+    /// once per substep with the PD damping folded in, rows only for contacts and limits.
+    /// rapier only holds the bodies for queries; it is not stepped.
+    Articulated,
 }
 
 crate::choice_setting!(JointModel {
     JointModel::Multibody => "multibody",
     JointModel::Impulse => "impulse",
+    JointModel::Articulated => "articulated",
 });
 
 impl JointModel {
@@ -70,9 +77,9 @@ crate::settings! {
         friction: f64 = 1.0, float(0.0, 10.0), "";
         /// Gravity magnitude, pointing down -z.
         gravity: f64 = 9.81, float(0.0, 100.0), "m/s²";
-        /// rapier num_solver_iterations: solver substeps per physics step.
+        /// Solver substeps per physics step (rapier num_solver_iterations; articulated too).
         solver_iterations: usize = 8, int(1, 64), "";
-        /// rapier num_internal_pgs_iterations: PGS sweeps per solver substep.
+        /// PGS sweeps per solver substep (rapier num_internal_pgs_iterations; articulated too).
         pgs_iterations: usize = 16, int(1, 256), "";
         /// Natural frequency of the ground contacts (rapier's contact softness).
         contact_frequency: f64 = 200.0, float(1.0, 10000.0), "Hz";
@@ -80,7 +87,8 @@ crate::settings! {
         contact_damping_ratio: f64 = 1.0, float_above(0.0, 100.0), "";
         /// rapier's per-point Coulomb friction instead of its simplified model.
         coulomb_friction: bool = true, Kind::Bool, "";
-        /// Joint model: impulse joints between 13 bodies, or one reduced-coordinate multibody.
+        /// Joint model: rapier impulse joints between 13 bodies, one rapier multibody, or the
+        /// articulated solver (reduced coordinates outside rapier).
         joint_model: JointModel = JointModel::Impulse, Kind::Choice(JointModel::NAMES), "";
         /// rapier's contact recycling between narrow-phase updates.
         contact_recycling: bool = true, Kind::Bool, "";
@@ -196,6 +204,7 @@ fn pose_to_iso(pose: &Pose) -> Isometry3<f64> {
 enum Joints {
     Multibody([MultibodyJointHandle; 12]),
     Impulse([ImpulseJointHandle; 12]),
+    Articulated(Box<Articulated>),
 }
 
 /// One robot on flat ground in its own rapier world.
@@ -400,6 +409,7 @@ impl Robot {
                     .collect();
                 Joints::Impulse(handles.try_into().expect("12 joints"))
             }
+            JointModel::Articulated => Joints::Articulated(Box::new(Articulated::new(model, root_pose, q))),
         };
         let joint_links = std::array::from_fn(|i| {
             let j = &model.joints[i];
@@ -467,6 +477,10 @@ impl Robot {
                     self.qd[i] = mb.joint_velocity(link)[0] as f64;
                 }
             }
+            Joints::Articulated(a) => {
+                self.q = a.q;
+                self.qd = a.qd;
+            }
             Joints::Impulse(_) => {
                 use std::f64::consts::{PI, TAU};
                 for (i, &(parent, child, axis)) in self.joint_links.iter().enumerate() {
@@ -529,9 +543,28 @@ impl Robot {
                     joint.data.limit_axes.set(JointAxesMask::ANG_X, near);
                 }
             }
+            Joints::Articulated(_) => {}
         }
-        for _ in 0..self.substeps {
-            self.world.step();
+        if let Joints::Articulated(a) = &mut self.joints {
+            let c = &self.config;
+            let h = c.physics_dt / c.solver_iterations as f64;
+            let omega = std::f64::consts::TAU * c.contact_frequency;
+            let params = articulated::Params {
+                gravity: c.gravity,
+                friction: c.friction,
+                kp: c.kp,
+                kd: c.kd,
+                h,
+                sweeps: c.pgs_iterations,
+                erp_inv_dt: omega / (h * omega + 2.0 * c.contact_damping_ratio),
+            };
+            for _ in 0..self.substeps {
+                a.step(&params, c.solver_iterations, targets);
+            }
+        } else {
+            for _ in 0..self.substeps {
+                self.world.step();
+            }
         }
         self.update_joint_state();
         self.time += self.config.control_dt;
@@ -547,6 +580,9 @@ impl Robot {
     /// against the ground over the last physics step, N. A diagnostic: their ratio is the
     /// friction the foot needed.
     pub fn foot_contact_forces(&self) -> [[f64; 2]; 4] {
+        if let Joints::Articulated(a) = &self.joints {
+            return a.foot_forces(self.config.physics_dt);
+        }
         let inv_dt = 1.0 / self.config.physics_dt;
         std::array::from_fn(|k| {
             let mut out = [0.0; 2];
@@ -565,6 +601,18 @@ impl Robot {
 
     /// Writes the measured state into `out`.
     pub fn write_state(&self, out: &mut RobotState) {
+        if let Joints::Articulated(a) = &self.joints {
+            let t = a.base.translation.vector;
+            let r = a.base.rotation;
+            let (v, w) = a.base_velocity();
+            out.base_pos = [t.x, t.y, t.z];
+            out.base_quat = [r.w, r.i, r.j, r.k];
+            out.base_linvel = [v.x, v.y, v.z];
+            out.base_angvel = [w.x, w.y, w.z];
+            out.foot_contact = a.foot_contact();
+            self.write_joint_state(out);
+            return;
+        }
         let trunk = &self.world.bodies[self.links[0]];
         let t = trunk.translation();
         let r = trunk.rotation();
@@ -574,13 +622,7 @@ impl Robot {
         out.base_quat = [r.w as f64, r.x as f64, r.y as f64, r.z as f64];
         out.base_linvel = [v.x as f64, v.y as f64, v.z as f64];
         out.base_angvel = [w.x as f64, w.y as f64, w.z as f64];
-        let (q, qd) = (self.q, self.qd);
-        out.joint_pos = q;
-        out.joint_vel = qd;
-        for i in 0..12 {
-            let tau = self.config.kp * (self.targets[i] - q[i]) - self.config.kd * qd[i];
-            out.joint_torque[i] = tau.clamp(-self.efforts[i], self.efforts[i]);
-        }
+        self.write_joint_state(out);
         for (k, &foot) in self.feet.iter().enumerate() {
             out.foot_contact[k] = self
                 .world
@@ -590,8 +632,22 @@ impl Robot {
         }
     }
 
+    /// Joint angles, rates and PD torques into `out`.
+    fn write_joint_state(&self, out: &mut RobotState) {
+        let (q, qd) = (self.q, self.qd);
+        out.joint_pos = q;
+        out.joint_vel = qd;
+        for i in 0..12 {
+            let tau = self.config.kp * (self.targets[i] - q[i]) - self.config.kd * qd[i];
+            out.joint_torque[i] = tau.clamp(-self.efforts[i], self.efforts[i]);
+        }
+    }
+
     /// Whether any collision primitive of the trunk touches the ground.
     pub fn trunk_touches_ground(&self) -> bool {
+        if let Joints::Articulated(a) = &self.joints {
+            return a.trunk_contact();
+        }
         self.trunk_colliders.iter().any(|&c| {
             self.world
                 .narrow_phase
@@ -609,6 +665,9 @@ impl Robot {
 
     /// World pose of every link (model order, the trunk first).
     pub fn link_poses(&self) -> Vec<Isometry3<f64>> {
+        if let Joints::Articulated(a) = &self.joints {
+            return a.link_poses();
+        }
         self.links
             .iter()
             .map(|&h| pose_to_iso(self.world.bodies[h].position()))
@@ -727,6 +786,16 @@ mod tests {
         );
     }
 
+    /// rapier's impulse joints at the setting that holds the fidelity tolerances.
+    fn impulse() -> SimConfig {
+        SimConfig {
+            joint_model: JointModel::Impulse,
+            solver_iterations: 8,
+            pgs_iterations: 16,
+            ..SimConfig::default()
+        }
+    }
+
     fn robot_with(config: &SimConfig) -> Robot {
         Robot::new(
             &Model::a1(),
@@ -742,10 +811,14 @@ mod tests {
     fn both_joint_models_start_at_the_given_angles_and_stand_alike() {
         let stand = standing_pose();
         let mut heights = Vec::new();
-        for joint_model in [JointModel::Impulse, JointModel::Multibody] {
+        for joint_model in [
+            JointModel::Impulse,
+            JointModel::Multibody,
+            JointModel::Articulated,
+        ] {
             let mut robot = robot_with(&SimConfig {
                 joint_model,
-                ..SimConfig::default()
+                ..impulse()
             });
             let (q, _) = robot.joint_state();
             assert!(
@@ -765,29 +838,42 @@ mod tests {
             heights.push(s.base_pos[2]);
         }
         assert!((heights[0] - heights[1]).abs() < 0.002, "{heights:?}");
+        assert!((heights[0] - heights[2]).abs() < 0.002, "{heights:?}");
     }
 
     #[test]
     fn standing_feet_carry_the_weight_inside_the_friction_cone() {
-        let mut robot = w1_robot();
-        for _ in 0..100 {
-            robot.step(&standing_pose()).unwrap();
+        for config in [impulse(), SimConfig::default()] {
+            let joint_model = config.joint_model;
+            let mut robot = robot_with(&config);
+            for _ in 0..100 {
+                robot.step(&standing_pose()).unwrap();
+            }
+            assert!(robot.state().foot_contact.iter().all(|&c| c), "{joint_model:?}");
+            assert!(!robot.trunk_touches_ground(), "{joint_model:?}");
+            let forces = robot.foot_contact_forces();
+            let weight = Model::a1().links.iter().map(|l| l.inertial.mass).sum::<f64>() * 9.81;
+            let normal: f64 = forces.iter().map(|f| f[0]).sum();
+            assert!(
+                (normal - weight).abs() < 0.05 * weight,
+                "{joint_model:?}: {normal} vs {weight}"
+            );
+            // The splayed legs push the feet outwards; static friction holds it (MuJoCo's
+            // rigid reference: |Ft|/Fn = 0.20-0.22).
+            assert!(
+                forces.iter().all(|f| f[1] > 0.1 * f[0] && f[1] < 0.4 * f[0]),
+                "{joint_model:?}: {forces:?}"
+            );
         }
-        let forces = robot.foot_contact_forces();
-        let weight = Model::a1().links.iter().map(|l| l.inertial.mass).sum::<f64>() * 9.81;
-        let normal: f64 = forces.iter().map(|f| f[0]).sum();
-        assert!((normal - weight).abs() < 0.05 * weight, "{normal} vs {weight}");
-        // The splayed legs push the feet outwards; static friction holds it (MuJoCo's rigid
-        // reference: |Ft|/Fn = 0.20-0.22).
-        assert!(
-            forces.iter().all(|f| f[1] > 0.1 * f[0] && f[1] < 0.4 * f[0]),
-            "{forces:?}"
-        );
     }
 
     #[test]
     fn joint_model_names_and_pd_discretisation() {
-        for m in [JointModel::Multibody, JointModel::Impulse] {
+        for m in [
+            JointModel::Multibody,
+            JointModel::Impulse,
+            JointModel::Articulated,
+        ] {
             assert_eq!(JointModel::parse(m.name()).unwrap(), m);
         }
         assert!(JointModel::parse("featherstone").is_err());
