@@ -18,7 +18,7 @@ $(VPY):
 	$(VPY) -m pip install --quiet --upgrade pip
 
 $(STAMP): pyproject.toml | $(VPY)
-	$(VPY) -m pip install --quiet "maturin>=1.5,<2" numpy "gymnasium>=1.0" pytest matplotlib imageio imageio-ffmpeg tqdm
+	$(VPY) -m pip install --quiet "maturin>=1.5,<2" numpy "gymnasium>=1.0" pytest hypothesis matplotlib imageio imageio-ffmpeg tqdm
 	touch $(STAMP)
 
 $(TSTAMP): pyproject.toml | $(STAMP)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import gymnasium as gym
 
 from . import evaluation, kinematics
+from ._native import A1PostureError
 from ._model import model_path
 from .env import ENV_KWARGS, A1PostureEnv
 from .simulator import Simulator
@@ -19,6 +20,7 @@ from .vector import A1PostureVectorEnv
 
 __all__ = [
     "ENV_KWARGS",
+    "A1PostureError",
     "A1PostureEnv",
     "A1PostureVectorEnv",
     "Simulator",

@@ -11,12 +11,24 @@ from ._model import model_text
 __all__ = ["Simulator"]
 
 
+def _short(value) -> str:
+    """`value` for an error message: long integers in e-notation."""
+    if isinstance(value, (int, np.integer)) and not isinstance(value, bool) and abs(int(value)) >= 10**6:
+        return f"{float(value):.5e}" if abs(int(value)) < 10**300 else f"an integer of {int(value).bit_length()} bits"
+    return repr(value)
+
+
 class Simulator:
     """N simulated A1 robots on flat ground, each in its own rapier3d world.
 
     The PD law `tau = kp (q* - q) - kd qdot`, clipped to the URDF efforts, is solved
     implicitly by rapier's joint motors, so a physics step as long as the control step stays
-    stable. Joints are ordered FR, FL, RR, RL x (hip, thigh, calf).
+    stable. Joints are ordered FR, FL, RR, RL x (hip, thigh, calf). Joint angles are continuous
+    over each joint's whole range in both joint models (the thigh's reaches 4.19 rad).
+
+    Bad input raises `ValueError` (or `TypeError` for a wrong type) saying what was expected
+    and what arrived; physics that diverges to non-finite numbers raises
+    `a1posture.A1PostureError` instead of returning NaN.
 
     Args:
         num_envs: robots in the batch.
@@ -57,12 +69,16 @@ class Simulator:
         unknown = sorted(set(physics) - allowed)
         if unknown:
             raise TypeError(f"Simulator got unexpected keyword arguments {unknown}; allowed: {sorted(allowed)}")
-        if not isinstance(num_envs, (int, np.integer)) or isinstance(num_envs, bool) or num_envs < 1:
-            raise ValueError(f"num_envs: expected an integer >= 1, got {num_envs!r}")
+        if not isinstance(num_envs, (int, np.integer)) or isinstance(num_envs, bool) or not 1 <= num_envs <= 65536:
+            raise ValueError(f"num_envs: expected an integer in [1, 65536], got {_short(num_envs)}")
+        if num_threads is not None and (
+            not isinstance(num_threads, (int, np.integer)) or isinstance(num_threads, bool) or not 1 <= num_threads <= 1024
+        ):
+            raise ValueError(f"num_threads: expected None or an integer in [1, 1024], got {_short(num_threads)}")
         self._sim = _native.Simulator(
             model_urdf=model_text(model_path),
             num_envs=int(num_envs),
-            num_threads=num_threads,
+            num_threads=None if num_threads is None else int(num_threads),
             physics_dt=physics_dt,
             control_dt=control_dt,
             kp=kp,
@@ -80,8 +96,10 @@ class Simulator:
     def reset(self, base_height: float = 0.32, joint_pos=None) -> dict[str, np.ndarray]:
         """Rebuilds every robot at rest and returns the state.
 
-        `base_height` is a scalar or (N,); `joint_pos` is (12,) or (N, 12), default the
-        standing pose (0, 0.83, -1.66) per leg.
+        `base_height` is a scalar or (N,), the trunk height in [0.1, 10] m; `joint_pos` is
+        (12,) or (N, 12), default the standing pose (0, 0.83, -1.66) per leg, each angle
+        within its joint's limits (`ValueError` otherwise, naming the joint: clip it first).
+        On an error no robot changes.
         """
         if joint_pos is None:
             joint_pos = np.array(_native.STANDING_POSE)
@@ -91,7 +109,12 @@ class Simulator:
         return self.state()
 
     def step(self, joint_targets) -> dict[str, np.ndarray]:
-        """Sets the joint targets, (N, 12) or (12,), advances one control step, returns the state."""
+        """Sets the joint targets, (N, 12) or (12,), advances one control step, returns the state.
+
+        Targets outside a joint's range `[lower, upper]` (the URDF limits) are clipped to it, so
+        the PD torque never pushes a joint into its limit; `joint_torque` is computed from the
+        clipped targets. NaN or inf raise `ValueError` before any robot moves.
+        """
         self._sim.step(float_array("joint_targets", joint_targets))
         return self.state()
 

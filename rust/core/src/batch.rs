@@ -188,7 +188,8 @@ impl SimBatch {
         check_rows("joint_pos", joint_pos, n, 12)?;
         let (model, config) = (&self.model, &self.config);
         let robots = self.workers.build(n, |i| {
-            let q: [f64; 12] = joint_pos[12 * i..12 * i + 12].try_into().expect("12");
+            let mut q = [0.0; 12];
+            q.copy_from_slice(&joint_pos[12 * i..12 * i + 12]);
             Robot::new(
                 model,
                 config,
@@ -214,8 +215,18 @@ impl SimBatch {
             .zip(states.iter_mut())
             .zip(targets.chunks_exact(12));
         let result = self.workers.for_each(items, |((robot, state), t)| {
-            robot.step(t.try_into().expect("chunk of 12"))?;
-            robot.write_state(state);
+            let mut targets = [0.0; 12];
+            targets.copy_from_slice(t);
+            robot.step(&targets)?;
+            // A diverged world is an error, never NaN handed on: the last finite state stays.
+            let mut next = RobotState::default();
+            robot.write_state(&mut next);
+            if let Some((field, value)) = next.first_non_finite() {
+                return Err(Error::Physics(format!(
+                    "the simulation diverged ({field} is {value}); reset the robots"
+                )));
+            }
+            *state = next;
             Ok(())
         });
         self.last_step = t0.elapsed();

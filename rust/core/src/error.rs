@@ -25,6 +25,10 @@ pub enum Error {
         expected: String,
         got: String,
     },
+    /// The physics produced a non-finite state (a diverged simulation); the robot must be
+    /// reset.
+    #[error("physics: {0}")]
+    Physics(String),
 }
 
 /// Result with the core's error.

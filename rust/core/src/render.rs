@@ -199,6 +199,18 @@ pub struct Camera {
     pub height: usize,
 }
 
+impl Camera {
+    /// Checks the image size alone, so a caller can refuse a size before allocating the
+    /// `width * height * 3` bytes of output.
+    pub fn check_size(&self) -> Result<(), RenderError> {
+        let (width, height) = (self.width, self.height);
+        if width == 0 || height == 0 || width > MAX_DIMENSION || height > MAX_DIMENSION {
+            return Err(RenderError::InvalidDimensions { width, height });
+        }
+        Ok(())
+    }
+}
+
 impl Default for Camera {
     /// Follow view, 1.2 m away, 45 degree vertical field of view, 640x480.
     fn default() -> Self {
@@ -676,9 +688,7 @@ impl Renderer {
 
 fn validate(camera: &Camera, target: &Point3<f32>, out_len: usize) -> Result<(), RenderError> {
     let (width, height) = (camera.width, camera.height);
-    if width == 0 || height == 0 || width > MAX_DIMENSION || height > MAX_DIMENSION {
-        return Err(RenderError::InvalidDimensions { width, height });
-    }
+    camera.check_size()?;
     if !(camera.distance.is_finite() && camera.distance > 0.0) {
         return Err(RenderError::InvalidCamera {
             field: "distance",

@@ -227,6 +227,31 @@ pub struct RobotState {
     pub foot_contact: [bool; 4],
 }
 
+impl RobotState {
+    /// The first non-finite field, as its name and value, if any.
+    pub fn first_non_finite(&self) -> Option<(&'static str, f64)> {
+        let fields: [(&'static str, &[f64]); 7] = [
+            ("base_pos", &self.base_pos),
+            ("base_quat", &self.base_quat),
+            ("base_linvel", &self.base_linvel),
+            ("base_angvel", &self.base_angvel),
+            ("joint_pos", &self.joint_pos),
+            ("joint_vel", &self.joint_vel),
+            ("joint_torque", &self.joint_torque),
+        ];
+        fields
+            .iter()
+            .find_map(|(name, v)| v.iter().find(|x| !x.is_finite()).map(|&x| (*name, x)))
+    }
+}
+
+/// Trunk heights accepted at construction or reset, m: above the ground, below 10 m.
+pub const BASE_HEIGHT_RANGE: (f64, f64) = (0.1, 10.0);
+/// How far outside its limits a starting joint angle may be (rounding), rad.
+pub const JOINT_POS_TOLERANCE: f64 = 1e-6;
+/// Largest horizontal trunk offset from the origin accepted, m (the ground is 100 m wide).
+pub const MAX_BASE_OFFSET: f64 = 40.0;
+
 const ROBOT_GROUP: Group = Group::GROUP_1;
 /// Margin, rad, inside which a joint limit is handed to the solver (see [`Robot::step`]).
 const LIMIT_GUARD: f64 = 0.05;
@@ -296,6 +321,40 @@ impl Robot {
         let substeps = config.substeps()?;
         check_finite("base_pos", &base_pos)?;
         check_finite("joint_pos", q)?;
+        let (lo, hi) = BASE_HEIGHT_RANGE;
+        if !(lo..=hi).contains(&base_pos[2]) {
+            return Err(Error::OutOfRange {
+                name: "base_height".into(),
+                expected: format!("a trunk height in [{lo}, {hi}] m"),
+                got: crate::model::short(base_pos[2]),
+            });
+        }
+        if base_pos[0].abs().max(base_pos[1].abs()) > MAX_BASE_OFFSET {
+            return Err(Error::OutOfRange {
+                name: "base_pos".into(),
+                expected: format!("|x|, |y| <= {MAX_BASE_OFFSET} m"),
+                got: format!(
+                    "({}, {})",
+                    crate::model::short(base_pos[0]),
+                    crate::model::short(base_pos[1])
+                ),
+            });
+        }
+        // Joint angles outside the range would start the robot inside a limit (and a
+        // multibody far outside it diverges): refuse them rather than guess.
+        for (i, j) in model.joints.iter().enumerate() {
+            if !(j.lower - JOINT_POS_TOLERANCE..=j.upper + JOINT_POS_TOLERANCE).contains(&q[i]) {
+                return Err(Error::OutOfRange {
+                    name: format!("joint_pos[{i}] ({})", j.name),
+                    expected: format!(
+                        "an angle within the joint limits [{}, {}] rad",
+                        crate::model::short(j.lower),
+                        crate::model::short(j.upper)
+                    ),
+                    got: crate::model::short(q[i]),
+                });
+            }
+        }
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -config.gravity as f32);
         let p = &mut world.integration_parameters;
@@ -341,7 +400,8 @@ impl Robot {
         }
 
         let mut links = Vec::with_capacity(model.links.len());
-        let mut feet = Vec::with_capacity(4);
+        // Foot sphere of each link, if any (the model has one on each calf and no other).
+        let mut link_feet = vec![None; model.links.len()];
         let mut trunk_colliders = Vec::new();
         for (index, (link, pose)) in model.links.iter().zip(&poses).enumerate() {
             let inertia = link.inertial.inertia.map(|v| v as f32);
@@ -408,7 +468,7 @@ impl Robot {
                     &mut world.bodies,
                 );
                 if matches!(col.geometry, Geometry::Sphere { .. }) {
-                    feet.push(handle);
+                    link_feet[index] = Some(handle);
                 }
                 if index == 0 {
                     trunk_colliders.push(handle);
@@ -416,9 +476,16 @@ impl Robot {
             }
             links.push(body);
         }
-        let feet: [ColliderHandle; 4] = feet
-            .try_into()
-            .map_err(|f: Vec<_>| Error::Model(format!("expected 4 foot spheres, got {}", f.len())))?;
+        let mut feet = [ColliderHandle::invalid(); 4];
+        for (k, foot) in feet.iter_mut().enumerate() {
+            let calf = &model.joints[3 * k + 2];
+            *foot = link_feet[calf.child].ok_or_else(|| {
+                Error::Model(format!(
+                    "link {}: expected a foot sphere, got none",
+                    model.links[calf.child].name
+                ))
+            })?;
+        }
 
         let efforts = model.efforts();
         let builders = model.joints.iter().enumerate().map(|(i, j)| {
@@ -537,9 +604,13 @@ impl Robot {
                     let c = &self.world.bodies[self.links[child]];
                     let rel = p.rotation().inverse() * *c.rotation();
                     let s = rel.x * axis.x + rel.y * axis.y + rel.z * axis.z;
-                    // rel and -rel are the same rotation: wrap into [-π, π).
                     let angle = 2.0 * (s as f64).atan2(rel.w as f64);
-                    self.q[i] = (angle + PI).rem_euclid(TAU) - PI;
+                    // A relative rotation fixes the angle up to whole turns: take the one within
+                    // half a turn of the middle of the joint's range (which spans less than a
+                    // turn), continuous over the whole range. rapier's limit and motor rows
+                    // measure it the same way (vendor/README.md).
+                    let centre = 0.5 * (self.lower[i] + self.upper[i]);
+                    self.q[i] = centre + (angle - centre + PI).rem_euclid(TAU) - PI;
                     let world_axis = *p.rotation() * axis;
                     self.qd[i] = world_axis.dot(c.angvel() - p.angvel()) as f64;
                 }
@@ -557,10 +628,13 @@ impl Robot {
         self.time
     }
 
-    /// Sets the joint position targets and advances one control step.
+    /// Sets the joint position targets, clipped to each joint's range `[lower, upper]`,
+    /// and advances one control step.
     pub fn step(&mut self, targets: &[f64; 12]) -> Result<()> {
         check_finite("joint_targets", targets)?;
-        self.targets = *targets;
+        let targets: [f64; 12] =
+            std::array::from_fn(|i| targets[i].clamp(self.lower[i], self.upper[i]));
+        self.targets = targets;
         let kp = self.config.kp as f32;
         let kd = self.config.motor_damping() as f32;
         match &self.joints {
@@ -908,5 +982,74 @@ mod tests {
         let mut t = standing_pose();
         t[4] = f64::INFINITY;
         assert!(matches!(robot.step(&t), Err(Error::NonFinite { index: 4, .. })));
+    }
+
+    /// The FR thigh driven to `target` from the standing pose, the robot floating without
+    /// gravity so only the joint moves: the joint angle after `steps` control steps.
+    fn thigh_angle_after(joint_model: JointModel, targets: &[f64], steps: usize) -> Vec<f64> {
+        let mut robot = Robot::new(
+            &Model::a1(),
+            &SimConfig {
+                joint_model,
+                gravity: 0.0,
+                ..SimConfig::default()
+            },
+            [0.0, 0.0, 1.0],
+            UnitQuaternion::identity(),
+            &standing_pose(),
+        )
+        .unwrap();
+        targets
+            .iter()
+            .map(|&t| {
+                let mut q = standing_pose();
+                q[1] = t;
+                for _ in 0..steps {
+                    robot.step(&q).unwrap();
+                }
+                robot.state().joint_pos[1]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn impulse_thigh_angle_is_continuous_past_pi_and_matches_multibody() {
+        // The thigh range [-1.047, 4.189] reaches past π: 3.6 and 4.0 rad must read as such
+        // and be reached from the standing pose, not wrapped to -2.68 or driven to the
+        // lower limit the short way round.
+        let targets = [3.6, 4.0, 0.83, 4.0, -1.0];
+        let impulse = thigh_angle_after(JointModel::Impulse, &targets, 100);
+        let multibody = thigh_angle_after(JointModel::Multibody, &targets, 100);
+        for ((t, a), b) in targets.iter().zip(&impulse).zip(&multibody) {
+            assert!((a - t).abs() < 0.02, "impulse {a} for target {t}: {impulse:?}");
+            assert!((a - b).abs() < 0.02, "impulse {a} vs multibody {b}");
+        }
+    }
+
+    #[test]
+    fn impulse_torque_near_the_upper_thigh_limit_is_not_saturated_by_a_wrapped_angle() {
+        let mut robot = robot_with(&SimConfig {
+            gravity: 0.0,
+            ..SimConfig::default()
+        });
+        let mut q = standing_pose();
+        q[1] = 3.6;
+        for _ in 0..100 {
+            robot.step(&q).unwrap();
+        }
+        let s = robot.state();
+        assert!((s.joint_pos[1] - 3.6).abs() < 0.02, "{}", s.joint_pos[1]);
+        assert!(s.joint_torque[1].abs() < 5.0, "torque {}", s.joint_torque[1]);
+    }
+
+    #[test]
+    fn targets_outside_the_joint_range_are_clipped_to_it() {
+        for joint_model in [JointModel::Impulse, JointModel::Multibody] {
+            let reached = thigh_angle_after(joint_model, &[10.0, -10.0], 100);
+            let m = Model::a1();
+            let (lo, hi) = (m.joints[1].lower, m.joints[1].upper);
+            assert!((reached[0] - hi).abs() < 0.03, "{joint_model:?} {reached:?}");
+            assert!((reached[1] - lo).abs() < 0.03, "{joint_model:?} {reached:?}");
+        }
     }
 }

@@ -1,7 +1,7 @@
 //! `NativeEnv` and `NativeVecEnv`: the posture task, one env or a batch stepped in parallel.
 
 use crate::render::FrameMaker;
-use crate::to_py;
+use crate::{guarded, index_arg, int_arg, seed_arg, threads_arg, to_py};
 use a1posture_core::batch::EnvBatch;
 use a1posture_core::model::Model;
 use a1posture_core::sim::{JointModel, SimConfig};
@@ -217,11 +217,13 @@ impl NativeEnv {
     #[new]
     #[pyo3(signature = (model_urdf, **kwargs))]
     fn new(model_urdf: &str, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-        let config = task_config(kwargs)?;
-        let model = Model::from_urdf_str(model_urdf).map_err(to_py)?;
-        Ok(Self {
-            batch: EnvBatch::new(&model, config, 1, Some(1), 0).map_err(to_py)?,
-            frames: FrameMaker::default(),
+        guarded(|| {
+            let config = task_config(kwargs)?;
+            let model = Model::from_urdf_str(model_urdf).map_err(to_py)?;
+            Ok(Self {
+                batch: EnvBatch::new(&model, config, 1, Some(1), 0).map_err(to_py)?,
+                frames: FrameMaker::default(),
+            })
         })
     }
 
@@ -235,15 +237,18 @@ impl NativeEnv {
     fn reset<'py>(
         &mut self,
         py: Python<'py>,
-        seed: Option<u64>,
+        seed: Option<Bound<'py, PyAny>>,
         command_schedule: Option<PyReadonlyArrayDyn<'_, f64>>,
     ) -> PyResult<Bound<'py, PyArray1<f32>>> {
-        let schedule = schedule_rows(command_schedule)?;
-        let env = self.batch.env_mut(0);
-        py.detach(|| env.reset(seed, schedule)).map_err(to_py)?;
-        let mut obs = vec![0.0f32; OBS_DIM];
-        self.batch.envs()[0].write_observation(&mut obs);
-        Ok(PyArray1::from_vec(py, obs))
+        guarded(|| {
+            let seed = seed_arg(seed.as_ref())?;
+            let schedule = schedule_rows(command_schedule)?;
+            let env = self.batch.env_mut(0);
+            py.detach(|| env.reset(seed, schedule)).map_err(to_py)?;
+            let mut obs = vec![0.0f32; OBS_DIM];
+            self.batch.envs()[0].write_observation(&mut obs);
+            Ok(PyArray1::from_vec(py, obs))
+        })
     }
 
     /// Applies a (12,) float64 action; returns (obs, reward, terminated, truncated, info).
@@ -253,23 +258,25 @@ impl NativeEnv {
         py: Python<'py>,
         action: PyReadonlyArray1<'_, f64>,
     ) -> PyResult<(Bound<'py, PyArray1<f32>>, f64, bool, bool, Bound<'py, PyDict>)> {
-        let a: Vec<f64> = action.as_array().iter().copied().collect();
-        if a.len() != 12 {
-            return Err(PyValueError::new_err(format!(
-                "action: expected shape (12,), got ({},)",
-                a.len()
-            )));
-        }
-        let batch = &mut self.batch;
-        py.detach(|| batch.step(&a, false, None, None)).map_err(to_py)?;
-        let info = info_dict(py, &self.batch.infos, true)?;
-        Ok((
-            PyArray1::from_slice(py, &self.batch.obs),
-            self.batch.rewards[0],
-            self.batch.terminated[0],
-            self.batch.truncated[0],
-            info,
-        ))
+        guarded(|| {
+            let a: Vec<f64> = action.as_array().iter().copied().collect();
+            if a.len() != 12 {
+                return Err(PyValueError::new_err(format!(
+                    "action: expected shape (12,), got ({},)",
+                    a.len()
+                )));
+            }
+            let batch = &mut self.batch;
+            py.detach(|| batch.step(&a, false, None, None)).map_err(to_py)?;
+            let info = info_dict(py, &self.batch.infos, true)?;
+            Ok((
+                PyArray1::from_slice(py, &self.batch.obs),
+                self.batch.rewards[0],
+                self.batch.terminated[0],
+                self.batch.truncated[0],
+                info,
+            ))
+        })
     }
 
     /// The IK controller's joint targets for the current command, (12,).
@@ -279,9 +286,11 @@ impl NativeEnv {
 
     /// The command schedule of this episode, (T, 4), as given or drawn (before projection).
     fn command_schedule<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let s = self.batch.envs()[0].schedule();
-        let flat: Vec<f64> = s.iter().flatten().copied().collect();
-        Ok(PyArray1::from_vec(py, flat).reshape([s.len(), 4])?.into_any())
+        guarded(|| {
+            let s = self.batch.envs()[0].schedule();
+            let flat: Vec<f64> = s.iter().flatten().copied().collect();
+            Ok(PyArray1::from_vec(py, flat).reshape([s.len(), 4])?.into_any())
+        })
     }
 
     /// Control steps taken in this episode.
@@ -298,30 +307,30 @@ impl NativeEnv {
 
     /// World poses of the 13 links as (13, 7) rows of (x, y, z, qw, qx, qy, qz).
     fn link_poses<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        link_pose_rows(py, &self.batch, 0)
+        guarded(|| {
+            link_pose_rows(py, &self.batch, 0)
+        })
     }
 
     /// An RGB frame (height, width, 3) uint8 from the software renderer.
-    #[pyo3(signature = (width=640, height=480, view="follow", distance=1.2))]
+    #[pyo3(signature = (width=None, height=None, view="follow", distance=1.2))]
     fn render<'py>(
         &mut self,
         py: Python<'py>,
-        width: usize,
-        height: usize,
+        width: Option<Bound<'py, PyAny>>,
+        height: Option<Bound<'py, PyAny>>,
         view: &str,
         distance: f32,
     ) -> PyResult<Bound<'py, PyAny>> {
-        self.frames
-            .frame(py, self.batch.envs()[0].robot(), width, height, view, distance)
+        guarded(|| {
+            self.frames
+                .frame(py, self.batch.envs()[0].robot(), width.as_ref(), height.as_ref(), view, distance)
+        })
     }
 }
 
 fn link_pose_rows<'py>(py: Python<'py>, batch: &EnvBatch, env: usize) -> PyResult<Bound<'py, PyAny>> {
-    let robot = batch
-        .envs()
-        .get(env)
-        .ok_or_else(|| PyValueError::new_err(format!("env: expected 0..{}, got {env}", batch.len())))?
-        .robot();
+    let robot = batch.envs()[env].robot();
     let poses = robot.link_poses();
     let flat: Vec<f64> = poses
         .iter()
@@ -345,24 +354,29 @@ pub struct NativeVecEnv {
 #[pymethods]
 impl NativeVecEnv {
     #[new]
-    #[pyo3(signature = (model_urdf, num_envs, num_threads=None, seed=0, **kwargs))]
+    #[pyo3(signature = (model_urdf, num_envs, num_threads=None, seed=None, **kwargs))]
     fn new(
         py: Python<'_>,
         model_urdf: &str,
-        num_envs: usize,
-        num_threads: Option<usize>,
-        seed: u64,
+        num_envs: &Bound<'_, PyAny>,
+        num_threads: Option<&Bound<'_, PyAny>>,
+        seed: Option<&Bound<'_, PyAny>>,
         kwargs: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
-        let config = task_config(kwargs)?;
-        let model = Model::from_urdf_str(model_urdf).map_err(to_py)?;
-        let batch = py
-            .detach(|| EnvBatch::new(&model, config, num_envs, num_threads, seed))
-            .map_err(to_py)?;
-        Ok(Self {
-            final_obs: vec![0.0; num_envs * OBS_DIM],
-            batch,
-            frames: FrameMaker::default(),
+        guarded(|| {
+            let num_envs = int_arg("num_envs", num_envs, 1, 65536)? as usize;
+            let num_threads = threads_arg(num_threads)?;
+            let seed = seed_arg(seed)?.unwrap_or(0);
+            let config = task_config(kwargs)?;
+            let model = Model::from_urdf_str(model_urdf).map_err(to_py)?;
+            let batch = py
+                .detach(|| EnvBatch::new(&model, config, num_envs, num_threads, seed))
+                .map_err(to_py)?;
+            Ok(Self {
+                final_obs: vec![0.0; num_envs * OBS_DIM],
+                batch,
+                frames: FrameMaker::default(),
+            })
         })
     }
 
@@ -390,20 +404,25 @@ impl NativeVecEnv {
     fn reset<'py>(
         &mut self,
         py: Python<'py>,
-        seed: Option<u64>,
+        seed: Option<Bound<'py, PyAny>>,
         mask: Option<PyReadonlyArray1<'_, bool>>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let mask: Option<Vec<bool>> = mask.map(|m| m.as_array().to_vec());
-        let batch = &mut self.batch;
-        py.detach(|| batch.reset(seed, mask.as_deref())).map_err(to_py)?;
-        self.obs(py)
+        guarded(|| {
+            let seed = seed_arg(seed.as_ref())?;
+            let mask: Option<Vec<bool>> = mask.map(|m| m.as_array().to_vec());
+            let batch = &mut self.batch;
+            py.detach(|| batch.reset(seed, mask.as_deref())).map_err(to_py)?;
+            self.obs(py)
+        })
     }
 
     /// Observations after the last step or reset, (N, OBS_DIM) float32.
     fn obs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        Ok(PyArray1::from_slice(py, &self.batch.obs)
-            .reshape([self.batch.len(), OBS_DIM])?
-            .into_any())
+        guarded(|| {
+            Ok(PyArray1::from_slice(py, &self.batch.obs)
+                .reshape([self.batch.len(), OBS_DIM])?
+                .into_any())
+        })
     }
 
     /// Steps every env with actions (N, 12) float64. With `autoreset`, envs that ended are reset
@@ -425,46 +444,50 @@ impl NativeVecEnv {
         Bound<'py, PyDict>,
         Option<Bound<'py, PyAny>>,
     )> {
-        let n = self.batch.len();
-        let a = action_rows("actions", &actions, n)?;
-        let batch = &mut self.batch;
-        let final_obs = &mut self.final_obs;
-        let active: Option<Vec<bool>> = active.map(|m| m.as_array().to_vec());
-        py.detach(|| {
-            batch.step(
-                &a,
-                autoreset,
-                if autoreset { Some(final_obs) } else { None },
-                active.as_deref(),
-            )
+        guarded(|| {
+            let n = self.batch.len();
+            let a = action_rows("actions", &actions, n)?;
+            let batch = &mut self.batch;
+            let final_obs = &mut self.final_obs;
+            let active: Option<Vec<bool>> = active.map(|m| m.as_array().to_vec());
+            py.detach(|| {
+                batch.step(
+                    &a,
+                    autoreset,
+                    if autoreset { Some(final_obs) } else { None },
+                    active.as_deref(),
+                )
+            })
+            .map_err(to_py)?;
+            let info = info_dict(py, &self.batch.infos, false)?;
+            let final_obs = if autoreset {
+                Some(
+                    PyArray1::from_slice(py, &self.final_obs)
+                        .reshape([n, OBS_DIM])?
+                        .into_any(),
+                )
+            } else {
+                None
+            };
+            Ok((
+                self.obs(py)?,
+                PyArray1::from_slice(py, &self.batch.rewards),
+                PyArray1::from_slice(py, &self.batch.terminated),
+                PyArray1::from_slice(py, &self.batch.truncated),
+                info,
+                final_obs,
+            ))
         })
-        .map_err(to_py)?;
-        let info = info_dict(py, &self.batch.infos, false)?;
-        let final_obs = if autoreset {
-            Some(
-                PyArray1::from_slice(py, &self.final_obs)
-                    .reshape([n, OBS_DIM])?
-                    .into_any(),
-            )
-        } else {
-            None
-        };
-        Ok((
-            self.obs(py)?,
-            PyArray1::from_slice(py, &self.batch.rewards),
-            PyArray1::from_slice(py, &self.batch.terminated),
-            PyArray1::from_slice(py, &self.batch.truncated),
-            info,
-            final_obs,
-        ))
     }
 
     /// The IK controller's joint targets for every env's current command, (N, 12).
     fn ik_targets<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let flat: Vec<f64> = self.batch.envs().iter().flat_map(|e| e.ik_targets()).collect();
-        Ok(PyArray1::from_vec(py, flat)
-            .reshape([self.batch.len(), 12])?
-            .into_any())
+        guarded(|| {
+            let flat: Vec<f64> = self.batch.envs().iter().flat_map(|e| e.ik_targets()).collect();
+            Ok(PyArray1::from_vec(py, flat)
+                .reshape([self.batch.len(), 12])?
+                .into_any())
+        })
     }
 
     /// Sets the command schedule of env `index` and resets it; returns its first observation.
@@ -472,49 +495,46 @@ impl NativeVecEnv {
     fn reset_one<'py>(
         &mut self,
         py: Python<'py>,
-        index: usize,
+        index: &Bound<'py, PyAny>,
         command_schedule: Option<PyReadonlyArrayDyn<'_, f64>>,
-        seed: Option<u64>,
+        seed: Option<Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray1<f32>>> {
-        if index >= self.batch.len() {
-            return Err(PyValueError::new_err(format!(
-                "index: expected 0..{}, got {index}",
-                self.batch.len()
-            )));
-        }
-        let schedule = schedule_rows(command_schedule)?;
-        let env = self.batch.env_mut(index);
-        env.reset(seed, schedule).map_err(to_py)?;
-        let mut out = vec![0.0f32; OBS_DIM];
-        env.write_observation(&mut out);
-        self.batch.obs[index * OBS_DIM..(index + 1) * OBS_DIM].copy_from_slice(&out);
-        Ok(PyArray1::from_vec(py, out))
+        guarded(|| {
+            let index = index_arg("index", index, self.batch.len())?;
+            let seed = seed_arg(seed.as_ref())?;
+            let schedule = schedule_rows(command_schedule)?;
+            let env = self.batch.env_mut(index);
+            env.reset(seed, schedule).map_err(to_py)?;
+            let mut out = vec![0.0f32; OBS_DIM];
+            env.write_observation(&mut out);
+            self.batch.obs[index * OBS_DIM..(index + 1) * OBS_DIM].copy_from_slice(&out);
+            Ok(PyArray1::from_vec(py, out))
+        })
     }
 
     /// World poses of the 13 links of env `index` as (13, 7) rows.
-    fn link_poses<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, PyAny>> {
-        link_pose_rows(py, &self.batch, index)
+    fn link_poses<'py>(&self, py: Python<'py>, index: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+        guarded(|| {
+            let index = index_arg("index", index, self.batch.len())?;
+            link_pose_rows(py, &self.batch, index)
+        })
     }
 
     /// An RGB frame (height, width, 3) uint8 of env `index`.
-    #[pyo3(signature = (index, width=640, height=480, view="follow", distance=1.2))]
+    #[pyo3(signature = (index, width=None, height=None, view="follow", distance=1.2))]
     fn render<'py>(
         &mut self,
         py: Python<'py>,
-        index: usize,
-        width: usize,
-        height: usize,
+        index: Bound<'py, PyAny>,
+        width: Option<Bound<'py, PyAny>>,
+        height: Option<Bound<'py, PyAny>>,
         view: &str,
         distance: f32,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let robot = self
-            .batch
-            .envs()
-            .get(index)
-            .ok_or_else(|| {
-                PyValueError::new_err(format!("index: expected 0..{}, got {index}", self.batch.len()))
-            })?
-            .robot();
-        self.frames.frame(py, robot, width, height, view, distance)
+        guarded(|| {
+            let index = index_arg("index", &index, self.batch.len())?;
+            let robot = self.batch.envs()[index].robot();
+            self.frames.frame(py, robot, width.as_ref(), height.as_ref(), view, distance)
+        })
     }
 }

@@ -1,6 +1,6 @@
 //! `Kinematics`: leg FK/IK and posture IK over flat batches (Python reshapes).
 
-use crate::to_py;
+use crate::{guarded, to_py};
 use a1posture_core::kinematics::{Kinematics as Core, Leg, Posture, PostureAxis};
 use a1posture_core::model::Model;
 use nalgebra::Vector3;
@@ -28,9 +28,11 @@ pub struct Kinematics {
 impl Kinematics {
     #[new]
     fn new(model_urdf: &str) -> PyResult<Self> {
-        let model = Model::from_urdf_str(model_urdf).map_err(to_py)?;
-        Ok(Self {
-            kin: Core::new(model.leg_geometry()),
+        guarded(|| {
+            let model = Model::from_urdf_str(model_urdf).map_err(to_py)?;
+            Ok(Self {
+                kin: Core::new(model.leg_geometry()),
+            })
         })
     }
 
@@ -40,17 +42,19 @@ impl Kinematics {
         py: Python<'py>,
         q: PyReadonlyArray1<'_, f64>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let q = q.as_slice()?;
-        multiple_of("q", q, 12)?;
-        let mut out = vec![0.0; q.len()];
-        for (qi, oi) in q.chunks_exact(12).zip(out.chunks_exact_mut(12)) {
-            for leg in Leg::ALL {
-                let k = 3 * leg.index();
-                let p = self.kin.leg_fk(leg, [qi[k], qi[k + 1], qi[k + 2]]);
-                oi[k..k + 3].copy_from_slice(p.as_slice());
+        guarded(|| {
+            let q = q.as_slice()?;
+            multiple_of("q", q, 12)?;
+            let mut out = vec![0.0; q.len()];
+            for (qi, oi) in q.chunks_exact(12).zip(out.chunks_exact_mut(12)) {
+                for leg in Leg::ALL {
+                    let k = 3 * leg.index();
+                    let p = self.kin.leg_fk(leg, [qi[k], qi[k + 1], qi[k + 2]]);
+                    oi[k..k + 3].copy_from_slice(p.as_slice());
+                }
             }
-        }
-        Ok(PyArray1::from_vec(py, out))
+            Ok(PyArray1::from_vec(py, out))
+        })
     }
 
     /// Foot centres (n·12) → (joint angles n·12, reachable n·4).
@@ -60,19 +64,21 @@ impl Kinematics {
         py: Python<'py>,
         p: PyReadonlyArray1<'_, f64>,
     ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<bool>>)> {
-        let p = p.as_slice()?;
-        let n = multiple_of("p", p, 12)?;
-        let mut q = vec![0.0; p.len()];
-        let mut ok = vec![false; 4 * n];
-        for (i, (pi, qi)) in p.chunks_exact(12).zip(q.chunks_exact_mut(12)).enumerate() {
-            for leg in Leg::ALL {
-                let k = 3 * leg.index();
-                let (angles, reachable) = self.kin.leg_ik(leg, Vector3::new(pi[k], pi[k + 1], pi[k + 2]));
-                qi[k..k + 3].copy_from_slice(&angles);
-                ok[4 * i + leg.index()] = reachable;
+        guarded(|| {
+            let p = p.as_slice()?;
+            let n = multiple_of("p", p, 12)?;
+            let mut q = vec![0.0; p.len()];
+            let mut ok = vec![false; 4 * n];
+            for (i, (pi, qi)) in p.chunks_exact(12).zip(q.chunks_exact_mut(12)).enumerate() {
+                for leg in Leg::ALL {
+                    let k = 3 * leg.index();
+                    let (angles, reachable) = self.kin.leg_ik(leg, Vector3::new(pi[k], pi[k + 1], pi[k + 2]));
+                    qi[k..k + 3].copy_from_slice(&angles);
+                    ok[4 * i + leg.index()] = reachable;
+                }
             }
-        }
-        Ok((PyArray1::from_vec(py, q), PyArray1::from_vec(py, ok)))
+            Ok((PyArray1::from_vec(py, q), PyArray1::from_vec(py, ok)))
+        })
     }
 
     /// Postures (n·4: roll, pitch, yaw, height) → (joint angles n·12, feasible n).
@@ -82,18 +88,20 @@ impl Kinematics {
         py: Python<'py>,
         postures: PyReadonlyArray1<'_, f64>,
     ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<bool>>)> {
-        let p = postures.as_slice()?;
-        let n = multiple_of("postures", p, 4)?;
-        let mut q = Vec::with_capacity(12 * n);
-        let mut ok = Vec::with_capacity(n);
-        for row in p.chunks_exact(4) {
-            let (angles, feasible) = self
-                .kin
-                .posture_ik(&Posture::from_array(row.try_into().expect("4")));
-            q.extend_from_slice(&angles);
-            ok.push(feasible);
-        }
-        Ok((PyArray1::from_vec(py, q), PyArray1::from_vec(py, ok)))
+        guarded(|| {
+            let p = postures.as_slice()?;
+            let n = multiple_of("postures", p, 4)?;
+            let mut q = Vec::with_capacity(12 * n);
+            let mut ok = Vec::with_capacity(n);
+            for row in p.chunks_exact(4) {
+                let (angles, feasible) = self
+                    .kin
+                    .posture_ik(&Posture::from_array(row.try_into().expect("4")));
+                q.extend_from_slice(&angles);
+                ok.push(feasible);
+            }
+            Ok((PyArray1::from_vec(py, q), PyArray1::from_vec(py, ok)))
+        })
     }
 
     /// Postures (n·4) → (projected postures n·4, clamped n).
@@ -103,16 +111,18 @@ impl Kinematics {
         py: Python<'py>,
         postures: PyReadonlyArray1<'_, f64>,
     ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<bool>>)> {
-        let p = postures.as_slice()?;
-        let n = multiple_of("postures", p, 4)?;
-        let mut out = Vec::with_capacity(4 * n);
-        let mut clamped = Vec::with_capacity(n);
-        for row in p.chunks_exact(4) {
-            let (q, c) = self.kin.project(&Posture::from_array(row.try_into().expect("4")));
-            out.extend_from_slice(&q.to_array());
-            clamped.push(c);
-        }
-        Ok((PyArray1::from_vec(py, out), PyArray1::from_vec(py, clamped)))
+        guarded(|| {
+            let p = postures.as_slice()?;
+            let n = multiple_of("postures", p, 4)?;
+            let mut out = Vec::with_capacity(4 * n);
+            let mut clamped = Vec::with_capacity(n);
+            for row in p.chunks_exact(4) {
+                let (q, c) = self.kin.project(&Posture::from_array(row.try_into().expect("4")));
+                out.extend_from_slice(&q.to_array());
+                clamped.push(c);
+            }
+            Ok((PyArray1::from_vec(py, out), PyArray1::from_vec(py, clamped)))
+        })
     }
 
     /// Feasible interval of `axis` (0 roll, 1 pitch, 2 yaw, 3 height) for each posture (n·4):
@@ -124,21 +134,23 @@ impl Kinematics {
         axis: usize,
         postures: PyReadonlyArray1<'_, f64>,
     ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
-        let axis = PostureAxis::from_index(axis)
-            .ok_or_else(|| PyValueError::new_err(format!("axis: expected 0..=3, got {axis}")))?;
-        let p = postures.as_slice()?;
-        let n = multiple_of("postures", p, 4)?;
-        let mut lo = Vec::with_capacity(n);
-        let mut hi = Vec::with_capacity(n);
-        for row in p.chunks_exact(4) {
-            let r = self
-                .kin
-                .feasible_range(axis, &Posture::from_array(row.try_into().expect("4")));
-            let (a, b) = r.unwrap_or((f64::NAN, f64::NAN));
-            lo.push(a);
-            hi.push(b);
-        }
-        Ok((PyArray1::from_vec(py, lo), PyArray1::from_vec(py, hi)))
+        guarded(|| {
+            let axis = PostureAxis::from_index(axis)
+                .ok_or_else(|| PyValueError::new_err(format!("axis: expected 0..=3, got {axis}")))?;
+            let p = postures.as_slice()?;
+            let n = multiple_of("postures", p, 4)?;
+            let mut lo = Vec::with_capacity(n);
+            let mut hi = Vec::with_capacity(n);
+            for row in p.chunks_exact(4) {
+                let r = self
+                    .kin
+                    .feasible_range(axis, &Posture::from_array(row.try_into().expect("4")));
+                let (a, b) = r.unwrap_or((f64::NAN, f64::NAN));
+                lo.push(a);
+                hi.push(b);
+            }
+            Ok((PyArray1::from_vec(py, lo), PyArray1::from_vec(py, hi)))
+        })
     }
 
     /// The box commands are drawn from: (lower (4,), upper (4,)).

@@ -1,6 +1,7 @@
 //! Frames of a robot from the core's software renderer, as (H, W, 3) uint8 arrays.
 
-use a1posture_core::render::{Camera, Primitive, Renderer, View};
+use crate::int_arg;
+use a1posture_core::render::{Camera, Primitive, Renderer, View, MAX_DIMENSION};
 use a1posture_core::sim::Robot;
 use nalgebra::Point3;
 use numpy::{PyArray1, PyArrayMethods};
@@ -33,15 +34,23 @@ pub struct FrameMaker {
 
 impl FrameMaker {
     /// Renders `robot` with the camera aimed at its trunk; releases the GIL while drawing.
+    /// `width` and `height` (default 640×480) are integers in 1..=[`MAX_DIMENSION`], checked
+    /// before the frame is allocated.
     pub fn frame<'py>(
         &mut self,
         py: Python<'py>,
         robot: &Robot,
-        width: usize,
-        height: usize,
+        width: Option<&Bound<'py, PyAny>>,
+        height: Option<&Bound<'py, PyAny>>,
         view: &str,
         distance: f32,
     ) -> PyResult<Bound<'py, PyAny>> {
+        let d = Camera::default();
+        let size = |name, v: Option<&Bound<'py, PyAny>>, default| match v {
+            Some(v) => Ok::<_, PyErr>(int_arg(name, v, 1, MAX_DIMENSION as i128)? as usize),
+            None => Ok(default),
+        };
+        let (width, height) = (size("width", width, d.width)?, size("height", height, d.height)?);
         let camera = Camera {
             view: parse_view(view)?,
             distance,
@@ -49,10 +58,13 @@ impl FrameMaker {
             height,
             ..Camera::default()
         };
+        camera
+            .check_size()
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
         robot.render_primitives(&mut self.primitives);
         let t = robot.state().base_pos;
         let target = Point3::new(t[0] as f32, t[1] as f32, t[2] as f32);
-        let mut out = vec![0u8; width.saturating_mul(height).saturating_mul(3)];
+        let mut out = vec![0u8; width * height * 3];
         let (renderer, primitives) = (&mut self.renderer, &self.primitives);
         py.detach(|| renderer.render(&camera, target, primitives, &mut out))
             .map_err(|e| PyValueError::new_err(e.to_string()))?;

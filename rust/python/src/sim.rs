@@ -1,6 +1,6 @@
 //! `Simulator`: N bare robots with PD joint control, the report's scripting interface.
 
-use crate::to_py;
+use crate::{guarded, index_arg, to_py};
 use a1posture_core::batch::SimBatch;
 use a1posture_core::model::Model;
 use a1posture_core::sim::{JointModel, SimConfig};
@@ -116,55 +116,61 @@ impl Simulator {
         base_height: PyReadonlyArrayDyn<'_, f64>,
         joint_pos: PyReadonlyArrayDyn<'_, f64>,
     ) -> PyResult<()> {
-        let n = self.batch.len();
-        let h = rows_f64("base_height", &base_height, n, 1)?;
-        let q = rows_f64("joint_pos", &joint_pos, n, 12)?;
-        py.detach(|| self.batch.reset(&h, &q)).map_err(to_py)
+        guarded(|| {
+            let n = self.batch.len();
+            let h = rows_f64("base_height", &base_height, n, 1)?;
+            let q = rows_f64("joint_pos", &joint_pos, n, 12)?;
+            py.detach(|| self.batch.reset(&h, &q)).map_err(to_py)
+        })
     }
 
     /// Sets the joint targets (N, 12) and advances one control step.
     fn step(&mut self, py: Python<'_>, joint_targets: PyReadonlyArrayDyn<'_, f64>) -> PyResult<()> {
-        let t = rows_f64("joint_targets", &joint_targets, self.batch.len(), 12)?;
-        py.detach(|| self.batch.step(&t)).map_err(to_py)
+        guarded(|| {
+            let t = rows_f64("joint_targets", &joint_targets, self.batch.len(), 12)?;
+            py.detach(|| self.batch.step(&t)).map_err(to_py)
+        })
     }
 
     /// The measured state as a dict of arrays with leading dimension N.
     fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let states = self.batch.states();
-        let n = states.len();
-        let d = PyDict::new(py);
-        macro_rules! field {
-            ($name:literal, $f:ident, $k:expr) => {{
-                let flat: Vec<f64> = states.iter().flat_map(|s| s.$f.iter().copied()).collect();
-                d.set_item($name, PyArray1::from_vec(py, flat).reshape([n, $k])?)?;
-            }};
-        }
-        field!("base_pos", base_pos, 3);
-        field!("base_quat", base_quat, 4);
-        field!("base_linvel", base_linvel, 3);
-        field!("base_angvel", base_angvel, 3);
-        field!("joint_pos", joint_pos, 12);
-        field!("joint_vel", joint_vel, 12);
-        field!("joint_torque", joint_torque, 12);
-        let contact: Vec<bool> = states.iter().flat_map(|s| s.foot_contact).collect();
-        d.set_item("foot_contact", PyArray1::from_vec(py, contact).reshape([n, 4])?)?;
-        Ok(d)
+        guarded(|| {
+            let states = self.batch.states();
+            let n = states.len();
+            let d = PyDict::new(py);
+            macro_rules! field {
+                ($name:literal, $f:ident, $k:expr) => {{
+                    let flat: Vec<f64> = states.iter().flat_map(|s| s.$f.iter().copied()).collect();
+                    d.set_item($name, PyArray1::from_vec(py, flat).reshape([n, $k])?)?;
+                }};
+            }
+            field!("base_pos", base_pos, 3);
+            field!("base_quat", base_quat, 4);
+            field!("base_linvel", base_linvel, 3);
+            field!("base_angvel", base_angvel, 3);
+            field!("joint_pos", joint_pos, 12);
+            field!("joint_vel", joint_vel, 12);
+            field!("joint_torque", joint_torque, 12);
+            let contact: Vec<bool> = states.iter().flat_map(|s| s.foot_contact).collect();
+            d.set_item("foot_contact", PyArray1::from_vec(py, contact).reshape([n, 4])?)?;
+            Ok(d)
+        })
     }
 
     /// World poses of the 13 links of robot `env` as (13, 7) rows of (x, y, z, qw, qx, qy, qz).
-    fn link_poses<'py>(&self, py: Python<'py>, env: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let robot = self.batch.robots().get(env).ok_or_else(|| {
-            PyValueError::new_err(format!("env: expected 0..{}, got {env}", self.batch.len()))
-        })?;
-        let rows: Vec<Vec<f64>> = robot
-            .link_poses()
-            .iter()
-            .map(|p| {
-                let t = p.translation.vector;
-                let q = p.rotation.quaternion();
-                vec![t.x, t.y, t.z, q.w, q.i, q.j, q.k]
-            })
-            .collect();
-        Ok(PyArray2::from_vec2(py, &rows)?)
+    fn link_poses<'py>(&self, py: Python<'py>, env: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        guarded(|| {
+            let robot = &self.batch.robots()[index_arg("env", env, self.batch.len())?];
+            let rows: Vec<Vec<f64>> = robot
+                .link_poses()
+                .iter()
+                .map(|p| {
+                    let t = p.translation.vector;
+                    let q = p.rotation.quaternion();
+                    vec![t.x, t.y, t.z, q.w, q.i, q.j, q.k]
+                })
+                .collect();
+            Ok(PyArray2::from_vec2(py, &rows)?)
+        })
     }
 }
