@@ -108,10 +108,18 @@ pub(crate) fn threads_arg(value: Option<&Bound<'_, PyAny>>) -> PyResult<Option<u
         .transpose()
 }
 
+/// Panics with `message` inside [`guarded`]: lets the tests check that a panic arrives as
+/// an [`A1PostureError`].
+#[pyfunction]
+fn _panic(message: &str) -> PyResult<()> {
+    guarded(|| panic!("{message}"))
+}
+
 /// Native core of a1posture (Rust, rapier3d). Use the `a1posture` package, not this module.
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("A1PostureError", m.py().get_type::<A1PostureError>())?;
+    m.add_function(wrap_pyfunction!(_panic, m)?)?;
     m.add("OBS_DIM", a1posture_core::task::OBS_DIM)?;
     m.add("ACT_DIM", a1posture_core::task::ACT_DIM)?;
     m.add("REWARD_TERMS", a1posture_core::task::REWARD_TERMS.to_vec())?;

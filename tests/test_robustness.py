@@ -1,0 +1,190 @@
+"""What bad input does: model files, reset states, render sizes, integers, panics, joint angles.
+
+Each test is named for the behaviour it pins; docs/robustness.md lists the rules.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import a1posture
+import numpy as np
+import pytest
+from a1posture import _native
+
+REPO = Path(__file__).resolve().parents[1]
+MODEL = REPO / "python" / "a1posture" / "assets" / "a1.urdf"
+STAND = np.tile([0.0, 0.83, -1.66], 4)
+FR_HIP_LIMIT = '<limit effort="20" lower="-0.802851455917" upper="0.802851455917" velocity="52.4" />'
+
+MUTATIONS = {
+    "limits_out_of_order": (FR_HIP_LIMIT, '<limit effort="20" lower="0.9" upper="0.8" velocity="52.4" />', "lower < upper"),
+    "negative_effort": (FR_HIP_LIMIT, '<limit effort="-20" lower="-0.8" upper="0.8" velocity="52.4" />', "effort"),
+    "negative_cylinder_length": (
+        '<cylinder length="0.04" radius="0.046" />',
+        '<cylinder length="-0.04" radius="0.046" />',
+        "cylinder length",
+    ),
+    "zero_inertia": ('ixx="0.0169399350428"', 'ixx="0"', "positive-definite"),
+    "tiny_mass": ('<mass value="4.714" />', '<mass value="1e-30" />', "mass"),
+    "huge_axis": ('<axis xyz="1 0 0" />', '<axis xyz="1e308 1e308 0" />', "unit vector"),
+    "self_loop": ('<child link="FR_hip" />', '<child link="trunk" />', "differ"),
+    "zero_foot_radius": ('<sphere radius="0.02" />', '<sphere radius="0" />', "sphere radius"),
+}
+
+
+@pytest.fixture(params=sorted(MUTATIONS))
+def mutated_model(request, tmp_path):
+    old, new, message = MUTATIONS[request.param]
+    text = MODEL.read_text(encoding="utf-8")
+    assert old in text
+    path = tmp_path / f"{request.param}.urdf"
+    path.write_text(text.replace(old, new, 1), encoding="utf-8")
+    return str(path), message
+
+
+def test_mutated_model_file_raises_value_error_from_the_env(mutated_model):
+    path, message = mutated_model
+    with pytest.raises(ValueError, match=message):
+        a1posture.A1PostureEnv(model_path=path)
+
+
+def test_mutated_model_file_raises_value_error_from_the_simulator(mutated_model):
+    path, message = mutated_model
+    with pytest.raises(ValueError, match=message):
+        a1posture.Simulator(model_path=path)
+
+
+@pytest.mark.parametrize("height", [1e39, -1.0, 0.0, float("nan")])
+@pytest.mark.parametrize("joint_model", ["impulse", "multibody"])
+def test_reset_base_height_outside_the_range_raises_and_changes_nothing(height, joint_model):
+    sim = a1posture.Simulator(joint_model=joint_model, num_threads=1)
+    before = sim.state()
+    with pytest.raises(ValueError, match="base_height"):
+        sim.reset(base_height=height)
+    after = sim.state()
+    for key in before:
+        np.testing.assert_array_equal(before[key], after[key])
+
+
+@pytest.mark.parametrize("joint_model", ["impulse", "multibody"])
+def test_reset_joint_positions_outside_the_limits_raise_naming_the_joint(joint_model):
+    sim = a1posture.Simulator(joint_model=joint_model, num_threads=1)
+    with pytest.raises(ValueError, match=r"joint_pos\[0\] \(FR_hip_joint\).*got 100"):
+        sim.reset(joint_pos=np.full(12, 100.0))
+    s = sim.reset(joint_pos=STAND)
+    assert all(np.isfinite(v).all() for v in s.values() if v.dtype.kind == "f")
+
+
+def test_simulator_step_clips_targets_to_the_joint_range():
+    sim = a1posture.Simulator(num_threads=1)
+    sim.reset()
+    far = STAND.copy()
+    far[1] = 50.0  # FR thigh, upper limit 4.189
+    s = sim.step(far)
+    # The reported torque comes from the clipped target, so it equals one from the limit.
+    clipped = STAND.copy()
+    clipped[1] = 4.18879020479
+    ref = a1posture.Simulator(num_threads=1)
+    ref.reset()
+    r = ref.step(clipped)
+    np.testing.assert_array_equal(s["joint_pos"], r["joint_pos"])
+    np.testing.assert_array_equal(s["joint_torque"], r["joint_torque"])
+
+
+def _thigh_trajectory_ours(targets: list[float], steps: int) -> list[float]:
+    sim = a1posture.Simulator(num_threads=1, gravity=0.0)
+    sim.reset(base_height=1.0)
+    out = []
+    for t in targets:
+        q = STAND.copy()
+        q[1] = t
+        for _ in range(steps):
+            s = sim.step(q)
+        out.append(float(s["joint_pos"][0, 1]))
+    return out
+
+
+def test_impulse_thigh_reaches_3_6_and_4_0_rad_like_mujoco():
+    mujoco = pytest.importorskip("mujoco")
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    try:
+        import common
+    finally:
+        sys.path.pop(0)
+    model = common.build_mujoco_model(**common.MUJOCO_CONTACT["rigid"])
+    model.opt.gravity[:] = 0.0
+    data = mujoco.MjData(model)
+    common.mujoco_reset(model, data)
+    data.qpos[2] = 1.0
+    mujoco.mj_forward(model, data)
+    substeps = round(common.CONTROL_DT / model.opt.timestep)
+    targets, steps = [3.6, 4.0, 0.83, 4.0], 75
+    theirs = []
+    for t in targets:
+        q = STAND.copy()
+        q[1] = t
+        data.ctrl[:] = q
+        for _ in range(steps * substeps):
+            mujoco.mj_step(model, data)
+        theirs.append(float(data.qpos[7 + 1]))
+    ours = _thigh_trajectory_ours(targets, steps)
+    np.testing.assert_allclose(ours, theirs, atol=0.03)
+    np.testing.assert_allclose(ours, targets, atol=0.03)
+
+
+@pytest.mark.parametrize("size", [dict(width=2**40, height=2**40), dict(width=2**40), dict(height=-5), dict(width=-1)])
+def test_render_sizes_outside_the_range_raise_value_error_before_allocating(size):
+    env = a1posture.A1PostureEnv()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="width|height"):
+        env.frame(**size)
+
+
+def test_render_width_setting_too_large_raises_value_error():
+    env = a1posture.A1PostureEnv(render_mode="rgb_array", render_width=2**40)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="width"):
+        env.render()
+
+
+def test_project_exception_derives_from_exception_and_is_exported():
+    assert issubclass(a1posture.A1PostureError, Exception)
+    assert a1posture.A1PostureError is _native.A1PostureError
+    assert "A1PostureError" in a1posture.__all__
+
+
+def test_integer_arguments_out_of_range_raise_value_error_with_short_numbers():
+    from a1posture.vector import A1PostureVectorEnv
+
+    sim = a1posture.Simulator(num_envs=2, num_threads=1)
+    with pytest.raises(ValueError, match=r"env: expected an integer in \[0, 1\], got -1"):
+        sim.link_poses(-1)
+    with pytest.raises(ValueError, match="num_threads"):
+        a1posture.Simulator(num_threads=-1)
+    vec = A1PostureVectorEnv(num_envs=2, num_threads=1)
+    vec.reset(seed=0)
+    for call in (lambda: vec.frame(-1), lambda: vec._native.link_poses(5), lambda: vec._native.reset_one(-1, None)):
+        with pytest.raises(ValueError, match=r"index: expected an integer in \[0, 1\]"):
+            call()
+    with pytest.raises(ValueError, match=r"seed: expected an integer in \[0, 1.84467e19\], got 1.84467e19"):
+        vec._native.reset(2**64)
+    with pytest.raises(ValueError, match="got an integer of 997 bits"):
+        vec._native.reset(10**300)
+    with pytest.raises(ValueError, match="num_threads"):
+        _native.NativeVecEnv(MODEL.read_text(), 2, -1)
+    with pytest.raises(TypeError, match="index"):
+        vec._native.link_poses(1.5)
+    env = a1posture.A1PostureEnv()
+    with pytest.raises(ValueError, match="seed"):
+        env._native.reset(2**64)
+
+
+def test_rust_panic_arrives_as_the_project_exception_not_panic_exception():
+    with pytest.raises(a1posture.A1PostureError, match="internal error: boom"):
+        _native._panic("boom")
+    try:
+        _native._panic("caught")
+    except Exception as exc:  # a PanicException (BaseException) would escape this
+        assert type(exc).__name__ == "A1PostureError"
