@@ -26,11 +26,11 @@ _SIM: dict[str, a1posture.Simulator] = {}
 
 
 def _decode(value):
-    """JSON stand-ins for arrays: {"array": list, "dtype": str} and the floats nan/inf."""
+    """Arrays arrive as {"array": nested list, "dtype": str} (JSON carries NaN and inf)."""
     if isinstance(value, dict) and "array" in value:
         return np.array(_decode(value["array"]), dtype=value["dtype"])
-    if isinstance(value, dict) and "float" in value:
-        return float(value["float"])
+    if isinstance(value, dict):
+        return {k: _decode(v) for k, v in value.items()}
     if isinstance(value, list):
         return [_decode(v) for v in value]
     return value
@@ -119,7 +119,7 @@ def case_sim(joint_model, base_height, joint_pos, targets):
 
 
 def case_render(width, height, view):
-    frame = env().frame(view=view, width=width, height=height)
+    frame = env()._native.render(width, height, view)
     assert frame.shape == (height, width, 3), frame.shape
     return []
 

@@ -30,7 +30,7 @@ from hypothesis import strategies as st  # noqa: E402
 
 settings.register_profile(
     "fuzz",
-    max_examples=40,
+    max_examples=150,
     derandomize=True,
     deadline=None,
     database=None,
@@ -76,6 +76,8 @@ class Worker:
         if not ready:
             self.proc.kill()
             self.proc.wait()
+            self.proc.stdin.close()
+            self.proc.stdout.close()
             self.start()
             return {"status": "hang"}
         line = self.proc.stdout.readline()
@@ -83,6 +85,8 @@ class Worker:
             code = self.proc.wait()
             self.stderr.seek(0)
             tail = self.stderr.read()[-2000:]
+            self.proc.stdin.close()
+            self.proc.stdout.close()
             self.start()
             return {"status": "crash", "returncode": code, "stderr": tail}
         return json.loads(line)
@@ -91,6 +95,8 @@ class Worker:
         if self.proc is not None:
             self.proc.stdin.close()
             self.proc.wait(timeout=30)
+            self.proc.stdout.close()
+        self.stderr.close()
 
 
 @pytest.fixture(scope="module")
@@ -119,12 +125,15 @@ def check(worker: Worker, group: str, case: str, args: dict, finite_required: bo
 
 # ------------------------------------------------------------------ strategies
 
+# Mostly ordinary numbers, often an extreme one: NaN, inf, huge, tiny, negative zero.
 FLOATS = st.one_of(
-    st.floats(allow_nan=True, allow_infinity=True),
     st.floats(-5.0, 5.0),
+    st.floats(-5.0, 5.0),
+    st.floats(allow_nan=True, allow_infinity=True),
     st.sampled_from([0.0, -0.0, 1e-300, 1e39, -1e39, 1e308, 3.6, 4.19, -2.7]),
 )
-DTYPES = st.sampled_from(["float64", "float32", "int64", "bool", "<U3", "object"])
+# Mostly float64, sometimes another dtype the API must refuse or convert.
+DTYPES = st.sampled_from(["float64", "float64", "float64", "float32", "int64", "bool", "<U3", "object"])
 
 
 @st.composite
@@ -147,14 +156,27 @@ def arrays(draw, shape=None, dtype=None, elements=FLOATS):
 
 
 def near_shape(expected: tuple[int, ...]):
+    """The expected shape three times in four, else any small shape."""
     wrong = st.lists(st.integers(0, 13), min_size=0, max_size=3).map(tuple)
-    return st.one_of(st.just(expected), st.just(expected), wrong)
+    return st.one_of(st.just(expected), st.just(expected), st.just(expected), wrong)
 
 
 INTS = st.one_of(
     st.integers(-3, 5),
     st.sampled_from([-1, 2**31, 2**40, 2**63, 2**64, -(2**64), 10**300]),
 )
+STAND = np.tile([0.0, 0.83, -1.66], 4)
+
+
+@st.composite
+def joint_vectors(draw):
+    """(12,) joint angles: near the standing pose, anywhere in a wide box, or any values."""
+    kind = draw(st.sampled_from(["near", "near", "wide", "wild"]))
+    if kind == "wild":
+        return draw(arrays(shape=draw(near_shape((12,)))))
+    scale = 0.3 if kind == "near" else 3.0
+    noise = draw(st.lists(st.floats(-scale, scale), min_size=12, max_size=12))
+    return {"array": (STAND + np.array(noise)).tolist(), "dtype": "float64"}
 
 
 # ------------------------------------------------------------------ groups
@@ -219,12 +241,9 @@ def test_fuzz_model_file_mutations_never_crash_or_return_nan(worker, data):
 @given(data=st.data())
 def test_fuzz_simulator_reset_and_step_never_crash_or_return_nan(worker, data):
     joint_model = data.draw(st.sampled_from(["impulse", "multibody"]))
-    height = data.draw(st.one_of(FLOATS, st.floats(0.05, 1.0)))
-    pos_elements = st.one_of(FLOATS, st.floats(-3.0, 4.5))
-    joint_pos = data.draw(arrays(shape=data.draw(near_shape((12,))), dtype="float64", elements=pos_elements))
-    targets = data.draw(
-        st.lists(arrays(shape=data.draw(near_shape((12,))), dtype="float64", elements=pos_elements), max_size=3)
-    )
+    height = data.draw(st.one_of(st.floats(0.05, 1.0), st.floats(0.05, 1.0), FLOATS))
+    joint_pos = data.draw(st.one_of(st.none(), joint_vectors()))
+    targets = data.draw(st.lists(joint_vectors(), max_size=3))
     check(
         worker,
         "simulator",
@@ -253,12 +272,15 @@ def test_fuzz_vector_env_indices_never_crash(worker, method, index):
 @given(data=st.data())
 def test_fuzz_kinematics_never_crash_or_return_nan(worker, data):
     fn = data.draw(st.sampled_from(["leg_fk", "leg_ik", "posture_ik", "project", "feasible_range"]))
-    elements = st.one_of(FLOATS, st.floats(-0.5, 0.5))
+    elements = st.one_of(FLOATS, st.floats(-0.5, 0.5), st.floats(-0.5, 0.5))
+    dtype = data.draw(st.one_of(st.just("float64"), st.just("float64"), DTYPES))
     if fn in ("leg_fk", "leg_ik"):
         shape = data.draw(st.one_of(st.just((12,)), st.just((3, 12)), st.just((4, 3)), near_shape((12,))))
-        args = [data.draw(arrays(shape=shape, elements=elements))]
+        args = [data.draw(arrays(shape=shape, dtype=dtype, elements=elements))]
     else:
-        args = [data.draw(arrays(shape=data.draw(near_shape((3,))), elements=elements)) for _ in range(4)]
+        shape = data.draw(near_shape((3,)))
+        args = [data.draw(arrays(shape=shape, dtype=dtype, elements=elements)) for _ in range(4)]
+        args[3] = data.draw(st.one_of(st.just({"array": [0.28] * len(args[3]["array"]), "dtype": "float64"}), st.just(args[3]))) if shape == (3,) else args[3]
         if fn == "feasible_range":
             args = [data.draw(st.one_of(st.integers(-1, 4), st.sampled_from(["roll", 2**64])))] + args
     # feasible_range returns NaN by design where no value of the axis is feasible.
