@@ -12,8 +12,8 @@ from __future__ import annotations
 import gymnasium as gym
 
 from . import evaluation, kinematics
-from ._native import A1PostureError
 from ._model import model_path
+from ._native import A1PostureError
 from .env import ENV_KWARGS, A1PostureEnv
 from .simulator import Simulator
 from .vector import A1PostureVectorEnv

@@ -316,7 +316,11 @@ impl Model {
             let axis = Vector3::from(parse_floats(required(j, "axis")?, "xyz", [f64::NAN; 3])?);
             // A norm computed without overflow: "1e308 1e308 0" has a finite, huge norm.
             let scale = axis.amax();
-            let norm = if scale > 0.0 { scale * (axis / scale).norm() } else { 0.0 };
+            let norm = if scale > 0.0 {
+                scale * (axis / scale).norm()
+            } else {
+                0.0
+            };
             if (norm - 1.0).abs() > AXIS_TOLERANCE {
                 return Err(model_err(format!(
                     "joint {name}: axis expected a unit vector (norm within {AXIS_TOLERANCE} of 1), \
@@ -551,7 +555,9 @@ fn validate_link(link: &Link) -> Result<()> {
         }
         let sizes: Vec<(&str, f64)> = match c.geometry {
             Geometry::Box { size } => vec![("box size", size.x), ("box size", size.y), ("box size", size.z)],
-            Geometry::Cylinder { radius, length } => vec![("cylinder radius", radius), ("cylinder length", length)],
+            Geometry::Cylinder { radius, length } => {
+                vec![("cylinder radius", radius), ("cylinder length", length)]
+            }
             Geometry::Sphere { radius } => vec![("sphere radius", radius)],
         };
         if let Some((what, v)) = sizes.into_iter().find(|(_, v)| !in_range(*v, SIZE_RANGE)) {
@@ -716,7 +722,8 @@ mod tests {
         }
     }
 
-    const FR_HIP_LIMIT: &str = r#"<limit effort="20" lower="-0.802851455917" upper="0.802851455917" velocity="52.4" />"#;
+    const FR_HIP_LIMIT: &str =
+        r#"<limit effort="20" lower="-0.802851455917" upper="0.802851455917" velocity="52.4" />"#;
 
     #[test]
     fn shipped_model_passes_validation() {
@@ -725,29 +732,47 @@ mod tests {
 
     #[test]
     fn lower_limit_above_upper_is_rejected_naming_the_joint() {
-        let err = mutated(FR_HIP_LIMIT, r#"<limit effort="20" lower="0.9" upper="0.8" velocity="52.4" />"#);
+        let err = mutated(
+            FR_HIP_LIMIT,
+            r#"<limit effort="20" lower="0.9" upper="0.8" velocity="52.4" />"#,
+        );
         assert_mentions(&err, &["FR_hip_joint", "lower < upper", "0.9", "0.8"]);
     }
 
     #[test]
     fn limit_range_of_a_full_turn_is_rejected() {
-        let err = mutated(FR_HIP_LIMIT, r#"<limit effort="20" lower="-4" upper="4" velocity="52.4" />"#);
+        let err = mutated(
+            FR_HIP_LIMIT,
+            r#"<limit effort="20" lower="-4" upper="4" velocity="52.4" />"#,
+        );
         assert_mentions(&err, &["FR_hip_joint", "2π"]);
     }
 
     #[test]
     fn negative_or_zero_effort_is_rejected() {
-        let err = mutated(FR_HIP_LIMIT, r#"<limit effort="-20" lower="-0.8" upper="0.8" velocity="52.4" />"#);
+        let err = mutated(
+            FR_HIP_LIMIT,
+            r#"<limit effort="-20" lower="-0.8" upper="0.8" velocity="52.4" />"#,
+        );
         assert_mentions(&err, &["FR_hip_joint", "effort", "-20"]);
-        let err = mutated(FR_HIP_LIMIT, r#"<limit effort="0" lower="-0.8" upper="0.8" velocity="52.4" />"#);
+        let err = mutated(
+            FR_HIP_LIMIT,
+            r#"<limit effort="0" lower="-0.8" upper="0.8" velocity="52.4" />"#,
+        );
         assert_mentions(&err, &["effort", "got 0"]);
     }
 
     #[test]
     fn non_positive_or_infinite_velocity_limit_is_rejected() {
-        let err = mutated(FR_HIP_LIMIT, r#"<limit effort="20" lower="-0.8" upper="0.8" velocity="0" />"#);
+        let err = mutated(
+            FR_HIP_LIMIT,
+            r#"<limit effort="20" lower="-0.8" upper="0.8" velocity="0" />"#,
+        );
         assert_mentions(&err, &["FR_hip_joint", "velocity"]);
-        let err = mutated(FR_HIP_LIMIT, r#"<limit effort="20" lower="-0.8" upper="0.8" velocity="inf" />"#);
+        let err = mutated(
+            FR_HIP_LIMIT,
+            r#"<limit effort="20" lower="-0.8" upper="0.8" velocity="inf" />"#,
+        );
         assert_mentions(&err, &["finite", "inf"]);
     }
 
@@ -761,13 +786,19 @@ mod tests {
 
     #[test]
     fn missing_limit_value_is_rejected() {
-        let err = mutated(FR_HIP_LIMIT, r#"<limit effort="20" upper="0.8" velocity="52.4" />"#);
+        let err = mutated(
+            FR_HIP_LIMIT,
+            r#"<limit effort="20" upper="0.8" velocity="52.4" />"#,
+        );
         assert_mentions(&err, &["lower", "got none"]);
     }
 
     #[test]
     fn negative_cylinder_length_is_rejected_naming_the_link() {
-        let err = mutated(r#"<cylinder length="0.04" radius="0.046" />"#, r#"<cylinder length="-0.04" radius="0.046" />"#);
+        let err = mutated(
+            r#"<cylinder length="0.04" radius="0.046" />"#,
+            r#"<cylinder length="-0.04" radius="0.046" />"#,
+        );
         assert_mentions(&err, &["link FR_hip", "cylinder length", "-0.04"]);
     }
 
@@ -775,10 +806,16 @@ mod tests {
     fn zero_radius_and_box_side_are_rejected() {
         let err = mutated(r#"<sphere radius="0.02" />"#, r#"<sphere radius="0" />"#);
         assert_mentions(&err, &["link FR_lower", "sphere radius", "got 0"]);
-        let err = mutated(r#"<box size="0.267 0.194 0.114" />"#, r#"<box size="0.267 -0.194 0.114" />"#);
+        let err = mutated(
+            r#"<box size="0.267 0.194 0.114" />"#,
+            r#"<box size="0.267 -0.194 0.114" />"#,
+        );
         assert_mentions(&err, &["link trunk", "box size", "-0.194"]);
-        let err = mutated(r#"<cylinder length="0.04" radius="0.046" />"#, r#"<cylinder length="0.04" radius="1e9" />"#);
-        assert_mentions(&err, &["cylinder radius", "1e9"]);
+        let err = mutated(
+            r#"<cylinder length="0.04" radius="0.046" />"#,
+            r#"<cylinder length="0.04" radius="1e9" />"#,
+        );
+        assert_mentions(&err, &["cylinder radius", "got 1000000000"]);
     }
 
     #[test]
@@ -861,13 +898,19 @@ mod tests {
     fn wrong_number_of_foot_spheres_is_rejected() {
         let err = mutated(r#"<sphere radius="0.02" />"#, r#"<box size="0.02 0.02 0.02" />"#);
         assert_mentions(&err, &["link FR_lower", "foot sphere", "got 0"]);
-        let err = mutated(r#"<box size="0.267 0.194 0.114" />"#, r#"<sphere radius="0.1" />"#);
+        let err = mutated(
+            r#"<box size="0.267 0.194 0.114" />"#,
+            r#"<sphere radius="0.1" />"#,
+        );
         assert_mentions(&err, &["link trunk", "foot sphere", "got 1"]);
     }
 
     #[test]
     fn error_numbers_are_printed_short() {
-        let err = mutated(r#"<mass value="4.714" />"#, r#"<mass value="1.234567890123456e300" />"#);
+        let err = mutated(
+            r#"<mass value="4.714" />"#,
+            r#"<mass value="1.234567890123456e300" />"#,
+        );
         assert!(err.len() < 200 && err.contains("1.23457e300"), "{err}");
     }
 }

@@ -303,6 +303,8 @@ pub struct Robot {
     lower: [f64; 12],
     upper: [f64; 12],
     targets: [f64; 12],
+    /// Moment of inertia of each joint's child link about the joint axis, kg·m².
+    axis_inertia: [f64; 12],
     config: SimConfig,
     substeps: usize,
     model: Model,
@@ -550,6 +552,14 @@ impl Robot {
             lower: std::array::from_fn(|i| model.joints[i].lower),
             upper: std::array::from_fn(|i| model.joints[i].upper),
             targets: *q,
+            axis_inertia: std::array::from_fn(|i| {
+                let j = &model.joints[i];
+                let link = &model.links[j.child].inertial;
+                let c = link.com;
+                let about_origin = link.inertia
+                    + link.mass * (nalgebra::Matrix3::identity() * c.norm_squared() - c * c.transpose());
+                (j.axis.transpose() * about_origin * j.axis)[0]
+            }),
             config: *config,
             substeps,
             model: model.clone(),
@@ -632,11 +642,11 @@ impl Robot {
     /// and advances one control step.
     pub fn step(&mut self, targets: &[f64; 12]) -> Result<()> {
         check_finite("joint_targets", targets)?;
-        let targets: [f64; 12] =
-            std::array::from_fn(|i| targets[i].clamp(self.lower[i], self.upper[i]));
+        let targets: [f64; 12] = std::array::from_fn(|i| targets[i].clamp(self.lower[i], self.upper[i]));
         self.targets = targets;
         let kp = self.config.kp as f32;
         let kd = self.config.motor_damping() as f32;
+        let near: [bool; 12] = std::array::from_fn(|i| self.limit_within_reach(i));
         match &self.joints {
             Joints::Multibody(handles) => {
                 for (i, &h) in handles.iter().enumerate() {
@@ -646,10 +656,7 @@ impl Robot {
                     // rapier solves a full multibody system for every limit constraint, active
                     // or not, so a limit is only handed to the solver when the joint could reach
                     // it within this control step.
-                    let (q, qd) = (self.q[i], self.qd[i]);
-                    let reach = qd.abs() * self.config.control_dt + LIMIT_GUARD;
-                    let near = q - self.lower[i] < reach || self.upper[i] - q < reach;
-                    data.limit_axes.set(JointAxesMask::ANG_X, near);
+                    data.limit_axes.set(JointAxesMask::ANG_X, near[i]);
                 }
             }
             Joints::Impulse(handles) => {
@@ -660,10 +667,7 @@ impl Robot {
                         .set_motor_position(JointAxis::AngX, targets[i] as f32, kp, kd);
                     // The same guard: an inactive limit is still a constraint row in every
                     // PGS sweep.
-                    let (q, qd) = (self.q[i], self.qd[i]);
-                    let reach = qd.abs() * self.config.control_dt + LIMIT_GUARD;
-                    let near = q - self.lower[i] < reach || self.upper[i] - q < reach;
-                    joint.data.limit_axes.set(JointAxesMask::ANG_X, near);
+                    joint.data.limit_axes.set(JointAxesMask::ANG_X, near[i]);
                 }
             }
         }
@@ -673,6 +677,26 @@ impl Robot {
         self.update_joint_state();
         self.time += self.config.control_dt;
         Ok(())
+    }
+
+    /// Whether joint `i` could reach one of its limits within the coming control step, so
+    /// that the limit must be handed to the solver.
+    ///
+    /// rapier solves every limit constraint of a multibody as a full multibody system, active
+    /// or not, and an impulse joint's inactive limit is still a row in every PGS sweep, so a
+    /// limit is only handed over near it. Near enough is what the joint can travel in a
+    /// control step `h`: `|q̇| h + a h² / 2` plus a margin, with `a` the largest acceleration
+    /// the PD motor can give it, `min(effort, kp |q* − q| + kd |q̇|) / I`, and `I` the child
+    /// link's own moment of inertia about the joint axis (a lower bound of what the joint
+    /// moves). Without the acceleration term a joint starting from rest far from its limit
+    /// could reach it at speed within the step with no limit row, and overshoot it by up to
+    /// 0.74 rad under bang-bang targets (benchmarks/limit_overshoot.py, docs/robustness.md).
+    fn limit_within_reach(&self, i: usize) -> bool {
+        let (q, qd, h) = (self.q[i], self.qd[i], self.config.control_dt);
+        let pd = self.config.kp * (self.targets[i] - q).abs() + self.config.kd * qd.abs();
+        let accel = pd.min(self.efforts[i]) / self.axis_inertia[i];
+        let reach = qd.abs() * h + 0.5 * accel * h * h + LIMIT_GUARD;
+        q - self.lower[i] < reach || self.upper[i] - q < reach
     }
 
     /// Joint angles and velocities.
@@ -1051,5 +1075,41 @@ mod tests {
             assert!((reached[0] - hi).abs() < 0.03, "{joint_model:?} {reached:?}");
             assert!((reached[1] - lo).abs() < 0.03, "{joint_model:?} {reached:?}");
         }
+    }
+
+    /// Largest excursion past a joint limit while every target jumps between the joint's
+    /// limits every `hold` control steps for `steps` steps, from the W1 start.
+    fn bang_bang_overshoot(joint_model: JointModel, hold: usize, steps: usize) -> f64 {
+        let m = Model::a1();
+        let mut robot = robot_with(&SimConfig {
+            joint_model,
+            ..SimConfig::default()
+        });
+        let mut worst: f64 = 0.0;
+        for k in 0..steps {
+            let targets: [f64; 12] = std::array::from_fn(|i| {
+                if (k / hold) % 2 == 0 {
+                    m.joints[i].upper
+                } else {
+                    m.joints[i].lower
+                }
+            });
+            robot.step(&targets).unwrap();
+            let (q, _) = robot.joint_state();
+            for (i, j) in m.joints.iter().enumerate() {
+                worst = worst.max(q[i] - j.upper).max(j.lower - q[i]);
+            }
+        }
+        worst
+    }
+
+    #[test]
+    fn limit_guard_hands_limits_over_before_an_accelerating_joint_reaches_them() {
+        // MuJoCo's rigid reference overshoots 0.60-0.67 rad here (benchmarks/limit_overshoot.py);
+        // the multibody model overshot 0.74 rad when the guard ignored acceleration.
+        let multibody = bang_bang_overshoot(JointModel::Multibody, 10, 500);
+        assert!(multibody < 0.3, "multibody overshoot {multibody}");
+        let impulse = bang_bang_overshoot(JointModel::Impulse, 10, 500);
+        assert!(impulse < 0.55, "impulse overshoot {impulse}");
     }
 }

@@ -307,9 +307,7 @@ impl NativeEnv {
 
     /// World poses of the 13 links as (13, 7) rows of (x, y, z, qw, qx, qy, qz).
     fn link_poses<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        guarded(|| {
-            link_pose_rows(py, &self.batch, 0)
-        })
+        guarded(|| link_pose_rows(py, &self.batch, 0))
     }
 
     /// An RGB frame (height, width, 3) uint8 from the software renderer.
@@ -323,8 +321,14 @@ impl NativeEnv {
         distance: f32,
     ) -> PyResult<Bound<'py, PyAny>> {
         guarded(|| {
-            self.frames
-                .frame(py, self.batch.envs()[0].robot(), width.as_ref(), height.as_ref(), view, distance)
+            self.frames.frame(
+                py,
+                self.batch.envs()[0].robot(),
+                width.as_ref(),
+                height.as_ref(),
+                view,
+                distance,
+            )
         })
     }
 }
@@ -534,7 +538,8 @@ impl NativeVecEnv {
         guarded(|| {
             let index = index_arg("index", &index, self.batch.len())?;
             let robot = self.batch.envs()[index].robot();
-            self.frames.frame(py, robot, width.as_ref(), height.as_ref(), view, distance)
+            self.frames
+                .frame(py, robot, width.as_ref(), height.as_ref(), view, distance)
         })
     }
 }

@@ -158,7 +158,11 @@ impl Simulator {
     }
 
     /// World poses of the 13 links of robot `env` as (13, 7) rows of (x, y, z, qw, qx, qy, qz).
-    fn link_poses<'py>(&self, py: Python<'py>, env: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn link_poses<'py>(
+        &self,
+        py: Python<'py>,
+        env: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         guarded(|| {
             let robot = &self.batch.robots()[index_arg("env", env, self.batch.len())?];
             let rows: Vec<Vec<f64>> = robot
