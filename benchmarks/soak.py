@@ -49,7 +49,7 @@ def main() -> None:
 
     from a1posture.vector import A1PostureVectorEnv
 
-    env = A1PostureVectorEnv(num_envs=args.num_envs, num_threads=args.num_threads)
+    env = A1PostureVectorEnv(num_envs=args.num_envs, num_threads=args.num_threads, autoreset_mode="same_step")
     rng = np.random.default_rng(args.seed)
     obs, _ = env.reset(seed=args.seed)
     calls = max(1, args.steps // args.num_envs)
