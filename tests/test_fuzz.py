@@ -30,7 +30,7 @@ from hypothesis import strategies as st  # noqa: E402
 
 settings.register_profile(
     "fuzz",
-    max_examples=150,
+    max_examples=300,
     derandomize=True,
     deadline=None,
     database=None,
@@ -152,7 +152,7 @@ def arrays(draw, shape=None, dtype=None, elements=FLOATS):
     with np.errstate(all="ignore"):
         cast = np.nan_to_num(arr, nan=0, posinf=0, neginf=0) if dtype in ("int64", "bool") else arr
         cast = np.clip(cast, -1e18, 1e18) if dtype == "int64" else cast
-    return {"array": np.asarray(cast).astype(dtype).tolist(), "dtype": dtype}
+        return {"array": np.asarray(cast).astype(dtype).tolist(), "dtype": dtype}
 
 
 def near_shape(expected: tuple[int, ...]):
