@@ -574,7 +574,7 @@ fn validate_link(link: &Link) -> Result<()> {
 
 fn validate_joint(j: &Joint) -> Result<()> {
     let name = &j.name;
-    if !(j.lower < j.upper) {
+    if j.lower.partial_cmp(&j.upper) != Some(std::cmp::Ordering::Less) {
         return Err(model_err(format!(
             "joint {name}: limits expected lower < upper, got lower {} and upper {}",
             short(j.lower),

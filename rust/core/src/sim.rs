@@ -1088,7 +1088,7 @@ mod tests {
         let mut worst: f64 = 0.0;
         for k in 0..steps {
             let targets: [f64; 12] = std::array::from_fn(|i| {
-                if (k / hold) % 2 == 0 {
+                if (k / hold).is_multiple_of(2) {
                     m.joints[i].upper
                 } else {
                     m.joints[i].lower
