@@ -14,6 +14,7 @@ mod env;
 mod kinematics;
 mod render;
 mod sim;
+mod spec;
 
 pyo3::create_exception!(
     _native,
@@ -23,10 +24,12 @@ pyo3::create_exception!(
      the object that raised it should be reset or rebuilt."
 );
 
-/// Maps the core's error onto Python: a bad value is a `ValueError`; physics that produced
-/// non-finite numbers is an [`A1PostureError`].
+/// Maps the core's error onto Python: an unknown setting is a `TypeError`, physics that
+/// produced non-finite numbers an [`A1PostureError`], every other variant a bad value, so
+/// `ValueError`.
 pub(crate) fn to_py(err: a1posture_core::Error) -> PyErr {
     match err {
+        a1posture_core::Error::UnknownSetting { .. } => PyTypeError::new_err(err.to_string()),
         a1posture_core::Error::Physics(_) => A1PostureError::new_err(err.to_string()),
         _ => PyValueError::new_err(err.to_string()),
     }
@@ -122,12 +125,18 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(_panic, m)?)?;
     m.add("OBS_DIM", a1posture_core::task::OBS_DIM)?;
     m.add("ACT_DIM", a1posture_core::task::ACT_DIM)?;
-    m.add("REWARD_TERMS", a1posture_core::task::REWARD_TERMS.to_vec())?;
-    m.add("JOINT_NAMES", a1posture_core::model::JOINT_NAMES.to_vec())?;
     m.add(
-        "OBSERVATION_LAYOUT",
-        a1posture_core::task::observation_layout().to_vec(),
+        "REWARD_TERMS",
+        a1posture_core::task::REWARD
+            .iter()
+            .map(|t| t.name)
+            .collect::<Vec<_>>(),
     )?;
+    m.add("SETTINGS", spec::settings_table(m.py())?)?;
+    m.add("OBSERVATION", spec::observation_table(m.py())?)?;
+    m.add("INFO", spec::info_table(m.py())?)?;
+    m.add("REWARD", spec::reward_table(m.py())?)?;
+    m.add("JOINT_NAMES", a1posture_core::model::JOINT_NAMES.to_vec())?;
     m.add("STANDING_POSE", a1posture_core::sim::standing_pose().to_vec())?;
     m.add_class::<sim::Simulator>()?;
     m.add_class::<env::NativeEnv>()?;
