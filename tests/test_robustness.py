@@ -143,9 +143,10 @@ def test_render_sizes_outside_the_range_raise_value_error_before_allocating(size
 
 
 def test_render_width_setting_too_large_raises_value_error():
-    env = a1posture.A1PostureEnv(render_mode="rgb_array", render_width=2**40)
-    env.reset(seed=0)
+    # Refused when the env is built, or at the latest when it renders.
     with pytest.raises(ValueError, match="width"):
+        env = a1posture.A1PostureEnv(render_mode="rgb_array", render_width=2**40)
+        env.reset(seed=0)
         env.render()
 
 
