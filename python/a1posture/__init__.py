@@ -13,12 +13,14 @@ import gymnasium as gym
 
 from . import evaluation, kinematics, spec
 from ._model import model_path
+from ._native import A1PostureError
 from .env import ENV_KWARGS, A1PostureEnv
 from .simulator import Simulator
 from .vector import A1PostureVectorEnv
 
 __all__ = [
     "ENV_KWARGS",
+    "A1PostureError",
     "A1PostureEnv",
     "A1PostureVectorEnv",
     "Simulator",

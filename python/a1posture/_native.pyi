@@ -33,6 +33,9 @@ OBSERVATION: list[dict[str, Any]]
 INFO: list[dict[str, Any]]
 REWARD: list[dict[str, Any]]
 
+class A1PostureError(Exception):
+    """An internal failure of the simulator (a bug, or physics that left the finite numbers)."""
+
 @final
 class Simulator:
     def __new__(
@@ -72,7 +75,7 @@ class NativeEnv:
 @final
 class NativeVecEnv:
     def __new__(
-        cls, model_urdf: str, num_envs: int, num_threads: int | None = None, seed: int = 0, **kwargs: Any
+        cls, model_urdf: str, num_envs: int, num_threads: int | None = None, seed: int | None = None, **kwargs: Any
     ) -> NativeVecEnv: ...
     @property
     def num_envs(self) -> int: ...

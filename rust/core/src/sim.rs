@@ -172,6 +172,31 @@ pub struct RobotState {
     pub foot_contact: [bool; 4],
 }
 
+impl RobotState {
+    /// The first non-finite field, as its name and value, if any.
+    pub fn first_non_finite(&self) -> Option<(&'static str, f64)> {
+        let fields: [(&'static str, &[f64]); 7] = [
+            ("base_pos", &self.base_pos),
+            ("base_quat", &self.base_quat),
+            ("base_linvel", &self.base_linvel),
+            ("base_angvel", &self.base_angvel),
+            ("joint_pos", &self.joint_pos),
+            ("joint_vel", &self.joint_vel),
+            ("joint_torque", &self.joint_torque),
+        ];
+        fields
+            .iter()
+            .find_map(|(name, v)| v.iter().find(|x| !x.is_finite()).map(|&x| (*name, x)))
+    }
+}
+
+/// Trunk heights accepted at construction or reset, m: above the ground, below 10 m.
+pub const BASE_HEIGHT_RANGE: (f64, f64) = (0.1, 10.0);
+/// How far outside its limits a starting joint angle may be (rounding), rad.
+pub const JOINT_POS_TOLERANCE: f64 = 1e-6;
+/// Largest horizontal trunk offset from the origin accepted, m (the ground is 100 m wide).
+pub const MAX_BASE_OFFSET: f64 = 40.0;
+
 const ROBOT_GROUP: Group = Group::GROUP_1;
 /// Margin, rad, inside which a joint limit is handed to the solver (see [`Robot::step`]).
 const LIMIT_GUARD: f64 = 0.05;
@@ -224,6 +249,8 @@ pub struct Robot {
     lower: [f64; 12],
     upper: [f64; 12],
     targets: [f64; 12],
+    /// Moment of inertia of each joint's child link about the joint axis, kg·m².
+    axis_inertia: [f64; 12],
     config: SimConfig,
     substeps: usize,
     model: Model,
@@ -242,6 +269,40 @@ impl Robot {
         let substeps = config.substeps()?;
         check_finite("base_pos", &base_pos)?;
         check_finite("joint_pos", q)?;
+        let (lo, hi) = BASE_HEIGHT_RANGE;
+        if !(lo..=hi).contains(&base_pos[2]) {
+            return Err(Error::OutOfRange {
+                name: "base_height".into(),
+                expected: format!("a trunk height in [{lo}, {hi}] m"),
+                got: crate::model::short(base_pos[2]),
+            });
+        }
+        if base_pos[0].abs().max(base_pos[1].abs()) > MAX_BASE_OFFSET {
+            return Err(Error::OutOfRange {
+                name: "base_pos".into(),
+                expected: format!("|x|, |y| <= {MAX_BASE_OFFSET} m"),
+                got: format!(
+                    "({}, {})",
+                    crate::model::short(base_pos[0]),
+                    crate::model::short(base_pos[1])
+                ),
+            });
+        }
+        // Joint angles outside the range would start the robot inside a limit (and a
+        // multibody far outside it diverges): refuse them rather than guess.
+        for (i, j) in model.joints.iter().enumerate() {
+            if !(j.lower - JOINT_POS_TOLERANCE..=j.upper + JOINT_POS_TOLERANCE).contains(&q[i]) {
+                return Err(Error::OutOfRange {
+                    name: format!("joint_pos[{i}] ({})", j.name),
+                    expected: format!(
+                        "an angle within the joint limits [{}, {}] rad",
+                        crate::model::short(j.lower),
+                        crate::model::short(j.upper)
+                    ),
+                    got: crate::model::short(q[i]),
+                });
+            }
+        }
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -config.gravity as f32);
         let p = &mut world.integration_parameters;
@@ -287,7 +348,8 @@ impl Robot {
         }
 
         let mut links = Vec::with_capacity(model.links.len());
-        let mut feet = Vec::with_capacity(4);
+        // Foot sphere of each link, if any (the model has one on each calf and no other).
+        let mut link_feet = vec![None; model.links.len()];
         let mut trunk_colliders = Vec::new();
         for (index, (link, pose)) in model.links.iter().zip(&poses).enumerate() {
             let inertia = link.inertial.inertia.map(|v| v as f32);
@@ -354,7 +416,7 @@ impl Robot {
                     &mut world.bodies,
                 );
                 if matches!(col.geometry, Geometry::Sphere { .. }) {
-                    feet.push(handle);
+                    link_feet[index] = Some(handle);
                 }
                 if index == 0 {
                     trunk_colliders.push(handle);
@@ -362,9 +424,16 @@ impl Robot {
             }
             links.push(body);
         }
-        let feet: [ColliderHandle; 4] = feet
-            .try_into()
-            .map_err(|f: Vec<_>| Error::Model(format!("expected 4 foot spheres, got {}", f.len())))?;
+        let mut feet = [ColliderHandle::invalid(); 4];
+        for (k, foot) in feet.iter_mut().enumerate() {
+            let calf = &model.joints[3 * k + 2];
+            *foot = link_feet[calf.child].ok_or_else(|| {
+                Error::Model(format!(
+                    "link {}: expected a foot sphere, got none",
+                    model.links[calf.child].name
+                ))
+            })?;
+        }
 
         let efforts = model.efforts();
         let builders = model.joints.iter().enumerate().map(|(i, j)| {
@@ -430,6 +499,14 @@ impl Robot {
             lower: std::array::from_fn(|i| model.joints[i].lower),
             upper: std::array::from_fn(|i| model.joints[i].upper),
             targets: *q,
+            axis_inertia: std::array::from_fn(|i| {
+                let j = &model.joints[i];
+                let link = &model.links[j.child].inertial;
+                let c = link.com;
+                let about_origin = link.inertia
+                    + link.mass * (nalgebra::Matrix3::identity() * c.norm_squared() - c * c.transpose());
+                (j.axis.transpose() * about_origin * j.axis)[0]
+            }),
             config: *config,
             substeps,
             model: model.clone(),
@@ -488,9 +565,13 @@ impl Robot {
                     let c = &self.world.bodies[self.links[child]];
                     let rel = p.rotation().inverse() * *c.rotation();
                     let s = rel.x * axis.x + rel.y * axis.y + rel.z * axis.z;
-                    // rel and -rel are the same rotation: wrap into [-π, π).
                     let angle = 2.0 * (s as f64).atan2(rel.w as f64);
-                    self.q[i] = (angle + PI).rem_euclid(TAU) - PI;
+                    // A relative rotation fixes the angle up to whole turns: take the one within
+                    // half a turn of the middle of the joint's range (which spans less than a
+                    // turn), continuous over the whole range. rapier's limit and motor rows
+                    // measure it the same way (vendor/README.md).
+                    let centre = 0.5 * (self.lower[i] + self.upper[i]);
+                    self.q[i] = centre + (angle - centre + PI).rem_euclid(TAU) - PI;
                     let world_axis = *p.rotation() * axis;
                     self.qd[i] = world_axis.dot(c.angvel() - p.angvel()) as f64;
                 }
@@ -508,12 +589,15 @@ impl Robot {
         self.time
     }
 
-    /// Sets the joint position targets and advances one control step.
+    /// Sets the joint position targets, clipped to each joint's range `[lower, upper]`,
+    /// and advances one control step.
     pub fn step(&mut self, targets: &[f64; 12]) -> Result<()> {
         check_finite("joint_targets", targets)?;
-        self.targets = *targets;
+        let targets: [f64; 12] = std::array::from_fn(|i| targets[i].clamp(self.lower[i], self.upper[i]));
+        self.targets = targets;
         let kp = self.config.kp as f32;
         let kd = self.config.motor_damping() as f32;
+        let near: [bool; 12] = std::array::from_fn(|i| self.limit_within_reach(i));
         match &self.joints {
             Joints::Multibody(handles) => {
                 for (i, &h) in handles.iter().enumerate() {
@@ -523,10 +607,7 @@ impl Robot {
                     // rapier solves a full multibody system for every limit constraint, active
                     // or not, so a limit is only handed to the solver when the joint could reach
                     // it within this control step.
-                    let (q, qd) = (self.q[i], self.qd[i]);
-                    let reach = qd.abs() * self.config.control_dt + LIMIT_GUARD;
-                    let near = q - self.lower[i] < reach || self.upper[i] - q < reach;
-                    data.limit_axes.set(JointAxesMask::ANG_X, near);
+                    data.limit_axes.set(JointAxesMask::ANG_X, near[i]);
                 }
             }
             Joints::Impulse(handles) => {
@@ -537,10 +618,7 @@ impl Robot {
                         .set_motor_position(JointAxis::AngX, targets[i] as f32, kp, kd);
                     // The same guard: an inactive limit is still a constraint row in every
                     // PGS sweep.
-                    let (q, qd) = (self.q[i], self.qd[i]);
-                    let reach = qd.abs() * self.config.control_dt + LIMIT_GUARD;
-                    let near = q - self.lower[i] < reach || self.upper[i] - q < reach;
-                    joint.data.limit_axes.set(JointAxesMask::ANG_X, near);
+                    joint.data.limit_axes.set(JointAxesMask::ANG_X, near[i]);
                 }
             }
             Joints::Articulated(_) => {}
@@ -559,7 +637,7 @@ impl Robot {
                 erp_inv_dt: omega / (h * omega + 2.0 * c.contact_damping_ratio),
             };
             for _ in 0..self.substeps {
-                a.step(&params, c.solver_iterations, targets);
+                a.step(&params, c.solver_iterations, &targets);
             }
         } else {
             for _ in 0..self.substeps {
@@ -569,6 +647,26 @@ impl Robot {
         self.update_joint_state();
         self.time += self.config.control_dt;
         Ok(())
+    }
+
+    /// Whether joint `i` could reach one of its limits within the coming control step, so
+    /// that the limit must be handed to the solver.
+    ///
+    /// rapier solves every limit constraint of a multibody as a full multibody system, active
+    /// or not, and an impulse joint's inactive limit is still a row in every PGS sweep, so a
+    /// limit is only handed over near it. Near enough is what the joint can travel in a
+    /// control step `h`: `|q̇| h + a h² / 2` plus a margin, with `a` the largest acceleration
+    /// the PD motor can give it, `min(effort, kp |q* − q| + kd |q̇|) / I`, and `I` the child
+    /// link's own moment of inertia about the joint axis (a lower bound of what the joint
+    /// moves). Without the acceleration term a joint starting from rest far from its limit
+    /// could reach it at speed within the step with no limit row, and overshoot it by up to
+    /// 0.74 rad under bang-bang targets (benchmarks/limit_overshoot.py, docs/robustness.md).
+    fn limit_within_reach(&self, i: usize) -> bool {
+        let (q, qd, h) = (self.q[i], self.qd[i], self.config.control_dt);
+        let pd = self.config.kp * (self.targets[i] - q).abs() + self.config.kd * qd.abs();
+        let accel = pd.min(self.efforts[i]) / self.axis_inertia[i];
+        let reach = qd.abs() * h + 0.5 * accel * h * h + LIMIT_GUARD;
+        q - self.lower[i] < reach || self.upper[i] - q < reach
     }
 
     /// Joint angles and velocities.
@@ -931,5 +1029,110 @@ mod tests {
         let mut t = standing_pose();
         t[4] = f64::INFINITY;
         assert!(matches!(robot.step(&t), Err(Error::NonFinite { index: 4, .. })));
+    }
+
+    /// The FR thigh driven to `target` from the standing pose, the robot floating without
+    /// gravity so only the joint moves: the joint angle after `steps` control steps.
+    fn thigh_angle_after(joint_model: JointModel, targets: &[f64], steps: usize) -> Vec<f64> {
+        let mut robot = Robot::new(
+            &Model::a1(),
+            &SimConfig {
+                joint_model,
+                gravity: 0.0,
+                ..SimConfig::default()
+            },
+            [0.0, 0.0, 1.0],
+            UnitQuaternion::identity(),
+            &standing_pose(),
+        )
+        .unwrap();
+        targets
+            .iter()
+            .map(|&t| {
+                let mut q = standing_pose();
+                q[1] = t;
+                for _ in 0..steps {
+                    robot.step(&q).unwrap();
+                }
+                robot.state().joint_pos[1]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn impulse_thigh_angle_is_continuous_past_pi_and_matches_multibody() {
+        // The thigh range [-1.047, 4.189] reaches past π: 3.6 and 4.0 rad must read as such
+        // and be reached from the standing pose, not wrapped to -2.68 or driven to the
+        // lower limit the short way round.
+        let targets = [3.6, 4.0, 0.83, 4.0, -1.0];
+        let impulse = thigh_angle_after(JointModel::Impulse, &targets, 100);
+        let multibody = thigh_angle_after(JointModel::Multibody, &targets, 100);
+        for ((t, a), b) in targets.iter().zip(&impulse).zip(&multibody) {
+            assert!((a - t).abs() < 0.02, "impulse {a} for target {t}: {impulse:?}");
+            assert!((a - b).abs() < 0.02, "impulse {a} vs multibody {b}");
+        }
+    }
+
+    #[test]
+    fn impulse_torque_near_the_upper_thigh_limit_is_not_saturated_by_a_wrapped_angle() {
+        let mut robot = robot_with(&SimConfig {
+            gravity: 0.0,
+            ..SimConfig::default()
+        });
+        let mut q = standing_pose();
+        q[1] = 3.6;
+        for _ in 0..100 {
+            robot.step(&q).unwrap();
+        }
+        let s = robot.state();
+        assert!((s.joint_pos[1] - 3.6).abs() < 0.02, "{}", s.joint_pos[1]);
+        assert!(s.joint_torque[1].abs() < 5.0, "torque {}", s.joint_torque[1]);
+    }
+
+    #[test]
+    fn targets_outside_the_joint_range_are_clipped_to_it() {
+        for joint_model in [JointModel::Impulse, JointModel::Multibody] {
+            let reached = thigh_angle_after(joint_model, &[10.0, -10.0], 100);
+            let m = Model::a1();
+            let (lo, hi) = (m.joints[1].lower, m.joints[1].upper);
+            assert!((reached[0] - hi).abs() < 0.03, "{joint_model:?} {reached:?}");
+            assert!((reached[1] - lo).abs() < 0.03, "{joint_model:?} {reached:?}");
+        }
+    }
+
+    /// Largest excursion past a joint limit while every target jumps between the joint's
+    /// limits every `hold` control steps for `steps` steps, from the W1 start.
+    fn bang_bang_overshoot(joint_model: JointModel, hold: usize, steps: usize) -> f64 {
+        let m = Model::a1();
+        let mut robot = robot_with(&SimConfig {
+            joint_model,
+            ..SimConfig::default()
+        });
+        let mut worst: f64 = 0.0;
+        for k in 0..steps {
+            let targets: [f64; 12] = std::array::from_fn(|i| {
+                if (k / hold).is_multiple_of(2) {
+                    m.joints[i].upper
+                } else {
+                    m.joints[i].lower
+                }
+            });
+            robot.step(&targets).unwrap();
+            let (q, _) = robot.joint_state();
+            for (i, j) in m.joints.iter().enumerate() {
+                worst = worst.max(q[i] - j.upper).max(j.lower - q[i]);
+            }
+        }
+        worst
+    }
+
+    #[test]
+    fn limit_guard_hands_limits_over_before_an_accelerating_joint_reaches_them() {
+        // MuJoCo's rigid reference overshoots 0.60-0.67 rad here (benchmarks/limit_overshoot.py);
+        // the multibody model overshot 0.74 rad when the guard ignored acceleration.
+        let multibody = bang_bang_overshoot(JointModel::Multibody, 10, 500);
+        assert!(multibody < 0.3, "multibody overshoot {multibody}");
+        let impulse = bang_bang_overshoot(JointModel::Impulse, 10, 500);
+        assert!(impulse < 0.55, "impulse overshoot {impulse}");
     }
 }

@@ -32,10 +32,14 @@ impl FrameMaker {
             height,
             ..Camera::default()
         };
+        // The settings' ranges already bound the size; checked again before allocating.
+        camera
+            .check_size()
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
         robot.render_primitives(&mut self.primitives);
         let t = robot.state().base_pos;
         let target = Point3::new(t[0] as f32, t[1] as f32, t[2] as f32);
-        let mut out = vec![0u8; width.saturating_mul(height).saturating_mul(3)];
+        let mut out = vec![0u8; width * height * 3];
         let (renderer, primitives) = (&mut self.renderer, &self.primitives);
         py.detach(|| renderer.render(&camera, target, primitives, &mut out))
             .map_err(|e| PyValueError::new_err(e.to_string()))?;
