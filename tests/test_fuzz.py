@@ -39,7 +39,7 @@ settings.register_profile(
 FUZZ = settings.get_profile("fuzz")
 
 WORKER = Path(__file__).with_name("_fuzz_worker.py")
-MODEL = Path(__file__).resolve().parents[1] / "python" / "a1posture" / "assets" / "a1.urdf"
+MODEL = Path(__file__).resolve().parents[1] / "rust" / "core" / "assets" / "a1.urdf"
 ALLOWED = {"ValueError", "TypeError", "A1PostureError"}
 TIMEOUT = 60.0
 STATS: dict[str, Counter] = defaultdict(Counter)

@@ -14,7 +14,7 @@ import pytest
 from a1posture import _native
 
 REPO = Path(__file__).resolve().parents[1]
-MODEL = REPO / "python" / "a1posture" / "assets" / "a1.urdf"
+MODEL = REPO / "rust" / "core" / "assets" / "a1.urdf"
 STAND = np.tile([0.0, 0.83, -1.66], 4)
 FR_HIP_LIMIT = '<limit effort="20" lower="-0.802851455917" upper="0.802851455917" velocity="52.4" />'
 

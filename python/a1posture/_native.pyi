@@ -20,6 +20,8 @@ __all__ = [
     "NativeEnv",
     "NativeVecEnv",
     "Kinematics",
+    "A1PostureError",
+    "_panic",
 ]
 
 OBS_DIM: int
@@ -35,6 +37,9 @@ REWARD: list[dict[str, Any]]
 
 class A1PostureError(Exception):
     """An internal failure of the simulator (a bug, or physics that left the finite numbers)."""
+
+def _panic(message: str) -> None:
+    """Raises a Rust panic inside the module (tests that panics arrive as A1PostureError)."""
 
 @final
 class Simulator:
