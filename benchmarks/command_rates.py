@@ -431,7 +431,7 @@ def part_filter(args, out):
     res = {}
     bar = Progress(len(variants) * len(raws), "filter")
     for label, scale in variants:
-        falls, slips, maxstep = [], [], []
+        falls, slips, maxstep, err_ang, err_h, lag_ang, lag_h = [], [], [], [], [], [], []
         for i, raw in enumerate(raws):
             if scale is None:
                 sched = raw
@@ -442,6 +442,14 @@ def part_filter(args, out):
             falls.append(fall)
             end = len(rec["slip"])
             slips.append(1000 * float(np.sum(rec["slip"][:end])))
+            # errors against the raw command as projected (what the generator asked for)
+            goal, _ = project(raw[:end, 0], raw[:end, 1], raw[:end, 2], raw[:end, 3])
+            e = rec["posture"][:end] - goal
+            lag = rec["command"][:end] - goal
+            err_ang.append(float(np.degrees(np.sqrt(np.mean(e[:, :3] ** 2)))))
+            err_h.append(float(1000 * np.sqrt(np.mean(e[:, 3] ** 2))))
+            lag_ang.append(float(np.degrees(np.sqrt(np.mean(lag[:, :3] ** 2)))))
+            lag_h.append(float(1000 * np.sqrt(np.mean(lag[:, 3] ** 2))))
             if len(rec["command"]) > 1:
                 maxstep.append(np.abs(np.diff(rec["command"], axis=0)).max(axis=0))
             bar.update()
@@ -449,6 +457,10 @@ def part_filter(args, out):
         if scale is not None:
             R, A = limits_arrays(chosen, scale)
             r["limits"] = {n: {"rate": float(R[j]), "accel": float(A[j])} for j, n in enumerate(AXES)}
+        r["rms_err_vs_raw_angle_deg"] = bootstrap(err_ang)
+        r["rms_err_vs_raw_height_mm"] = bootstrap(err_h)
+        r["rms_lag_angle_deg"] = float(np.mean(lag_ang))
+        r["rms_lag_height_mm"] = float(np.mean(lag_h))
         r["max_tracked_step_change"] = {n: float(np.max(np.asarray(maxstep)[:, j])) for j, n in enumerate(AXES)}
         res[label] = r
     bar.close()
@@ -516,12 +528,19 @@ def tables(out) -> str:
     if runs:
         lines += [f"### {len(runs[0][1]['slip_mm_per_episode_values'])} default episodes (seeds 0..N-1, friction 1.0)", "",
                   "| commands | falls | fallen episodes (step, steps after last jump) | falls ≤30 steps after a jump | "
-                  "slip/episode mm (mean [95% CI]) |", "|---|---|---|---|---|"]
+                  "slip/episode mm (mean [95% CI]) | RMS angle err vs raw (deg) | RMS height err vs raw (mm) | "
+                  "RMS command lag, angles (deg) | lag, height (mm) |", "|---|---|---|---|---|---|---|---|---|"]
         for label, r in runs:
             det = ", ".join(f"{i} ({d['step']}, {d['steps_after_jump']})" for i, d in r["fall_details"].items())
             m, a, b = r["slip_mm_per_episode"]
+            extra = ""
+            if "rms_err_vs_raw_angle_deg" in r:
+                extra = (f" {r['rms_err_vs_raw_angle_deg'][0]:.2f} | {r['rms_err_vs_raw_height_mm'][0]:.1f} |"
+                         f" {r['rms_lag_angle_deg']:.2f} | {r['rms_lag_height_mm']:.1f} |")
+            else:
+                extra = " | | | |"
             lines.append(f"| {label} | {r['falls']} | {det or '-'} | {r['falls_within_30_steps_of_jump']} | "
-                         f"{m:.1f} [{a:.1f}, {b:.1f}] |")
+                         f"{m:.1f} [{a:.1f}, {b:.1f}] |" + extra)
         lines.append("")
     return "\n".join(lines)
 
