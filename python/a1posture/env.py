@@ -91,6 +91,32 @@ class A1PostureEnv(gym.Env):
 
 {info_table}
 
+    ## Randomisation
+    Off by default: the nominal robot on the nominal floor, exact sensors, no delay. Each
+    range setting (`payload_mass=(0, 3)`; a single number fixes it) is drawn once per episode
+    from the episode's seed, in a fixed order, so that a seed gives the same robot on any
+    number of threads and widening one range changes no other draw. `randomize="robust"`
+    sets these (settings given beside it override them):
+
+{preset_table}
+
+    The values drawn are in the reset info and in `episode_parameters()`:
+
+{episode_info_table}
+
+    Observation noise is drawn every step for the segments that name a noise setting above;
+    `info["observation_clean"]` and `observation_clean()` give the same observation without
+    noise or encoder bias. Latency delays the joint targets by whole solver substeps
+    (`physics_dt / solver_iterations`, 2.5 ms by default): a physics step in which targets
+    change is split there into two rapier steps of the same substep length.
+
+    ## Command Filter
+    `command_filter="limit"` (the default): each axis of the tracked command follows the
+    projected command at most at its `command_rate_*` and `command_accel_*`, the fastest
+    the IK controller's feet follow on a floor of friction 0.4 (docs/command_rates.md);
+    `info["command_goal"]` is the command before the filter, `info["command"]` the one
+    tracked. `"none"` tracks every jump as it comes.
+
     ## Starting State
     The trunk at the first command's posture with the joints at its IK solution (feet just
     touching the ground), at rest, plus uniform joint noise of +-`reset_noise_scale` rad.
@@ -168,7 +194,15 @@ class A1PostureEnv(gym.Env):
             native_seed = int(self.np_random.integers(0, 2**63 - 1))
         self._seeded = True
         obs = self._native.reset(native_seed, schedule)
-        return obs, {"command": self._native.command()}
+        return obs, {"command": self._native.command(), **self._native.episode_parameters()}
+
+    def episode_parameters(self) -> dict[str, Any]:
+        """This episode's randomised values (`spec.EPISODE_INFO`), also in the reset info."""
+        return self._native.episode_parameters()
+
+    def observation_clean(self) -> np.ndarray:
+        """The current observation without noise or encoder bias, (OBS_DIM,)."""
+        return self._native.observation_clean()
 
     def set_command(self, roll: float, pitch: float, yaw: float, height: float) -> dict[str, Any]:
         """Tracks this posture (rad, rad, rad, m) from the next step on, until changed or the
@@ -237,6 +271,8 @@ def _generated_doc(template: str) -> str:
         "{reward_table}": spec.reward_table(),
         "{info_table}": spec.info_table(),
         "{arguments_table}": spec.arguments_table(),
+        "{preset_table}": spec.preset_table(),
+        "{episode_info_table}": spec.episode_info_table(),
     }
     for key, table in tables.items():
         template = template.replace(key, table if key == "{obs_dim}" else textwrap.indent(table, "    "))

@@ -21,6 +21,7 @@ from . import _native
 
 __all__ = [
     "ENV_KWARGS",
+    "EPISODE_INFO",
     "INFO",
     "OBSERVATION",
     "PHYSICS_KWARGS",
@@ -42,8 +43,8 @@ class Setting:
     """One declared setting: an env keyword argument."""
 
     name: str
-    group: str  # physics | task | reward | render
-    type: str  # float | int | bool | choice
+    group: str  # physics | task | reward | render | randomization
+    type: str  # float | int | bool | choice | range (a (lo, hi) tuple drawn per episode)
     default: Any
     unit: str
     doc: str
@@ -64,6 +65,7 @@ class ObsSegment:
     size: int
     unit: str
     doc: str
+    noise: str = ""  # the setting holding its noise scale ("" for none)
 
 
 @dataclass(frozen=True)
@@ -91,6 +93,8 @@ SETTINGS: tuple[Setting, ...] = tuple(
 )
 OBSERVATION: tuple[ObsSegment, ...] = tuple(ObsSegment(**row) for row in _native.OBSERVATION)
 INFO: tuple[InfoKey, ...] = tuple(InfoKey(**row) for row in _native.INFO)
+#: The episode's randomised values, in the reset info and `episode_parameters()`.
+EPISODE_INFO: tuple[InfoKey, ...] = tuple(InfoKey(**row) for row in _native.EPISODE_INFO)
 REWARD: tuple[RewardTerm, ...] = tuple(RewardTerm(**row) for row in _native.REWARD)
 
 #: Every env keyword argument declared by the core, with its default.
@@ -142,10 +146,13 @@ def _default_text(s: Setting) -> str:
         return s.default_note
     if isinstance(s.default, str):
         return repr(s.default)
+    if isinstance(s.default, tuple):
+        lo, hi = s.default
+        return f"{lo:g}" if lo == hi else f"({lo:g}, {hi:g})"
     return str(s.default)
 
 
-def arguments_table(groups: tuple[str, ...] = ("task", "reward", "physics", "render")) -> str:
+def arguments_table(groups: tuple[str, ...] = ("task", "reward", "physics", "randomization", "render")) -> str:
     """A Markdown table of the settings of `groups`: name, default, range, unit, doc."""
     lines = ["| argument | default | accepts | unit | meaning |", "|---|---|---|---|---|"]
     for group in groups:
@@ -157,11 +164,12 @@ def arguments_table(groups: tuple[str, ...] = ("task", "reward", "physics", "ren
 
 def observation_table() -> str:
     """A Markdown table of the observation segments."""
-    lines = ["| index | name | meaning | unit |", "|---|---|---|---|"]
+    lines = ["| index | name | meaning | unit | noise |", "|---|---|---|---|---|"]
     for seg in OBSERVATION:
         end = seg.start + seg.size - 1
         index = str(seg.start) if seg.size == 1 else f"{seg.start}-{end}"
-        lines.append(f"| {index} | `{seg.name}` | {seg.doc} | {seg.unit} |")
+        noise = f"`{seg.noise}`" if seg.noise else "-"
+        lines.append(f"| {index} | `{seg.name}` | {seg.doc} | {seg.unit} | {noise} |")
     return "\n".join(lines)
 
 
@@ -180,4 +188,24 @@ def info_table() -> str:
         if not k.name.startswith("reward_"):
             shape = "scalar" if k.size == 1 else f"({k.size},)"
             lines.append(f"| `{k.name}` | {shape} | {k.dtype} | {k.doc} | {k.unit} |")
+    return "\n".join(lines)
+
+
+def episode_info_table() -> str:
+    """A Markdown table of the episode values in the reset info."""
+    lines = ["| key | per env | meaning | unit |", "|---|---|---|---|"]
+    for k in EPISODE_INFO:
+        shape = "scalar" if k.size == 1 else f"({k.size},)"
+        lines.append(f"| `{k.name}` | {shape} | {k.doc} | {k.unit} |")
+    return "\n".join(lines)
+
+
+def preset_table() -> str:
+    """A Markdown table of the settings the `robust` randomisation preset sets."""
+    lines = ["| setting | nominal | robust | unit |", "|---|---|---|---|"]
+    robust = _native.PRESETS["robust"]
+    for name, value in robust.items():
+        s = setting(name)
+        shown = f"({value[0]:g}, {value[1]:g})" if isinstance(value, tuple) else f"{value:g}"
+        lines.append(f"| `{name}` | {_default_text(s)} | {shown} | {s.unit} |")
     return "\n".join(lines)

@@ -124,7 +124,7 @@ class A1PostureVectorEnv(gym.vector.VectorEnv):
             obs = native.reset(seed, mask)
         self._seeded = True
         self._needs_reset[reset] = False
-        info = {"command": native.command()}
+        info = {"command": native.command(), **native.episode_parameters()}
         return obs, _with_masks(info, reset)
 
     def step(self, actions):

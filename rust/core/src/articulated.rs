@@ -62,10 +62,10 @@ pub struct Params {
     pub gravity: f64,
     /// Coulomb friction coefficient.
     pub friction: f64,
-    /// Joint stiffness of the PD law, N·m/rad.
-    pub kp: f64,
-    /// Joint damping, N·m·s/rad.
-    pub kd: f64,
+    /// Joint stiffness of the PD law per joint, N·m/rad.
+    pub kp: [f64; 12],
+    /// Joint damping per joint, N·m·s/rad.
+    pub kd: [f64; 12],
     /// Substep length, s.
     pub h: f64,
     /// PGS sweeps over the contact and limit rows per substep.
@@ -187,7 +187,12 @@ impl Articulated {
         poses
     }
 
-    /// Trunk centre-of-mass velocity and angular velocity, world frame.
+    /// Adds `dv` (world frame) to the velocity of the whole robot.
+    pub fn kick(&mut self, dv: Vector3<f64>) {
+        self.base_vel += dv;
+    }
+
+    /// Velocity of the trunk's centre of mass and its angular velocity, world frame.
     pub fn base_velocity(&self) -> (Vector3<f64>, Vector3<f64>) {
         let r = self.base.rotation * self.com[0];
         (self.base_vel + self.base_angvel.cross(&r), self.base_angvel)
@@ -295,13 +300,13 @@ impl Articulated {
         let mut force = -bias;
         for i in 0..12 {
             nu[6 + i] = self.qd[i];
-            let spring = p.kp * (targets[i] - self.q[i]);
-            let tau = spring - p.kd * self.qd[i];
+            let spring = p.kp[i] * (targets[i] - self.q[i]);
+            let tau = spring - p.kd[i] * self.qd[i];
             if tau.abs() > self.efforts[i] {
                 force[6 + i] += tau.clamp(-self.efforts[i], self.efforts[i]);
             } else {
                 force[6 + i] += tau;
-                m[(6 + i, 6 + i)] += h * p.kd;
+                m[(6 + i, 6 + i)] += h * p.kd[i];
             }
         }
         let Some(chol) = m.cholesky() else {
@@ -547,8 +552,8 @@ mod tests {
         Params {
             gravity,
             friction: 1.0,
-            kp: 60.0,
-            kd: 2.0,
+            kp: [60.0; 12],
+            kd: [2.0; 12],
             h: 0.0025,
             sweeps: 16,
             erp_inv_dt: 200.0,

@@ -9,6 +9,7 @@ pub mod batch;
 pub mod error;
 pub mod kinematics;
 pub mod model;
+pub mod randomize;
 pub mod render;
 pub mod sim;
 pub mod spec;

@@ -112,12 +112,21 @@ impl SimConfig {
     /// and a real PD loop acting on the measured state), so rapier is handed `kd − kp h`
     /// (h = physics_dt / solver_iterations, floored at 0).
     pub fn motor_damping(&self) -> f64 {
+        self.motor_damping_for(self.kp, self.kd)
+    }
+
+    /// [`SimConfig::motor_damping`] for a joint with gains `kp`, `kd`.
+    pub fn motor_damping_for(&self, kp: f64, kd: f64) -> f64 {
         if self.explicit_pd_spring {
-            let h = self.physics_dt / self.solver_iterations.max(1) as f64;
-            (self.kd - self.kp * h).max(0.0)
+            (kd - kp * self.solver_substep()).max(0.0)
         } else {
-            self.kd
+            kd
         }
+    }
+
+    /// Length of one solver substep, s: `physics_dt / solver_iterations`.
+    pub fn solver_substep(&self) -> f64 {
+        self.physics_dt / self.solver_iterations.max(1) as f64
     }
 
     /// Checks every setting against its declared range and the ones that depend on each other.
@@ -225,6 +234,35 @@ fn pose_to_iso(pose: &Pose) -> Isometry3<f64> {
     )
 }
 
+/// Per-joint actuator parameters of one robot (the nominal ones come from [`SimConfig`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Actuators {
+    /// PD stiffness per joint, N·m/rad.
+    pub kp: [f64; 12],
+    /// PD damping per joint, N·m·s/rad.
+    pub kd: [f64; 12],
+    /// Coulomb friction torque per joint, N·m (a velocity row capped at this torque).
+    pub friction: [f64; 12],
+    /// Solver substeps between a target being set and it acting.
+    pub delay_substeps: usize,
+}
+
+impl Actuators {
+    /// Every joint with the config's gains, no friction, no delay.
+    pub fn nominal(config: &SimConfig) -> Self {
+        Actuators {
+            kp: [config.kp; 12],
+            kd: [config.kd; 12],
+            friction: [0.0; 12],
+            delay_substeps: 0,
+        }
+    }
+}
+
+/// Damping of the velocity row that models a joint's Coulomb friction: stiff enough to hold
+/// the joint still below the friction torque, N·m·s/rad.
+const JOINT_FRICTION_DAMPING: f32 = 1000.0;
+
 /// The joint handles of either joint model.
 enum Joints {
     Multibody([MultibodyJointHandle; 12]),
@@ -248,7 +286,13 @@ pub struct Robot {
     efforts: [f64; 12],
     lower: [f64; 12],
     upper: [f64; 12],
+    /// The targets acting now (the commanded ones after the actuator delay).
     targets: [f64; 12],
+    actuators: Actuators,
+    /// Commanded targets not yet acting: (solver substep at which they act, targets).
+    pending: std::collections::VecDeque<(u64, [f64; 12])>,
+    /// Solver substeps simulated since construction.
+    clock: u64,
     /// Moment of inertia of each joint's child link about the joint axis, kg·m².
     axis_inertia: [f64; 12],
     config: SimConfig,
@@ -266,7 +310,35 @@ impl Robot {
         base_rot: UnitQuaternion<f64>,
         q: &[f64; 12],
     ) -> Result<Self> {
+        Self::with_actuators(model, config, base_pos, base_rot, q, &Actuators::nominal(config))
+    }
+
+    /// [`Robot::new`] with per-joint gains, joint friction and an actuator delay.
+    pub fn with_actuators(
+        model: &Model,
+        config: &SimConfig,
+        base_pos: [f64; 3],
+        base_rot: UnitQuaternion<f64>,
+        q: &[f64; 12],
+        actuators: &Actuators,
+    ) -> Result<Self> {
         let substeps = config.substeps()?;
+        for (name, v) in [("kp", &actuators.kp), ("kd", &actuators.kd), ("joint_friction", &actuators.friction)] {
+            if let Some(x) = v.iter().find(|x| !(x.is_finite() && **x >= 0.0)) {
+                return Err(Error::OutOfRange {
+                    name: name.into(),
+                    expected: "finite non-negative values for every joint".into(),
+                    got: crate::model::short(*x),
+                });
+            }
+        }
+        if config.joint_model == JointModel::Articulated && actuators.friction.iter().any(|&f| f > 0.0) {
+            return Err(Error::OutOfRange {
+                name: "joint_friction".into(),
+                expected: "0 with joint_model=\"articulated\" (its solver has no joint friction rows)".into(),
+                got: crate::model::short(actuators.friction.iter().fold(0.0, |a: f64, b| a.max(*b))),
+            });
+        }
         check_finite("base_pos", &base_pos)?;
         check_finite("joint_pos", q)?;
         let (lo, hi) = BASE_HEIGHT_RANGE;
@@ -442,7 +514,11 @@ impl Robot {
                 .local_anchor2(Vector::ZERO)
                 .limits([j.lower as f32, j.upper as f32])
                 .motor_model(MotorModel::ForceBased)
-                .motor_position(q[i] as f32, config.kp as f32, config.motor_damping() as f32)
+                .motor_position(
+                    q[i] as f32,
+                    actuators.kp[i] as f32,
+                    config.motor_damping_for(actuators.kp[i], actuators.kd[i]) as f32,
+                )
                 .motor_max_force(efforts[i] as f32)
         });
         let joints = match config.joint_model {
@@ -480,6 +556,26 @@ impl Robot {
             }
             JointModel::Articulated => Joints::Articulated(Box::new(Articulated::new(model, root_pose, q))),
         };
+        // Joint friction: a second, otherwise free joint on the same axis whose velocity row
+        // holds the joint still up to the friction torque.
+        if !matches!(joints, Joints::Articulated(_)) {
+            for (i, j) in model.joints.iter().enumerate() {
+                if actuators.friction[i] > 0.0 {
+                    let axis = to_f32(&j.axis).normalize();
+                    let joint = GenericJointBuilder::new(JointAxesMask::empty())
+                        .local_axis1(axis)
+                        .local_axis2(axis)
+                        .local_anchor1(to_f32(&j.origin))
+                        .local_anchor2(Vector::ZERO)
+                        .motor_model(JointAxis::AngX, MotorModel::ForceBased)
+                        .motor_velocity(JointAxis::AngX, 0.0, JOINT_FRICTION_DAMPING)
+                        .motor_max_force(JointAxis::AngX, actuators.friction[i] as f32);
+                    world
+                        .impulse_joints
+                        .insert(links[j.parent], links[j.child], joint, true);
+                }
+            }
+        }
         let joint_links = std::array::from_fn(|i| {
             let j = &model.joints[i];
             (j.parent, j.child, to_f32(&j.axis).normalize())
@@ -499,6 +595,9 @@ impl Robot {
             lower: std::array::from_fn(|i| model.joints[i].lower),
             upper: std::array::from_fn(|i| model.joints[i].upper),
             targets: *q,
+            actuators: *actuators,
+            pending: std::collections::VecDeque::new(),
+            clock: 0,
             axis_inertia: std::array::from_fn(|i| {
                 let j = &model.joints[i];
                 let link = &model.links[j.child].inertial;
@@ -591,19 +690,67 @@ impl Robot {
 
     /// Sets the joint position targets, clipped to each joint's range `[lower, upper]`,
     /// and advances one control step.
+    ///
+    /// With an actuator delay of `d` solver substeps the targets act `d` substeps after this
+    /// call: a physics step in which targets change is split at that substep into two rapier
+    /// steps of the same substep length, one with the old targets and one with the new.
     pub fn step(&mut self, targets: &[f64; 12]) -> Result<()> {
         check_finite("joint_targets", targets)?;
         let targets: [f64; 12] = std::array::from_fn(|i| targets[i].clamp(self.lower[i], self.upper[i]));
-        self.targets = targets;
-        let kp = self.config.kp as f32;
-        let kd = self.config.motor_damping() as f32;
-        let near: [bool; 12] = std::array::from_fn(|i| self.limit_within_reach(i));
+        let iters = self.config.solver_iterations as u64;
+        if self.actuators.delay_substeps == 0 {
+            self.targets = targets;
+            let near: [bool; 12] = std::array::from_fn(|i| self.limit_within_reach(i, &targets));
+            for _ in 0..self.substeps {
+                self.physics_step(&near, iters as usize);
+            }
+            self.clock += iters * self.substeps as u64;
+        } else {
+            let due = self.clock + self.actuators.delay_substeps as u64;
+            self.pending.push_back((due, targets));
+            // A limit is handed over if either the acting or the coming targets could reach it.
+            let near: [bool; 12] =
+                std::array::from_fn(|i| self.limit_within_reach(i, &self.targets) || self.limit_within_reach(i, &targets));
+            for _ in 0..self.substeps {
+                let end = self.clock + iters;
+                while self.clock < end {
+                    while let Some(&(at, t)) = self.pending.front() {
+                        if at > self.clock {
+                            break;
+                        }
+                        self.targets = t;
+                        self.pending.pop_front();
+                    }
+                    let next = self.pending.front().map_or(end, |&(at, _)| at.min(end));
+                    self.physics_step(&near, (next - self.clock) as usize);
+                    self.clock = next;
+                }
+            }
+        }
+        self.update_joint_state();
+        self.time += self.config.control_dt;
+        Ok(())
+    }
+
+    /// One rapier step (or articulated step) of `iters` solver substeps with the acting
+    /// targets; `near` says which joint limits the solver gets.
+    fn physics_step(&mut self, near: &[bool; 12], iters: usize) {
+        let targets = self.targets;
+        let full = iters == self.config.solver_iterations;
+        let motor = |i: usize| {
+            let a = &self.actuators;
+            (
+                a.kp[i] as f32,
+                self.config.motor_damping_for(a.kp[i], a.kd[i]) as f32,
+            )
+        };
+        let gains: [(f32, f32); 12] = std::array::from_fn(motor);
         match &self.joints {
             Joints::Multibody(handles) => {
                 for (i, &h) in handles.iter().enumerate() {
                     let (mb, link_id) = self.world.multibody_joints.get_mut(h).expect("joint exists");
                     let data = &mut mb.link_mut(link_id).expect("link exists").joint.data;
-                    data.set_motor_position(JointAxis::AngX, targets[i] as f32, kp, kd);
+                    data.set_motor_position(JointAxis::AngX, targets[i] as f32, gains[i].0, gains[i].1);
                     // rapier solves a full multibody system for every limit constraint, active
                     // or not, so a limit is only handed to the solver when the joint could reach
                     // it within this control step.
@@ -615,7 +762,7 @@ impl Robot {
                     let joint = self.world.impulse_joints.get_mut(h, false).expect("joint exists");
                     joint
                         .data
-                        .set_motor_position(JointAxis::AngX, targets[i] as f32, kp, kd);
+                        .set_motor_position(JointAxis::AngX, targets[i] as f32, gains[i].0, gains[i].1);
                     // The same guard: an inactive limit is still a constraint row in every
                     // PGS sweep.
                     joint.data.limit_axes.set(JointAxesMask::ANG_X, near[i]);
@@ -625,28 +772,61 @@ impl Robot {
         }
         if let Joints::Articulated(a) = &mut self.joints {
             let c = &self.config;
-            let h = c.physics_dt / c.solver_iterations as f64;
+            let h = c.solver_substep();
             let omega = std::f64::consts::TAU * c.contact_frequency;
             let params = articulated::Params {
                 gravity: c.gravity,
                 friction: c.friction,
-                kp: c.kp,
-                kd: c.kd,
+                kp: self.actuators.kp,
+                kd: self.actuators.kd,
                 h,
                 sweeps: c.pgs_iterations,
                 erp_inv_dt: omega / (h * omega + 2.0 * c.contact_damping_ratio),
             };
-            for _ in 0..self.substeps {
-                a.step(&params, c.solver_iterations, &targets);
-            }
+            a.step(&params, iters, &targets);
+        } else if full {
+            self.world.step();
         } else {
-            for _ in 0..self.substeps {
-                self.world.step();
+            let p = &mut self.world.integration_parameters;
+            p.dt = (self.config.solver_substep() * iters as f64) as f32;
+            p.num_solver_iterations = iters;
+            self.world.step();
+            let p = &mut self.world.integration_parameters;
+            p.dt = self.config.physics_dt as f32;
+            p.num_solver_iterations = self.config.solver_iterations;
+        }
+    }
+
+    /// Adds `dv` (m/s, world frame) to the velocity of every link: the whole robot is kicked,
+    /// its joint rates unchanged.
+    pub fn push(&mut self, dv: [f64; 3]) {
+        let d = Vector::new(dv[0] as f32, dv[1] as f32, dv[2] as f32);
+        match &mut self.joints {
+            Joints::Articulated(a) => a.kick(Vector3::from(dv)),
+            Joints::Impulse(_) => {
+                for &h in &self.links {
+                    let body = &mut self.world.bodies[h];
+                    let v = body.linvel() + d;
+                    body.set_linvel(v, true);
+                }
+            }
+            Joints::Multibody(handles) => {
+                // The root's free joint: its first three velocity coordinates are the trunk's
+                // linear velocity.
+                let (mb, _) = self.world.multibody_joints.get_mut(handles[0]).expect("joint exists");
+                let mut v = mb.generalized_velocity_mut();
+                for k in 0..3 {
+                    v[k] += d[k];
+                }
+                mb.forward_kinematics(&self.world.bodies, true);
+                mb.update_rigid_bodies(&mut self.world.bodies, true);
             }
         }
-        self.update_joint_state();
-        self.time += self.config.control_dt;
-        Ok(())
+    }
+
+    /// The per-joint actuator parameters.
+    pub fn actuators(&self) -> &Actuators {
+        &self.actuators
     }
 
     /// Whether joint `i` could reach one of its limits within the coming control step, so
@@ -661,9 +841,9 @@ impl Robot {
     /// moves). Without the acceleration term a joint starting from rest far from its limit
     /// could reach it at speed within the step with no limit row, and overshoot it by up to
     /// 0.74 rad under bang-bang targets (benchmarks/limit_overshoot.py, docs/robustness.md).
-    fn limit_within_reach(&self, i: usize) -> bool {
+    fn limit_within_reach(&self, i: usize, targets: &[f64; 12]) -> bool {
         let (q, qd, h) = (self.q[i], self.qd[i], self.config.control_dt);
-        let pd = self.config.kp * (self.targets[i] - q).abs() + self.config.kd * qd.abs();
+        let pd = self.actuators.kp[i] * (targets[i] - q).abs() + self.actuators.kd[i] * qd.abs();
         let accel = pd.min(self.efforts[i]) / self.axis_inertia[i];
         let reach = qd.abs() * h + 0.5 * accel * h * h + LIMIT_GUARD;
         q - self.lower[i] < reach || self.upper[i] - q < reach
@@ -736,7 +916,8 @@ impl Robot {
         out.joint_pos = q;
         out.joint_vel = qd;
         for i in 0..12 {
-            let tau = self.config.kp * (self.targets[i] - q[i]) - self.config.kd * qd[i];
+            let a = &self.actuators;
+            let tau = a.kp[i] * (self.targets[i] - q[i]) - a.kd[i] * qd[i];
             out.joint_torque[i] = tau.clamp(-self.efforts[i], self.efforts[i]);
         }
     }

@@ -24,6 +24,8 @@ pub enum Group {
     Reward,
     /// The software renderer's camera and frame size.
     Render,
+    /// Per-episode randomisation of the robot and floor, latency, observation noise, pushes.
+    Randomization,
 }
 
 impl Group {
@@ -34,6 +36,7 @@ impl Group {
             Group::Task => "task",
             Group::Reward => "reward",
             Group::Render => "render",
+            Group::Randomization => "randomization",
         }
     }
 }
@@ -49,6 +52,9 @@ pub enum Kind {
     Bool,
     /// One of the names.
     Choice(&'static [&'static str]),
+    /// A range `(lo, hi)` of finite floats with `min <= lo <= hi <= max`, drawn from uniformly
+    /// once per episode; a single number `x` means `(x, x)`.
+    Range { min: f64, max: f64 },
 }
 
 /// A float in `min..=max`.
@@ -67,6 +73,11 @@ pub const fn float_above(min: f64, max: f64) -> Kind {
         max,
         min_exclusive: true,
     }
+}
+
+/// A range `(lo, hi)` within `[min, max]`.
+pub const fn range(min: f64, max: f64) -> Kind {
+    Kind::Range { min, max }
 }
 
 /// An integer in `min..=max`.
@@ -92,6 +103,11 @@ impl Kind {
                 let quoted: Vec<String> = names.iter().map(|n| format!("{n:?}")).collect();
                 format!("one of {}", quoted.join(", "))
             }
+            Kind::Range { min, max } => format!(
+                "a number or a range (lo, hi) with {} <= lo <= hi <= {}",
+                short(min),
+                short(max)
+            ),
         }
     }
 }
@@ -118,11 +134,13 @@ pub enum Value {
     Int(i64),
     Bool(bool),
     Str(String),
+    Range(f64, f64),
 }
 
 impl Value {
     fn describe(&self) -> String {
         match self {
+            Value::Range(lo, hi) => format!("({}, {})", short(*lo), short(*hi)),
             Value::Float(v) => short(*v),
             Value::Int(v) => v.to_string(),
             Value::Bool(v) => v.to_string(),
@@ -214,6 +232,57 @@ impl SettingValue for bool {
     fn from_value(v: &Value, s: &Setting) -> Result<Self> {
         match v {
             Value::Bool(b) => Ok(*b),
+            _ => Err(s.reject(v)),
+        }
+    }
+}
+
+/// A range setting's value: drawn uniformly from `[lo, hi]` once per episode.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Range {
+    pub lo: f64,
+    pub hi: f64,
+}
+
+impl Range {
+    /// The range holding only `v` (not randomised).
+    pub const fn fixed(v: f64) -> Self {
+        Range { lo: v, hi: v }
+    }
+
+    /// `lo + u (hi - lo)` for `u` in [0, 1): exactly `lo` when the range is one value, so a
+    /// fixed range reproduces its value bit for bit whatever `u` is.
+    pub fn at(&self, u: f64) -> f64 {
+        if self.lo == self.hi {
+            self.lo
+        } else {
+            self.lo + u * (self.hi - self.lo)
+        }
+    }
+
+    /// The range holds one value.
+    pub fn is_fixed(&self) -> bool {
+        self.lo == self.hi
+    }
+}
+
+impl SettingValue for Range {
+    fn to_value(&self) -> Value {
+        Value::Range(self.lo, self.hi)
+    }
+    fn from_value(v: &Value, s: &Setting) -> Result<Self> {
+        let (lo, hi) = match v {
+            Value::Range(lo, hi) => (*lo, *hi),
+            Value::Float(x) => (*x, *x),
+            Value::Int(i) => (*i as f64, *i as f64),
+            _ => return Err(s.reject(v)),
+        };
+        match s.kind {
+            Kind::Range { min, max }
+                if lo.is_finite() && hi.is_finite() && min <= lo && lo <= hi && hi <= max =>
+            {
+                Ok(Range { lo, hi })
+            }
             _ => Err(s.reject(v)),
         }
     }
@@ -397,7 +466,9 @@ pub struct ObsSegment<C> {
     pub unit: &'static str,
     /// One line of doc.
     pub doc: &'static str,
-    /// Writes exactly `size` floats.
+    /// The setting holding its noise scale ("" for a segment without noise).
+    pub noise: &'static str,
+    /// Writes exactly `size` floats, noise-free.
     pub write: fn(&C, &mut [f32]),
 }
 
@@ -491,6 +562,7 @@ mod tests {
                 Kind::Int { max, .. } => Value::Int(max + 1),
                 Kind::Bool => Value::Str("yes".into()),
                 Kind::Choice(_) => Value::Str("no such thing".into()),
+                Kind::Range { min, max } => Value::Range(max, min - 1.0),
             };
             let err = c.set(s.name, &bad).unwrap_err().to_string();
             assert!(err.contains(s.name), "{err}");

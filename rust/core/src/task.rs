@@ -9,7 +9,8 @@
 use crate::error::{check_finite, Error, Result};
 use crate::kinematics::{roll_pitch_yaw, Kinematics, Leg, Posture, PostureAxis};
 use crate::model::Model;
-use crate::sim::{standing_pose, Robot, RobotState, SimConfig};
+use crate::randomize::{unit_noise, EpisodeParams, RandomizeConfig};
+use crate::sim::{standing_pose, Actuators, Robot, RobotState, SimConfig};
 use crate::spec::{
     float, float_above, int, obs_dim, Group, InfoField, Kind, ObsSegment, Read, RenderConfig, RewardTerm,
     Settings,
@@ -35,6 +36,21 @@ pub enum CommandMode {
 crate::choice_setting!(CommandMode {
     CommandMode::Random => "random",
     CommandMode::Live => "live",
+});
+
+/// What happens between the command given (or drawn) and the command tracked.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FilterMode {
+    /// The projected command is tracked as it is, jumps included.
+    None,
+    /// Each axis follows the projected command within its rate and acceleration limits.
+    #[default]
+    Limit,
+}
+
+crate::choice_setting!(FilterMode {
+    FilterMode::None => "none",
+    FilterMode::Limit => "limit",
 });
 
 crate::settings! {
@@ -78,6 +94,8 @@ crate::settings! {
             reward: RewardConfig,
             /// Frame size and camera (used by the bindings, not by the task).
             render: RenderConfig,
+            /// Per-episode randomisation, latency, observation noise and pushes.
+            randomize: RandomizeConfig,
         }
         /// Control steps after which an episode without a fixed schedule truncates (0: never).
         max_episode_steps: usize = 500, int(0, 100_000_000), "steps";
@@ -95,14 +113,45 @@ crate::settings! {
         max_base_speed: f64 = 20.0, float_above(0.0, 1000.0), "m/s";
         /// Uniform noise added to the starting joint angles, ±.
         reset_noise_scale: f64 = 0.0, float(0.0, 0.5), "rad";
+        /// Command filter: per-axis rate and acceleration limits, or none (raw steps).
+        command_filter: FilterMode = FilterMode::Limit, Kind::Choice(FilterMode::NAMES), "";
+        /// Largest roll rate of the filtered command.
+        command_rate_roll: f64 = 2.0, float_above(0.0, 100.0), "rad/s";
+        /// Largest pitch rate of the filtered command.
+        command_rate_pitch: f64 = 0.75, float_above(0.0, 100.0), "rad/s";
+        /// Largest yaw rate of the filtered command.
+        command_rate_yaw: f64 = 0.25, float_above(0.0, 100.0), "rad/s";
+        /// Largest height rate of the filtered command.
+        command_rate_height: f64 = 0.1, float_above(0.0, 100.0), "m/s";
+        /// Largest roll acceleration of the filtered command.
+        command_accel_roll: f64 = 10.0, float_above(0.0, 10000.0), "rad/s²";
+        /// Largest pitch acceleration of the filtered command.
+        command_accel_pitch: f64 = 3.0, float_above(0.0, 10000.0), "rad/s²";
+        /// Largest yaw acceleration of the filtered command.
+        command_accel_yaw: f64 = 2.0, float_above(0.0, 10000.0), "rad/s²";
+        /// Largest height acceleration of the filtered command.
+        command_accel_height: f64 = 0.3, float_above(0.0, 10000.0), "m/s²";
     }
 }
 
 impl TaskConfig {
     /// Builds a config from `(name, value)` pairs over the defaults, then fills in the
     /// defaults that depend on other settings (`action_scale`: 0.1 with `residual`).
+    ///
+    /// A `randomize` preset is applied first, so that settings given beside it override it.
     pub fn from_pairs(pairs: &[(String, crate::spec::Value)]) -> Result<Self> {
         let mut c = TaskConfig::default();
+        if let Some((_, v)) = pairs.iter().rev().find(|(n, _)| n == "randomize") {
+            c.set("randomize", v)?;
+            let preset: Vec<(String, crate::spec::Value)> = c
+                .randomize
+                .randomize
+                .settings()
+                .iter()
+                .map(|(n, v)| (n.to_string(), v.value()))
+                .collect();
+            crate::spec::apply(&mut c, &preset)?;
+        }
         crate::spec::apply(&mut c, pairs)?;
         if c.residual && !pairs.iter().any(|(n, _)| n == "action_scale") {
             c.action_scale = 0.1;
@@ -118,21 +167,50 @@ impl TaskConfig {
             let mut probe = *self;
             probe.set(s.name, &v)?;
         }
+        if self.sim.joint_model == crate::sim::JointModel::Articulated && self.randomize.joint_friction.hi > 0.0 {
+            return Err(Error::OutOfRange {
+                name: "joint_friction".into(),
+                expected: "0 with joint_model=\"articulated\" (its solver has no joint friction rows)".into(),
+                got: crate::spec::short(self.randomize.joint_friction.hi),
+            });
+        }
         self.sim.validate()
+    }
+
+    /// Rate limits of the command filter, (roll, pitch, yaw, height).
+    pub fn command_rates(&self) -> [f64; 4] {
+        [
+            self.command_rate_roll,
+            self.command_rate_pitch,
+            self.command_rate_yaw,
+            self.command_rate_height,
+        ]
+    }
+
+    /// Acceleration limits of the command filter, (roll, pitch, yaw, height).
+    pub fn command_accels(&self) -> [f64; 4] {
+        [
+            self.command_accel_roll,
+            self.command_accel_pitch,
+            self.command_accel_yaw,
+            self.command_accel_height,
+        ]
     }
 }
 
 /// Everything a step reports besides observation and reward (see [`INFO`]).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepInfo {
     /// Unweighted reward terms in [`REWARD`] order; reward = Σ weight · term.
     pub reward_terms: [f64; REWARD.len()],
     /// Measured (roll, pitch, yaw, height), rad and m.
     pub posture: [f64; 4],
-    /// The command tracked this step, after projection onto the feasible set.
+    /// The command tracked this step: the goal after the command filter, projected.
     pub command: [f64; 4],
     /// The command as given or drawn, before projection.
     pub command_raw: [f64; 4],
+    /// The command as given or drawn, projected onto the feasible set (the filter's goal).
+    pub command_goal: [f64; 4],
     /// The command was infeasible and was clamped.
     pub command_clamped: bool,
     /// Joint targets sent to the PD controllers, rad.
@@ -145,6 +223,33 @@ pub struct StepInfo {
     pub foot_slip: [f64; 4],
     /// The trunk touched the ground.
     pub trunk_contact: bool,
+    /// The robot was pushed at the start of this step.
+    pub pushed: bool,
+    /// The push's velocity kick, m/s (zero without a push).
+    pub push_velocity: [f64; 3],
+    /// The observation after this step without noise or encoder bias.
+    pub observation_clean: [f64; OBS_DIM],
+}
+
+impl Default for StepInfo {
+    fn default() -> Self {
+        StepInfo {
+            reward_terms: [0.0; REWARD.len()],
+            posture: [0.0; 4],
+            command: [0.0; 4],
+            command_raw: [0.0; 4],
+            command_goal: [0.0; 4],
+            command_clamped: false,
+            joint_targets: [0.0; 12],
+            joint_torque: [0.0; 12],
+            foot_contact: [false; 4],
+            foot_slip: [0.0; 4],
+            trunk_contact: false,
+            pushed: false,
+            push_velocity: [0.0; 3],
+            observation_clean: [0.0; OBS_DIM],
+        }
+    }
 }
 
 /// The info record, one key each: the bindings build the info dicts from this list.
@@ -160,8 +265,15 @@ pub const INFO: &[InfoField<StepInfo>] = &[
         name: "command",
         size: 4,
         unit: "rad, m",
-        doc: "the command tracked this step, after projection onto the feasible set",
+        doc: "the command tracked this step: the goal after the command filter, projected",
         read: Read::Float(|i| &i.command),
+    },
+    InfoField {
+        name: "command_goal",
+        size: 4,
+        unit: "rad, m",
+        doc: "the command as given or drawn, projected onto the feasible set (the filter's goal)",
+        read: Read::Float(|i| &i.command_goal),
     },
     InfoField {
         name: "command_raw",
@@ -211,6 +323,27 @@ pub const INFO: &[InfoField<StepInfo>] = &[
         unit: "",
         doc: "the trunk touched the ground",
         read: Read::Bool(|i| std::slice::from_ref(&i.trunk_contact)),
+    },
+    InfoField {
+        name: "pushed",
+        size: 1,
+        unit: "",
+        doc: "the robot was pushed at the start of this step",
+        read: Read::Bool(|i| std::slice::from_ref(&i.pushed)),
+    },
+    InfoField {
+        name: "push_velocity",
+        size: 3,
+        unit: "m/s",
+        doc: "the push's velocity kick (zero without a push)",
+        read: Read::Float(|i| &i.push_velocity),
+    },
+    InfoField {
+        name: "observation_clean",
+        size: OBS_DIM,
+        unit: "",
+        doc: "the observation without noise or encoder bias (for a privileged critic)",
+        read: Read::Float(|i| &i.observation_clean),
     },
 ];
 
@@ -313,6 +446,7 @@ pub const OBSERVATION: &[ObsSegment<Env>] = &[
         size: 4,
         unit: "rad, m",
         doc: "command (roll, pitch, yaw, height) after projection",
+        noise: "",
         write: |e, out| out.copy_from_slice(&e.current.projected.map(|v| v as f32)),
     },
     ObsSegment {
@@ -320,6 +454,7 @@ pub const OBSERVATION: &[ObsSegment<Env>] = &[
         size: 3,
         unit: "unit vector",
         doc: "gravity direction in the trunk frame",
+        noise: "noise_gravity",
         write: |e, out| {
             let g = base_rotation(&e.state).inverse() * Vector3::new(0.0, 0.0, -1.0);
             put(out, g.as_slice());
@@ -330,6 +465,7 @@ pub const OBSERVATION: &[ObsSegment<Env>] = &[
         size: 1,
         unit: "rad",
         doc: "yaw error (measured yaw - commanded), wrapped",
+        noise: "noise_yaw_error",
         write: |e, out| {
             let (_, _, yaw) = roll_pitch_yaw(&base_rotation(&e.state).to_rotation_matrix());
             out[0] = wrap_angle(yaw - e.current.projected[2]) as f32;
@@ -340,6 +476,7 @@ pub const OBSERVATION: &[ObsSegment<Env>] = &[
         size: 3,
         unit: "rad/s",
         doc: "trunk angular velocity, trunk frame",
+        noise: "noise_angular_velocity",
         write: |e, out| {
             let w = base_rotation(&e.state).inverse() * Vector3::from(e.state.base_angvel);
             put(out, w.as_slice());
@@ -350,6 +487,7 @@ pub const OBSERVATION: &[ObsSegment<Env>] = &[
         size: 1,
         unit: "m",
         doc: "trunk height above the ground",
+        noise: "noise_height",
         write: |e, out| out[0] = e.state.base_pos[2] as f32,
     },
     ObsSegment {
@@ -357,6 +495,7 @@ pub const OBSERVATION: &[ObsSegment<Env>] = &[
         size: 12,
         unit: "rad",
         doc: "joint angles minus the standing pose",
+        noise: "noise_joint_pos",
         write: |e, out| {
             let stand = standing_pose();
             for i in 0..12 {
@@ -369,6 +508,7 @@ pub const OBSERVATION: &[ObsSegment<Env>] = &[
         size: 12,
         unit: "rad/s",
         doc: "joint velocities",
+        noise: "noise_joint_vel",
         write: |e, out| put(out, &e.state.joint_vel),
     },
     ObsSegment {
@@ -376,12 +516,25 @@ pub const OBSERVATION: &[ObsSegment<Env>] = &[
         size: 12,
         unit: "",
         doc: "previous action, clipped to [-1, 1]",
+        noise: "",
         write: |e, out| put(out, &e.prev_action),
     },
 ];
 
 /// Length of the observation vector.
 pub const OBS_DIM: usize = obs_dim(OBSERVATION);
+
+/// Offset of the observation segment `name`.
+fn obs_offset(name: &str) -> usize {
+    let mut o = 0;
+    for seg in OBSERVATION {
+        if seg.name == name {
+            return o;
+        }
+        o += seg.size;
+    }
+    panic!("no observation segment {name}")
+}
 
 fn put(out: &mut [f32], values: &[f64]) {
     for (o, v) in out.iter_mut().zip(values) {
@@ -540,6 +693,56 @@ impl Command {
     }
 }
 
+/// The command filter's state: per axis (roll, pitch, yaw, height) a position and a rate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CommandFilter {
+    /// The filtered command.
+    pub x: [f64; 4],
+    /// Its rate, per second.
+    pub v: [f64; 4],
+}
+
+impl CommandFilter {
+    /// At rest at `x`.
+    pub fn at(x: [f64; 4]) -> Self {
+        CommandFilter { x, v: [0.0; 4] }
+    }
+
+    /// One control step of `dt` towards `goal`: per axis the fastest approach whose rate
+    /// stays within `rate` and whose acceleration within `accel`, braking in time to stop at
+    /// the goal (a time-optimal second-order limiter). Returns the new filtered command.
+    pub fn advance(&mut self, goal: &[f64; 4], rate: &[f64; 4], accel: &[f64; 4], dt: f64) -> [f64; 4] {
+        for k in 0..4 {
+            let (x, v) = (self.x[k], self.v[k]);
+            let e = goal[k] - x;
+            let dv_max = accel[k] * dt;
+            if e == 0.0 && v == 0.0 {
+                continue;
+            }
+            // Arrive when the last stretch and the stop after it are both within the limits.
+            let last = e / dt;
+            if last.abs() <= dv_max && (last - v).abs() <= dv_max {
+                self.x[k] = goal[k];
+                self.v[k] = 0.0;
+                continue;
+            }
+            let speed = rate[k].min((2.0 * accel[k] * e.abs()).sqrt()).min(e.abs() / dt);
+            let v_des = speed.copysign(e);
+            let v_new = v + (v_des - v).clamp(-dv_max, dv_max);
+            self.v[k] = v_new;
+            self.x[k] = x + v_new * dt;
+        }
+        self.x
+    }
+}
+
+/// Stream of an episode's seed that its randomisation is drawn from (commands use stream 0).
+const RANDOMIZE_STREAM: u64 = 1;
+/// Stream of the observation noise.
+const NOISE_STREAM: u64 = 2;
+/// Stream of the pushes.
+const PUSH_STREAM: u64 = 3;
+
 /// One posture-tracking environment.
 pub struct Env {
     model: Model,
@@ -549,7 +752,21 @@ pub struct Env {
     robot: Robot,
     rng: ChaCha8Rng,
     source: Source,
+    /// The command given or drawn, projected (`raw` as given); its `ik` is unused.
+    goal: Command,
+    /// The command tracked by the next step (the goal after the filter).
     current: Command,
+    filter: CommandFilter,
+    /// This episode's randomised values.
+    params: EpisodeParams,
+    /// Noise (and encoder bias) added to the observation of the current step.
+    obs_noise: [f32; OBS_DIM],
+    /// Noise scale of each observation slot.
+    noise_scale: [f64; OBS_DIM],
+    noise_rng: ChaCha8Rng,
+    push_rng: ChaCha8Rng,
+    /// Control step at which the next push comes.
+    next_push: Option<usize>,
     t: usize,
     prev_action: [f64; 12],
     state: RobotState,
@@ -579,9 +796,29 @@ impl Env {
             &stand,
         )?;
         let nominal = kin.nominal_posture().to_array();
+        let mut noise_scale = [0.0; OBS_DIM];
+        let mut o = 0;
+        for seg in OBSERVATION {
+            if !seg.noise.is_empty() {
+                let scale = match config.get(seg.noise) {
+                    Some(crate::spec::Value::Float(x)) => x,
+                    other => panic!("noise setting {} is not a float setting: {other:?}", seg.noise),
+                };
+                noise_scale[o..o + seg.size].fill(scale);
+            }
+            o += seg.size;
+        }
         let mut env = Env {
             model: model.clone(),
+            goal: Command::new(&kin, nominal),
             current: Command::new(&kin, nominal),
+            filter: CommandFilter::at(nominal),
+            params: EpisodeParams::default(),
+            obs_noise: [0.0; OBS_DIM],
+            noise_scale,
+            noise_rng: ChaCha8Rng::seed_from_u64(0),
+            push_rng: ChaCha8Rng::seed_from_u64(0),
+            next_push: None,
             kin,
             config,
             weights,
@@ -655,8 +892,23 @@ impl Env {
             None => self.rng.clone(),
         };
         // The commands draw from their own stream, so how many an episode uses never shifts
-        // what the env draws next.
-        let command_rng = ChaCha8Rng::seed_from_u64(rng.random());
+        // what the env draws next; the randomisation, the noise and the pushes draw from
+        // further streams of the same seed.
+        let episode_seed: u64 = rng.random();
+        let command_rng = ChaCha8Rng::seed_from_u64(episode_seed);
+        let stream = |k: u64| {
+            let mut r = ChaCha8Rng::seed_from_u64(episode_seed);
+            r.set_stream(k);
+            r
+        };
+        let mut randomize_rng = stream(RANDOMIZE_STREAM);
+        let sim = &self.config.sim;
+        let params = EpisodeParams::draw(
+            &self.config.randomize,
+            sim.friction,
+            sim.solver_substep(),
+            &mut randomize_rng,
+        );
         let mut source = match schedule {
             Some(rows) => Source::Schedule(rows),
             None => match self.config.commands {
@@ -685,26 +937,96 @@ impl Env {
             start.yaw,
         )));
         // A fresh world each episode keeps episodes bit-identical whatever came before.
-        let robot = Robot::new(&self.model, &self.config.sim, [0.0, 0.0, start.height], rot, &q)?;
+        let (model, sim, actuators) = self.episode_robot(&params);
+        let model = model.as_ref().unwrap_or(&self.model);
+        let robot = Robot::with_actuators(model, &sim, [0.0, 0.0, start.height], rot, &q, &actuators)?;
         self.robot = robot;
         self.rng = rng;
         self.source = source;
+        self.goal = current;
+        self.filter = CommandFilter::at(current.projected);
         self.current = current;
+        self.params = params;
+        self.noise_rng = stream(NOISE_STREAM);
+        self.push_rng = stream(PUSH_STREAM);
+        self.next_push = None;
+        self.schedule_push(0);
         self.t = 0;
         self.prev_action = [0.0; 12];
         self.robot.write_state(&mut self.state);
         self.feet = self.robot.foot_positions();
+        self.draw_observation_noise();
         Ok(())
+    }
+
+    /// The model (`None`: the nominal one), physics settings and actuators of an episode
+    /// with `params`.
+    fn episode_robot(&self, params: &EpisodeParams) -> (Option<Model>, SimConfig, Actuators) {
+        let nominal_masses = params.payload_mass == 0.0
+            && params.link_mass_scale.iter().all(|&s| s == 1.0)
+            && params.torque_limit_scale.iter().all(|&s| s == 1.0);
+        let model = (!nominal_masses).then(|| params.apply_to_model(&self.model));
+        let mut sim = self.config.sim;
+        sim.friction = params.friction;
+        let mut actuators = Actuators::nominal(&sim);
+        for i in 0..12 {
+            actuators.kp[i] = sim.kp * params.gain_scale[i];
+            actuators.kd[i] = sim.kd * params.gain_scale[i] + params.joint_damping[i];
+        }
+        actuators.friction = params.joint_friction;
+        actuators.delay_substeps = params.latency_substeps;
+        (model, sim, actuators)
+    }
+
+    /// Sets the step of the next push, `interval` after `from`, if pushes are on.
+    fn schedule_push(&mut self, from: usize) {
+        let r = &self.config.randomize;
+        if r.push_velocity.hi > 0.0 {
+            let seconds = r.push_interval.at(self.push_rng.random());
+            let steps = ((seconds / self.config.sim.control_dt).round() as usize).max(1);
+            self.next_push = Some(from + steps);
+        }
+    }
+
+    /// Draws the observation noise of the current step (plus the encoder bias on the joint
+    /// angles), so that every read of this step's observation sees the same values.
+    fn draw_observation_noise(&mut self) {
+        let dist = self.config.randomize.noise_distribution;
+        let bias = &self.params.encoder_bias;
+        let joints = obs_offset("joint_pos_rel");
+        for (k, n) in self.obs_noise.iter_mut().enumerate() {
+            let scale = self.noise_scale[k];
+            let mut v = if scale > 0.0 {
+                scale * unit_noise(dist, &mut self.noise_rng)
+            } else {
+                0.0
+            };
+            if (joints..joints + 12).contains(&k) {
+                v += bias[k - joints];
+            }
+            *n = v as f32;
+        }
+    }
+
+    /// This episode's randomised values.
+    pub fn episode_params(&self) -> &EpisodeParams {
+        &self.params
     }
 
     /// Tracks `command` (roll, pitch, yaw, height) from the next step on, until changed or
     /// the episode ends; returns it projected onto the feasible set and whether it was
     /// clamped.
+    ///
+    /// With the command filter on, the tracked command moves towards it from the next step
+    /// on, within the filter's limits.
     pub fn set_command(&mut self, command: [f64; 4]) -> Result<([f64; 4], bool)> {
         check_finite("command", &command)?;
         self.source = Source::Live(command);
-        self.current = Command::new(&self.kin, command);
-        Ok((self.current.projected, self.current.clamped))
+        self.goal = Command::new(&self.kin, command);
+        if self.config.command_filter == FilterMode::None {
+            self.current = self.goal;
+        }
+        Ok((self.goal.projected, self.goal.clamped))
     }
 
     /// The command the next step tracks, after projection.
@@ -733,7 +1055,20 @@ impl Env {
         let targets: [f64; 12] = std::array::from_fn(|i| {
             (base[i] + self.config.action_scale * a[i]).clamp(self.lower[i], self.upper[i])
         });
-        self.robot.step(&targets)?;
+        let mut push_velocity = [0.0; 3];
+        let pushed = self.next_push == Some(self.t);
+        if pushed {
+            let r = &self.config.randomize;
+            let speed = r.push_velocity.at(self.push_rng.random());
+            let heading = std::f64::consts::TAU * self.push_rng.random::<f64>();
+            push_velocity = [speed * heading.cos(), speed * heading.sin(), 0.0];
+            self.robot.push(push_velocity);
+            self.schedule_push(self.t);
+        }
+        // The PD loop acts on the measured angle q + bias: the same as targets shifted by -bias.
+        let bias = &self.params.encoder_bias;
+        let applied: [f64; 12] = std::array::from_fn(|i| targets[i] - bias[i]);
+        self.robot.step(&applied)?;
         self.robot.write_state(&mut self.state);
         self.t += 1;
 
@@ -788,24 +1123,45 @@ impl Env {
         let reward = terms.iter().zip(&self.weights).map(|(t, w)| t * w).sum();
 
         self.prev_action = a;
+        let (goal_raw, goal, goal_clamped) = (self.goal.raw, self.goal.projected, self.goal.clamped);
+        let truncated = self.episode_steps().is_some_and(|n| self.t >= n);
+        // The command of the next step (a schedule holds its last row once it runs out).
+        let raw = next_command(&mut self.source, &self.kin, self.t);
+        if raw != self.goal.raw {
+            self.goal = Command::new(&self.kin, raw);
+        }
+        match self.config.command_filter {
+            FilterMode::None => self.current = self.goal,
+            FilterMode::Limit => {
+                let (rate, accel) = (self.config.command_rates(), self.config.command_accels());
+                let dt = self.config.sim.control_dt;
+                let x = self.filter.advance(&self.goal.projected, &rate, &accel, dt);
+                if x != self.current.projected {
+                    // A point between two feasible postures need not be feasible: project it.
+                    self.current = Command::new(&self.kin, x);
+                }
+            }
+        }
+        self.draw_observation_noise();
         *info = StepInfo {
             reward_terms: terms,
             posture,
             command,
-            command_raw: self.current.raw,
-            command_clamped: self.current.clamped,
+            command_raw: goal_raw,
+            command_goal: goal,
+            command_clamped: goal_clamped,
             joint_targets: targets,
             joint_torque: self.state.joint_torque,
             foot_contact: self.state.foot_contact,
             foot_slip,
             trunk_contact,
+            pushed,
+            push_velocity,
+            observation_clean: [0.0; OBS_DIM],
         };
-        let truncated = self.episode_steps().is_some_and(|n| self.t >= n);
-        // The command of the next step (a schedule holds its last row once it runs out).
-        let raw = next_command(&mut self.source, &self.kin, self.t);
-        if raw != self.current.raw {
-            self.current = Command::new(&self.kin, raw);
-        }
+        let mut clean = [0.0f32; OBS_DIM];
+        self.write_clean_observation(&mut clean);
+        info.observation_clean = clean.map(f64::from);
         Ok(StepResult {
             reward,
             terminated,
@@ -813,8 +1169,17 @@ impl Env {
         })
     }
 
-    /// Writes the observation ([`OBSERVATION`]) into `out`.
+    /// Writes the observation ([`OBSERVATION`]) into `out`: the values with this step's
+    /// observation noise and the encoder bias added.
     pub fn write_observation(&self, out: &mut [f32]) {
+        self.write_clean_observation(out);
+        for (o, n) in out.iter_mut().zip(&self.obs_noise) {
+            *o += *n;
+        }
+    }
+
+    /// Writes the observation without noise or encoder bias into `out`.
+    pub fn write_clean_observation(&self, out: &mut [f32]) {
         assert_eq!(out.len(), OBS_DIM, "observation buffer");
         let mut o = 0;
         for seg in OBSERVATION {
@@ -1029,6 +1394,7 @@ mod tests {
         let c = TaskConfig::from_pairs(&[
             ("residual".into(), Value::Bool(true)),
             ("commands".into(), Value::Str("live".into())),
+            ("command_filter".into(), Value::Str("none".into())),
         ])
         .unwrap();
         let mut env = Env::new(&Model::a1(), c).unwrap();
@@ -1051,6 +1417,43 @@ mod tests {
         assert!(env.ik_targets().iter().all(|q| q.is_finite()));
         assert!(env.set_command([f64::NAN, 0.0, 0.0, 0.25]).is_err());
         assert_eq!(env.command(), p, "a rejected command changes nothing");
+    }
+
+    #[test]
+    fn the_command_filter_limits_rate_and_acceleration_and_arrives() {
+        let mut env = residual_env();
+        let c = *env.config();
+        assert_eq!(c.command_filter, FilterMode::Limit, "on by default");
+        let kin = env.kinematics().clone();
+        let nominal = kin.nominal_posture().to_array();
+        let goal = [0.2, -0.15, 0.3, 0.24];
+        let mut rows = vec![nominal; 5];
+        rows.extend(vec![goal; 400]);
+        env.reset(Some(0), Some(rows)).unwrap();
+        let (rate, accel, dt) = (c.command_rates(), c.command_accels(), c.sim.control_dt);
+        let mut info = StepInfo::default();
+        let mut tracked = vec![nominal];
+        for _ in 0..405 {
+            env.step(&[0.0; 12], &mut info).unwrap();
+            tracked.push(info.command);
+        }
+        assert_eq!(info.command_goal, goal);
+        assert!(info.command.iter().zip(&goal).all(|(a, b)| (a - b).abs() < 1e-12), "arrives");
+        for w in tracked.windows(3) {
+            for k in 0..4 {
+                let v1 = (w[1][k] - w[0][k]) / dt;
+                let v2 = (w[2][k] - w[1][k]) / dt;
+                assert!(v2.abs() <= rate[k] * (1.0 + 1e-9), "axis {k}: rate {v2}");
+                assert!((v2 - v1).abs() <= accel[k] * dt * (1.0 + 1e-6) + 1e-12, "axis {k}: accel");
+            }
+        }
+        // The live command is followed the same way.
+        let (p, _) = env.set_command(nominal).unwrap();
+        assert_eq!(p, nominal);
+        env.step(&[0.0; 12], &mut info).unwrap();
+        env.step(&[0.0; 12], &mut info).unwrap();
+        assert!((info.command[2] - goal[2]).abs() < 0.02, "no jump back: {:?}", info.command);
+        assert_eq!(info.command_goal, nominal);
     }
 
     #[test]

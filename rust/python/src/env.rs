@@ -1,7 +1,7 @@
 //! `NativeEnv` and `NativeVecEnv`: the posture task, one env or a batch stepped in parallel.
 
 use crate::render::FrameMaker;
-use crate::spec::{config_dict, info_dict, task_config};
+use crate::spec::{config_dict, episode_dict, info_dict, task_config};
 use crate::{guarded, index_arg, int_arg, seed_arg, threads_arg, to_py};
 use a1posture_core::batch::EnvBatch;
 use a1posture_core::model::Model;
@@ -179,6 +179,19 @@ impl NativeEnv {
     /// The observation after the last step, reset or command change, (OBS_DIM,).
     fn observation<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
         PyArray1::from_slice(py, &self.batch.obs)
+    }
+
+    /// The same observation without noise or encoder bias, (OBS_DIM,).
+    fn observation_clean<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
+        let mut obs = vec![0.0f32; OBS_DIM];
+        self.batch.envs()[0].write_clean_observation(&mut obs);
+        PyArray1::from_vec(py, obs)
+    }
+
+    /// This episode's randomised values (friction, payload, link masses, gains, torque
+    /// limits, joint damping and friction, encoder bias, latency) as a dict.
+    fn episode_parameters<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        guarded(|| episode_dict(py, &[*self.batch.envs()[0].episode_params()], true))
     }
 
     /// Control steps taken in this episode.
@@ -420,6 +433,27 @@ impl NativeVecEnv {
             let flat: Vec<f64> = self.batch.envs().iter().flat_map(|e| e.command()).collect();
             Ok(PyArray1::from_vec(py, flat)
                 .reshape([self.batch.len(), 4])?
+                .into_any())
+        })
+    }
+
+    /// Each env's episode values as a dict of arrays with leading dimension N.
+    fn episode_parameters<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        guarded(|| {
+            let params: Vec<_> = self.batch.envs().iter().map(|e| *e.episode_params()).collect();
+            episode_dict(py, &params, false)
+        })
+    }
+
+    /// Each env's observation without noise or encoder bias, (N, OBS_DIM).
+    fn observation_clean<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        guarded(|| {
+            let mut flat = vec![0.0f32; OBS_DIM * self.batch.len()];
+            for (e, out) in self.batch.envs().iter().zip(flat.chunks_mut(OBS_DIM)) {
+                e.write_clean_observation(out);
+            }
+            Ok(PyArray1::from_vec(py, flat)
+                .reshape([self.batch.len(), OBS_DIM])?
                 .into_any())
         })
     }

@@ -135,6 +135,8 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SETTINGS", spec::settings_table(m.py())?)?;
     m.add("OBSERVATION", spec::observation_table(m.py())?)?;
     m.add("INFO", spec::info_table(m.py())?)?;
+    m.add("EPISODE_INFO", spec::episode_info_table(m.py())?)?;
+    m.add("PRESETS", spec::presets_table(m.py())?)?;
     m.add("REWARD", spec::reward_table(m.py())?)?;
     m.add("JOINT_NAMES", a1posture_core::model::JOINT_NAMES.to_vec())?;
     m.add("MODEL_URDF", a1posture_core::model::A1_URDF)?;

@@ -3,6 +3,7 @@
 
 use crate::to_py;
 use a1posture_core::spec::{all_settings, Dtype, InfoField, Kind, Read, Setting, Settings, Value};
+use a1posture_core::randomize::{EpisodeParams, EPISODE_INFO};
 use a1posture_core::task::{StepInfo, TaskConfig, INFO, OBSERVATION, REWARD};
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
@@ -59,6 +60,30 @@ fn to_value(setting: &Setting, value: &Bound<'_, PyAny>) -> PyResult<Value> {
             }
             Ok(Value::Str(value.extract()?))
         }
+        Kind::Range { .. } => {
+            let number = |v: &Bound<'_, PyAny>| -> PyResult<f64> {
+                let ok = !(v.is_instance_of::<PyBool>() || v.get_type().name()? == "bool_")
+                    && (v.is_instance_of::<PyFloat>() || v.is_instance_of::<PyInt>() || v.hasattr("__float__")?);
+                if !ok {
+                    return Err(wrong_type());
+                }
+                v.extract::<f64>().map_err(|_| wrong_type())
+            };
+            if value.is_instance_of::<PyString>() {
+                return Err(wrong_type());
+            }
+            if let Ok(x) = number(value) {
+                return Ok(Value::Range(x, x));
+            }
+            let items: Vec<Bound<'_, PyAny>> = match value.try_iter() {
+                Ok(it) => it.collect::<PyResult<_>>().map_err(|_| wrong_type())?,
+                Err(_) => return Err(wrong_type()),
+            };
+            if items.len() != 2 {
+                return Err(wrong_type());
+            }
+            Ok(Value::Range(number(&items[0])?, number(&items[1])?))
+        }
     }
 }
 
@@ -69,6 +94,7 @@ fn to_object<'py>(py: Python<'py>, v: &Value) -> PyResult<Bound<'py, PyAny>> {
         Value::Int(i) => i.into_pyobject(py)?.into_any(),
         Value::Bool(b) => PyBool::new(py, *b).to_owned().into_any(),
         Value::Str(s) => PyString::new(py, s).into_any(),
+        Value::Range(lo, hi) => pyo3::types::PyTuple::new(py, [*lo, *hi])?.into_any(),
     })
 }
 
@@ -150,6 +176,12 @@ pub fn settings_table<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
                 d.set_item("type", "choice")?;
                 d.set_item("choices", names.to_vec())?;
             }
+            Kind::Range { min, max } => {
+                d.set_item("type", "range")?;
+                d.set_item("min", min)?;
+                d.set_item("max", max)?;
+                d.set_item("min_exclusive", false)?;
+            }
         }
         rows.append(d)?;
     }
@@ -167,6 +199,7 @@ pub fn observation_table<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
         d.set_item("size", seg.size)?;
         d.set_item("unit", seg.unit)?;
         d.set_item("doc", seg.doc)?;
+        d.set_item("noise", seg.noise)?;
         rows.append(d)?;
         start += seg.size;
     }
@@ -255,4 +288,54 @@ fn put_field<'py>(
         Read::Bool(read) => put!(read),
     }
     Ok(())
+}
+
+/// The keys of the reset info's episode values ([`EPISODE_INFO`]).
+pub fn episode_info_table<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+    let rows = PyList::empty(py);
+    for f in EPISODE_INFO {
+        let d = PyDict::new(py);
+        d.set_item("name", f.name)?;
+        d.set_item("size", f.size)?;
+        d.set_item("dtype", f.dtype().name())?;
+        d.set_item("unit", f.unit)?;
+        d.set_item("doc", f.doc)?;
+        rows.append(d)?;
+    }
+    Ok(rows)
+}
+
+/// The episode values of `params` as a dict of arrays with leading dimension N (`squeeze`:
+/// one env, scalars as Python floats).
+pub fn episode_dict<'py>(py: Python<'py>, params: &[EpisodeParams], squeeze: bool) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let n = params.len();
+    for f in EPISODE_INFO {
+        let Read::Float(read) = f.read else {
+            unreachable!("episode values are floats")
+        };
+        let flat: Vec<f64> = params.iter().flat_map(|p| read(p).iter().copied()).collect();
+        if squeeze && f.size == 1 {
+            d.set_item(f.name, flat[0])?;
+        } else if squeeze || f.size == 1 {
+            d.set_item(f.name, PyArray1::from_vec(py, flat))?;
+        } else {
+            d.set_item(f.name, PyArray1::from_vec(py, flat).reshape([n, f.size])?)?;
+        }
+    }
+    Ok(d)
+}
+
+/// Each randomisation preset's settings, `{name: {setting: value}}`.
+pub fn presets_table<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+    use a1posture_core::randomize::Preset;
+    let out = PyDict::new(py);
+    for (name, preset) in [("nominal", Preset::Nominal), ("robust", Preset::Robust)] {
+        let d = PyDict::new(py);
+        for (setting, v) in preset.settings() {
+            d.set_item(*setting, to_object(py, &v.value())?)?;
+        }
+        out.set_item(name, d)?;
+    }
+    Ok(out)
 }
