@@ -30,6 +30,7 @@ __all__ = [
     "posture_ik",
     "posture_limits",
     "project",
+    "stability_margin",
 ]
 
 AXES = ("roll", "pitch", "yaw", "height")
@@ -38,6 +39,12 @@ AXES = ("roll", "pitch", "yaw", "height")
 @lru_cache(maxsize=1)
 def _kin() -> _native.Kinematics:
     return _native.Kinematics(model_text())
+
+
+@lru_cache(maxsize=1)
+def _mass_kin() -> _native.Kinematics:
+    # A margin of -inf attaches the mass model without changing feasibility.
+    return _native.Kinematics(model_text(), stability_margin=float("-inf"))
 
 
 def _trailing(name: str, value, tail: tuple[int, ...]) -> np.ndarray:
@@ -130,3 +137,15 @@ def nominal_posture() -> np.ndarray:
 def nominal_feet() -> np.ndarray:
     """World positions (4, 3) of the foot centres the posture transforms keep still."""
     return np.array(_kin().nominal_feet())
+
+
+def stability_margin(roll, pitch, yaw, height) -> np.ndarray:
+    """Static stability margin (m) of each posture, (...); arguments broadcast together.
+
+    Signed distance from the whole-robot centre of mass (trunk plus legs at the posture IK
+    angles), projected onto the ground, to the nearest edge of the support polygon of the four
+    nominal feet: positive inside, negative outside. NaN for a non-finite posture. The
+    functions above are purely kinematic and do not require any margin.
+    """
+    p, shape = _postures(roll, pitch, yaw, height)
+    return _mass_kin().stability_margin(p.reshape(-1)).reshape(shape)

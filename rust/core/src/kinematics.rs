@@ -10,9 +10,14 @@
 //! ground plane z = 0) while the feet stay where they stand in the nominal
 //! stance ([`Kinematics::nominal_feet`]); joint angles follow from the
 //! closed-form leg inverse kinematics [`Kinematics::leg_ik`].
+//!
+//! Feasibility is kinematic (every leg reaches its foot within joint limits)
+//! and, when a [`MassModel`] is attached with [`Kinematics::with_stability`],
+//! also static: the whole-robot centre of mass must project into the support
+//! polygon of the four feet with a margin.
 #![warn(missing_docs)]
 
-use nalgebra::{Matrix3, Rotation3, Vector3};
+use nalgebra::{Matrix3, Rotation3, Vector2, Vector3};
 use std::f64::consts::{PI, TAU};
 
 /// Standing joint pose `(hip, thigh, calf)` used by the project on every leg.
@@ -42,6 +47,12 @@ const BOX_KEEP: f64 = 0.9;
 /// Nominal leg extension as a fraction of `thigh + calf` (0.26 m on the A1,
 /// i.e. a trunk height of 0.28 m with the 0.02 m foot radius).
 const NOMINAL_EXTENSION: f64 = 0.65;
+
+/// Default static stability margin (m) for [`Kinematics::with_stability`]:
+/// the smallest support-polygon margin of a projected command that was seen
+/// to fall under the IK controller, plus a safety allowance (see
+/// docs/kinematics.md, "Static stability").
+pub const DEFAULT_STABILITY_MARGIN: f64 = 0.02;
 
 /// One of the four legs, in the project's order FR, FL, RR, RL.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -337,6 +348,140 @@ struct ReachLimits {
     knee_cos: (f64, f64),
 }
 
+/// Mass and centre of mass of one link.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LinkMass {
+    /// Mass, kg.
+    pub mass: f64,
+    /// Centre of mass in the link's own frame (after its joint's rotation), m.
+    pub com: Vector3<f64>,
+}
+
+/// Link masses and joint origins of the robot, for its whole-body centre of mass.
+///
+/// The chain is the URDF's: trunk → hip (rotates about x) → thigh (about y) →
+/// calf (about y), each link frame at its joint, `child = parent *
+/// Translation(origin) * Rotation(axis * q)` as in the simulator. The joint
+/// axes are those [`LegGeometry`] assumes; [`crate::model::Model::mass_model`]
+/// reads the rest from the model file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MassModel {
+    /// The trunk link (frame at the trunk centre).
+    pub trunk: LinkMass,
+    /// Hip, thigh and calf link of each leg, indexed by [`Leg::index`].
+    pub legs: [[LinkMass; 3]; 4],
+    /// Origins (m) of each leg's hip joint in the trunk frame, thigh joint in
+    /// the hip link frame and calf joint in the thigh link frame.
+    pub joint_origins: [[Vector3<f64>; 3]; 4],
+}
+
+impl MassModel {
+    /// Total mass, kg.
+    pub fn total_mass(&self) -> f64 {
+        self.trunk.mass + self.legs.iter().flatten().map(|l| l.mass).sum::<f64>()
+    }
+
+    /// Mass-weighted sum `Σ m·c` (kg·m) of one leg's links in the trunk frame,
+    /// from (cos, sin) of its hip, thigh and calf angles.
+    fn leg_moment(&self, i: usize, cs: &[(f64, f64); 3]) -> Vector3<f64> {
+        let [hip, thigh, calf] = &self.legs[i];
+        let [o_hip, o_thigh, o_calf] = &self.joint_origins[i];
+        let ((c0, s0), (c1, s1), (c2, s2)) = (cs[0], cs[1], cs[2]);
+        let rx = |v: Vector3<f64>| Vector3::new(v.x, c0 * v.y - s0 * v.z, s0 * v.y + c0 * v.z);
+        let ry = |c: f64, s: f64, v: Vector3<f64>| Vector3::new(c * v.x + s * v.z, v.y, c * v.z - s * v.x);
+        // Innermost first: calf in the thigh frame, thigh + calf in the hip frame, then the hip link.
+        let in_thigh = thigh.com * thigh.mass + (o_calf + ry(c2, s2, calf.com)) * calf.mass;
+        let in_hip = hip.com * hip.mass + o_thigh * (thigh.mass + calf.mass) + ry(c1, s1, in_thigh);
+        o_hip * (hip.mass + thigh.mass + calf.mass) + rx(in_hip)
+    }
+
+    /// Whole-robot centre of mass in the trunk frame, m, from (cos, sin) of all 12 joint angles.
+    fn body_com(&self, cs: &[[(f64, f64); 3]; 4]) -> Vector3<f64> {
+        let mut sum = self.trunk.com * self.trunk.mass;
+        for (i, leg) in cs.iter().enumerate() {
+            sum += self.leg_moment(i, leg);
+        }
+        sum / self.total_mass()
+    }
+
+    /// Whole-robot centre of mass in the world, m, for the trunk at
+    /// `posture` (centre at `(0, 0, height)`) and joint angles `q` (12, leg-major).
+    pub fn com_world(&self, posture: &Posture, q: &[f64; 12]) -> Vector3<f64> {
+        let cs: [[(f64, f64); 3]; 4] = std::array::from_fn(|i| {
+            std::array::from_fn(|j| {
+                let (s, c) = q[3 * i + j].sin_cos();
+                (c, s)
+            })
+        });
+        posture.rotation() * self.body_com(&cs) + Vector3::new(0.0, 0.0, posture.height)
+    }
+}
+
+/// Static stability requirement: mass model, support polygon and the margin asked for.
+#[derive(Clone, Debug)]
+struct Stability {
+    masses: MassModel,
+    /// Required margin, m (`-inf`: the mass model is attached but does not constrain).
+    margin: f64,
+    /// Edges of the support polygon (convex hull of the nominal feet, ground
+    /// plane): a point on the edge and the inward unit normal.
+    edges: Vec<(Vector2<f64>, Vector2<f64>)>,
+}
+
+impl Stability {
+    fn new(masses: MassModel, margin: f64, feet: &[Vector3<f64>; 4]) -> Self {
+        let mut pts: Vec<Vector2<f64>> = feet.iter().map(|f| f.xy()).collect();
+        pts.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
+        // Andrew's monotone chain, counter-clockwise, collinear points dropped.
+        let cross = |o: &Vector2<f64>, a: &Vector2<f64>, b: &Vector2<f64>| {
+            (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x)
+        };
+        let mut hull: Vec<Vector2<f64>> = Vec::with_capacity(2 * pts.len());
+        for reverse in [false, true] {
+            let start = hull.len();
+            for k in 0..pts.len() {
+                let p = pts[if reverse { pts.len() - 1 - k } else { k }];
+                while hull.len() >= start + 2
+                    && cross(&hull[hull.len() - 2], &hull[hull.len() - 1], &p) <= 0.0
+                {
+                    hull.pop();
+                }
+                hull.push(p);
+            }
+            // Each sweep's last point starts the other one.
+            hull.pop();
+        }
+        let edges = if hull.len() < 3 {
+            Vec::new()
+        } else {
+            (0..hull.len())
+                .map(|i| {
+                    let (a, b) = (hull[i], hull[(i + 1) % hull.len()]);
+                    let d = (b - a).normalize();
+                    (a, Vector2::new(-d.y, d.x))
+                })
+                .collect()
+        };
+        Stability {
+            masses,
+            margin,
+            edges,
+        }
+    }
+
+    /// Smallest signed distance (m) of the ground point `c` to the support
+    /// polygon's edge lines: the distance to the boundary inside, negative
+    /// outside; `-inf` for a degenerate polygon or a non-finite point.
+    fn margin_of(&self, c: Vector2<f64>) -> f64 {
+        if self.edges.is_empty() || !(c.x.is_finite() && c.y.is_finite()) {
+            return f64::NEG_INFINITY;
+        }
+        self.edges
+            .iter()
+            .fold(f64::INFINITY, |m, (p, n)| m.min(n.dot(&(c - p))))
+    }
+}
+
 /// Kinematic model: leg geometry, the stance the feet keep, and the command box.
 #[derive(Clone, Debug)]
 pub struct Kinematics {
@@ -347,6 +492,8 @@ pub struct Kinematics {
     pub nominal_feet: [Vector3<f64>; 4],
     /// Box that posture commands are drawn from; see [`PostureBox`] for how it is chosen.
     pub limits: PostureBox,
+    /// Static stability check, if attached ([`Kinematics::with_stability`]).
+    stability: Option<Stability>,
 }
 
 impl Kinematics {
@@ -374,9 +521,74 @@ impl Kinematics {
                 lower: Posture::new(0.0, 0.0, 0.0, 0.0),
                 upper: Posture::new(0.0, 0.0, 0.0, 0.0),
             },
+            stability: None,
         };
         k.limits = k.measure_box();
         k
+    }
+
+    /// This model with static stability added to feasibility: a posture is
+    /// feasible only if, in addition, the whole-robot centre of mass (trunk
+    /// plus legs at the [`Kinematics::posture_ik`] angles, from `masses`)
+    /// projects into the support polygon of [`Kinematics::nominal_feet`] at
+    /// least `margin` (m) from every edge ([`Kinematics::stability_margin`]
+    /// ≥ `margin`).
+    ///
+    /// [`Kinematics::is_feasible`], [`Kinematics::feasible_range`] and
+    /// [`Kinematics::project`] then all answer for the stable set, and the
+    /// command box is measured again on it (on the A1 with margins up to
+    /// about 5 cm no single-axis range binds on stability, so the box is
+    /// unchanged). `margin = -inf` attaches the mass model for
+    /// [`Kinematics::stability_margin`] only and leaves feasibility purely
+    /// kinematic. A margin at or above the nominal posture's own margin
+    /// makes the nominal posture infeasible, and [`Kinematics::project`]
+    /// then falls back to it unchecked.
+    ///
+    /// # Panics
+    /// If `margin` is NaN.
+    pub fn with_stability(mut self, masses: MassModel, margin: f64) -> Self {
+        assert!(!margin.is_nan(), "stability margin is NaN");
+        self.stability = Some(Stability::new(masses, margin, &self.nominal_feet));
+        self.limits = self.measure_box();
+        self
+    }
+
+    /// [`Kinematics::with_stability`] with the masses of `model`
+    /// ([`crate::model::Model::mass_model`]); the usual call is
+    /// `Kinematics::new(model.leg_geometry()).with_model_stability(&model, margin)`.
+    pub fn with_model_stability(self, model: &crate::model::Model, margin: f64) -> Self {
+        self.with_stability(model.mass_model(), margin)
+    }
+
+    /// The mass model and required margin (m), if a stability check is attached.
+    pub fn stability(&self) -> Option<(&MassModel, f64)> {
+        self.stability.as_ref().map(|s| (&s.masses, s.margin))
+    }
+
+    /// Whole-robot centre of mass in the world (m) for `posture`, legs at the
+    /// [`Kinematics::posture_ik`] angles; `None` without a mass model or for a
+    /// non-finite posture.
+    pub fn centre_of_mass(&self, posture: &Posture) -> Option<Vector3<f64>> {
+        let s = self.stability.as_ref()?;
+        if !posture.is_finite() {
+            return None;
+        }
+        Some(s.masses.com_world(posture, &self.posture_ik(posture).0))
+    }
+
+    /// Static stability margin of `posture`, m: signed distance of the
+    /// whole-robot centre of mass ([`Kinematics::centre_of_mass`]), projected
+    /// onto the ground, to the nearest edge of the support polygon of the four
+    /// [`Kinematics::nominal_feet`] (positive inside, negative outside by the
+    /// largest edge-line violation).
+    ///
+    /// `None` without a mass model ([`Kinematics::with_stability`]) or for a
+    /// non-finite posture. For a kinematically infeasible posture the legs are
+    /// at their projected IK angles, so the value is only indicative. About
+    /// 1 µs (one posture IK).
+    pub fn stability_margin(&self, posture: &Posture) -> Option<f64> {
+        let c = self.centre_of_mass(posture)?;
+        Some(self.stability.as_ref()?.margin_of(c.xy()))
     }
 
     /// Model for the A1 ([`LegGeometry::a1`]).
@@ -528,6 +740,18 @@ impl Kinematics {
     /// `cos(q - mid) >= cos(half)` on unnormalised (cos, sin) pairs, which
     /// keeps the scans of `feasible_range` free of trig calls.
     fn leg_reach(&self, lim: &ReachLimits, leg: Leg, p: &Vector3<f64>) -> Option<f64> {
+        self.leg_reach_trig(lim, leg, p).map(|(sign, _)| sign)
+    }
+
+    /// [`Kinematics::leg_reach`] that also returns (cos, sin) of the hip,
+    /// thigh and calf angles of the solution (those of [`Kinematics::leg_ik`]),
+    /// still without trig calls.
+    fn leg_reach_trig(
+        &self,
+        lim: &ReachLimits,
+        leg: Leg,
+        p: &Vector3<f64>,
+    ) -> Option<(f64, [(f64, f64); 3])> {
         let g = &self.geometry;
         let (x, y, z) = (p.x, p.y, p.z);
         if !(x.is_finite() && y.is_finite() && z.is_finite()) {
@@ -559,7 +783,7 @@ impl Kinematics {
             let (c1, s1) = (hh * a - x * b, -x * a - hh * b);
             let thigh_ok = c1 * lim.thigh_mid.0 + s1 * lim.thigh_mid.1 >= (lim.thigh_cos_half - COS_TOL) * r2;
             if hip_ok && thigh_ok {
-                return Some(sign);
+                return Some((sign, [(c0 / rho2, s0 / rho2), (c1 / r2, s1 / r2), (c2, s2)]));
             }
         }
         None
@@ -567,11 +791,33 @@ impl Kinematics {
 
     /// [`Kinematics::is_feasible`] with the limit constants precomputed.
     fn feasible_with(&self, lim: &ReachLimits, posture: &Posture) -> bool {
-        let targets = self.foot_targets(posture);
-        // Early exit: most scan points that fail, fail on the first leg or two.
-        Leg::ALL
-            .iter()
-            .all(|&leg| self.leg_reach(lim, leg, &targets[leg.index()]).is_some())
+        match &self.stability {
+            None => {
+                let targets = self.foot_targets(posture);
+                // Early exit: most scan points that fail, fail on the first leg or two.
+                Leg::ALL
+                    .iter()
+                    .all(|&leg| self.leg_reach(lim, leg, &targets[leg.index()]).is_some())
+            }
+            // NaN (a degenerate solution) compares false: infeasible.
+            Some(s) => self.margin_with(lim, s, posture).is_some_and(|m| m >= s.margin),
+        }
+    }
+
+    /// Stability margin of a kinematically feasible posture, from the
+    /// trig-free leg solutions (equal to [`Kinematics::stability_margin`] up
+    /// to round-off); `None` if some leg cannot reach.
+    fn margin_with(&self, lim: &ReachLimits, s: &Stability, posture: &Posture) -> Option<f64> {
+        let r = posture.rotation();
+        let centre = Vector3::new(0.0, 0.0, posture.height);
+        let mut cs = [[(0.0, 0.0); 3]; 4];
+        for leg in Leg::ALL {
+            let i = leg.index();
+            let target =
+                r.inverse_transform_vector(&(self.nominal_feet[i] - centre)) - self.geometry.hip_positions[i];
+            cs[i] = self.leg_reach_trig(lim, leg, &target)?.1;
+        }
+        Some(s.margin_of((r * s.masses.body_com(&cs)).xy()))
     }
 
     /// Foot centres relative to each hip joint (body-frame axes) when the
@@ -617,9 +863,12 @@ impl Kinematics {
         (q, ok)
     }
 
-    /// True if every leg can reach its foot target for `posture` within joint limits.
+    /// True if every leg can reach its foot target for `posture` within joint
+    /// limits and, with a stability check attached
+    /// ([`Kinematics::with_stability`]), the stability margin is at least the
+    /// required one.
     ///
-    /// Purely kinematic: membership of [`Kinematics::limits`] is not required.
+    /// Membership of [`Kinematics::limits`] is not required.
     pub fn is_feasible(&self, posture: &Posture) -> bool {
         self.feasible_with(&self.reach_limits(), posture)
     }
@@ -827,6 +1076,52 @@ mod tests {
     fn kin() -> &'static Kinematics {
         static K: OnceLock<Kinematics> = OnceLock::new();
         K.get_or_init(Kinematics::a1)
+    }
+
+    /// Margin required by [`stable_kin`], m.
+    const TEST_MARGIN: f64 = 0.03;
+
+    /// The A1 with the mass model attached but no stability requirement.
+    fn mass_kin() -> &'static Kinematics {
+        static K: OnceLock<Kinematics> = OnceLock::new();
+        K.get_or_init(|| Kinematics::a1().with_model_stability(&crate::model::Model::a1(), f64::NEG_INFINITY))
+    }
+
+    /// The A1 requiring a stability margin of [`TEST_MARGIN`].
+    fn stable_kin() -> &'static Kinematics {
+        static K: OnceLock<Kinematics> = OnceLock::new();
+        K.get_or_init(|| Kinematics::a1().with_model_stability(&crate::model::Model::a1(), TEST_MARGIN))
+    }
+
+    /// The A1 requiring a stability margin of 0.
+    fn zero_margin_kin() -> &'static Kinematics {
+        static K: OnceLock<Kinematics> = OnceLock::new();
+        K.get_or_init(|| Kinematics::a1().with_model_stability(&crate::model::Model::a1(), 0.0))
+    }
+
+    /// Whole-robot CoM computed as the simulator places its bodies: link poses
+    /// from the model's joint origins and axes, each link's CoM transformed by its pose.
+    fn direct_com(model: &crate::model::Model, p: &Posture, q: &[f64; 12]) -> Vector3<f64> {
+        use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion};
+        let root = Isometry3::from_parts(
+            Translation3::new(0.0, 0.0, p.height),
+            UnitQuaternion::from_rotation_matrix(&p.rotation()),
+        );
+        let mut poses = vec![root; model.links.len()];
+        for (i, j) in model.joints.iter().enumerate() {
+            let rot = UnitQuaternion::from_scaled_axis(j.axis * q[i]);
+            poses[j.child] = poses[j.parent] * Translation3::from(j.origin) * rot;
+        }
+        let mut sum = Vector3::zeros();
+        for (link, pose) in model.links.iter().zip(&poses) {
+            sum += (pose * Point3::from(link.inertial.com)).coords * link.inertial.mass;
+        }
+        sum / model.mass()
+    }
+
+    /// Stability margin by the trig-free path that feasibility uses.
+    fn fast_margin(k: &Kinematics, p: &Posture) -> Option<f64> {
+        k.margin_with(&k.reach_limits(), k.stability.as_ref()?, p)
     }
 
     fn leg_strategy() -> impl Strategy<Value = Leg> {
@@ -1255,5 +1550,158 @@ mod tests {
         assert_eq!(Posture::from_array(p.to_array()), p);
         assert_eq!(p.get(PostureAxis::Yaw), 0.3);
         assert_eq!(p.with(PostureAxis::Height, 0.5).height, 0.5);
+    }
+
+    proptest! {
+        #[test]
+        fn com_matches_simulator_link_poses(p in prop_oneof![feasible_posture(), in_box()]) {
+            let model = crate::model::Model::a1();
+            let k = mass_kin();
+            let q = k.posture_ik(&p).0;
+            let direct = direct_com(&model, &p, &q);
+            let com = k.centre_of_mass(&p).unwrap();
+            prop_assert!((com - direct).norm() < 1e-12, "{p:?}: {com:?} vs {direct:?}");
+            // The trig-free margin of the feasibility test agrees with the reported one.
+            if let Some(m) = fast_margin(k, &p) {
+                prop_assert!(k.is_feasible(&p));
+                let reported = k.stability_margin(&p).unwrap();
+                prop_assert!((m - reported).abs() < 1e-9, "{p:?}: {m} vs {reported}");
+            } else {
+                prop_assert!(!k.is_feasible(&p));
+            }
+        }
+
+        #[test]
+        fn projected_postures_keep_the_stability_margin(p in prop_oneof![feasible_posture(), in_box(), wild_posture()]) {
+            let k = stable_kin();
+            let (pr, changed) = k.project(&p);
+            prop_assert!(k.is_feasible(&pr) && k.limits.contains(&pr), "{p:?} -> {pr:?}");
+            prop_assert_eq!(changed, !(k.limits.contains(&p) && k.is_feasible(&p)));
+            let m = k.stability_margin(&pr).unwrap();
+            prop_assert!(m >= TEST_MARGIN - 1e-9, "{p:?} -> {pr:?}: margin {m}");
+            prop_assert!(kin().is_feasible(&pr));
+        }
+
+        #[test]
+        fn stable_feasible_range_ends_are_stability_or_reach_boundaries(
+            p in prop_oneof![feasible_posture(), in_box()],
+            axis in axis_strategy(),
+        ) {
+            let k = stable_kin();
+            let (lo, hi) = k.limits.range(axis);
+            let own = k.is_feasible(&p);
+            match k.feasible_range(axis, &p) {
+                None => prop_assert!(!own),
+                Some((a, b)) => {
+                    for (end, outside) in [(a, a - 1e-4), (b, b + 1e-4)] {
+                        let at = p.with(axis, end);
+                        prop_assert!(k.is_feasible(&at));
+                        prop_assert!(k.stability_margin(&at).unwrap() >= TEST_MARGIN - 1e-9);
+                        if !(lo..=hi).contains(&outside) {
+                            continue;
+                        }
+                        let past = p.with(axis, outside);
+                        prop_assert!(!k.is_feasible(&past), "{p:?} {axis:?} end {end}");
+                        if kin().is_feasible(&past) {
+                            // Stability binds: the margin crosses the requirement at the end.
+                            let m_at = k.stability_margin(&at).unwrap();
+                            let m_past = k.stability_margin(&past).unwrap();
+                            prop_assert!(m_past < TEST_MARGIN + 1e-9, "{p:?} {axis:?}: {m_past}");
+                            prop_assert!(m_at - TEST_MARGIN < 1e-4, "{p:?} {axis:?}: {m_at}");
+                        }
+                    }
+                }
+            }
+        }
+
+        #[test]
+        fn zero_margin_differs_from_none_only_where_com_is_outside(p in prop_oneof![feasible_posture(), in_box()]) {
+            let m = mass_kin().stability_margin(&p).unwrap();
+            // Round-off between the two margin computations can flip a point on the edge.
+            if m.abs() > 1e-9 {
+                prop_assert_eq!(zero_margin_kin().is_feasible(&p), kin().is_feasible(&p) && m > 0.0);
+            }
+            prop_assert_eq!(mass_kin().is_feasible(&p), kin().is_feasible(&p));
+        }
+    }
+
+    fn wild_posture() -> impl Strategy<Value = Posture> {
+        (wild(), wild(), wild(), wild()).prop_map(|(r, p, y, h)| Posture::new(r, p, y, h))
+    }
+
+    #[test]
+    fn mass_model_reads_the_model_file() {
+        let model = crate::model::Model::a1();
+        let m = model.mass_model();
+        assert!((m.total_mass() - model.mass()).abs() < 1e-12);
+        assert_eq!(m.trunk.mass, model.links[0].inertial.mass);
+        assert_eq!(m.joint_origins[1][0], LegGeometry::a1().hip_positions[1]);
+        for (i, j) in model.joints.iter().enumerate() {
+            let axis = [Vector3::x(), Vector3::y(), Vector3::y()][i % 3];
+            assert!((j.axis - axis).norm() < 1e-12, "{}: {:?}", j.name, j.axis);
+        }
+    }
+
+    #[test]
+    fn nominal_posture_is_stable_with_a_plausible_margin() {
+        let k = mass_kin();
+        let n = k.nominal_posture();
+        let com = k.centre_of_mass(&n).unwrap();
+        let m = k.stability_margin(&n).unwrap();
+        println!("nominal CoM {com:?}, margin {m:.4} m");
+        // Feet 0.264 m apart sideways: the margin is at most 0.132 m, a little
+        // less since the CoM sits slightly off the centre line.
+        assert!(m > 0.12 && m < 0.1321, "{m}");
+        assert!(com.x.abs() < 0.02 && com.y.abs() < 0.01, "{com:?}");
+        assert!(com.z > 0.2 && com.z < n.height, "{com:?}");
+        let s = stable_kin();
+        assert_eq!(s.project(&n), (n, false));
+        assert_eq!(k.stability_margin(&Posture::new(f64::NAN, 0.0, 0.0, 0.28)), None);
+        assert_eq!(kin().stability_margin(&n), None);
+    }
+
+    #[test]
+    fn mass_model_without_requirement_keeps_kinematic_behaviour() {
+        assert_eq!(mass_kin().limits, kin().limits);
+        assert!(kin().stability().is_none());
+        assert_eq!(stable_kin().stability().unwrap().1, TEST_MARGIN);
+        // The single-axis ranges at nominal do not bind on stability: same box.
+        assert_eq!(stable_kin().limits, kin().limits);
+        assert_eq!(
+            Kinematics::a1()
+                .with_model_stability(&crate::model::Model::a1(), DEFAULT_STABILITY_MARGIN)
+                .limits,
+            kin().limits
+        );
+    }
+
+    #[test]
+    fn support_polygon_margin_is_the_distance_to_the_nearest_edge() {
+        let k = mass_kin();
+        let s = k.stability.as_ref().unwrap();
+        assert_eq!(s.edges.len(), 4);
+        let (hx, hy) = (0.183, 0.13205);
+        for (c, want) in [
+            ((0.0, 0.0), hy),
+            ((0.1, 0.05), hy - 0.05),
+            ((0.17, 0.0), hx - 0.17),
+            ((0.2, 0.0), hx - 0.2),
+            ((0.0, -0.2), hy - 0.2),
+        ] {
+            let m = s.margin_of(Vector2::new(c.0, c.1));
+            assert!((m - want).abs() < 1e-12, "{c:?}: {m} vs {want}");
+        }
+        assert_eq!(s.margin_of(Vector2::new(f64::NAN, 0.0)), f64::NEG_INFINITY);
+    }
+
+    #[test]
+    fn an_impossible_margin_leaves_only_the_nominal_fallback() {
+        let k = Kinematics::a1().with_model_stability(&crate::model::Model::a1(), 0.5);
+        let n = k.nominal_posture();
+        assert!(!k.is_feasible(&n));
+        let (p, changed) = k.project(&Posture::new(0.2, 0.1, 0.0, 0.25));
+        assert!(changed);
+        assert_eq!(p, n);
+        assert_eq!(k.feasible_range(PostureAxis::Roll, &n), None);
     }
 }

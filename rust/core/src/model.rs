@@ -10,7 +10,7 @@
 //! value read. docs/robustness.md lists the rules.
 
 use crate::error::{Error, Result};
-use crate::kinematics::{Leg, LegGeometry};
+use crate::kinematics::{Leg, LegGeometry, LinkMass, MassModel};
 use nalgebra::{Matrix3, Rotation3, Vector3};
 
 /// The model file, compiled in so the core needs no file system (the Python package exposes
@@ -483,6 +483,24 @@ impl Model {
             }
         }
         g
+    }
+
+    /// Link masses, centres of mass and leg joint origins for the kinematics'
+    /// whole-robot centre of mass ([`crate::kinematics::Kinematics::with_stability`]).
+    ///
+    /// Link 0 is the trunk; the joints are in leg-major order like
+    /// [`JOINT_NAMES`]. The joint axes are taken to be x, y, y, as in
+    /// [`Model::leg_geometry`].
+    pub fn mass_model(&self) -> MassModel {
+        let link = |i: usize| LinkMass {
+            mass: self.links[i].inertial.mass,
+            com: self.links[i].inertial.com,
+        };
+        MassModel {
+            trunk: link(0),
+            legs: std::array::from_fn(|l| std::array::from_fn(|k| link(self.joints[3 * l + k].child))),
+            joint_origins: std::array::from_fn(|l| std::array::from_fn(|k| self.joints[3 * l + k].origin)),
+        }
     }
 
     /// Offset of the foot-sphere centre in the calf link frame, per leg.

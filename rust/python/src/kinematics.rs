@@ -26,13 +26,52 @@ pub struct Kinematics {
 
 #[pymethods]
 impl Kinematics {
+    /// `stability_margin` (m): when given, feasibility, `project` and `feasible_range` also
+    /// require the whole-robot centre of mass to lie that far inside the support polygon of
+    /// the feet; `-inf` only enables `stability_margin()`. `None`: purely kinematic.
     #[new]
-    fn new(model_urdf: &str) -> PyResult<Self> {
+    #[pyo3(signature = (model_urdf, stability_margin=None))]
+    fn new(model_urdf: &str, stability_margin: Option<f64>) -> PyResult<Self> {
         guarded(|| {
             let model = Model::from_urdf_str(model_urdf).map_err(to_py)?;
-            Ok(Self {
-                kin: Core::new(model.leg_geometry()),
-            })
+            let kin = Core::new(model.leg_geometry());
+            let kin = match stability_margin {
+                None => kin,
+                Some(m) if m.is_nan() => {
+                    return Err(PyValueError::new_err(
+                        "stability_margin: expected a number, got nan",
+                    ));
+                }
+                Some(m) => kin.with_model_stability(&model, m),
+            };
+            Ok(Self { kin })
+        })
+    }
+
+    /// Required stability margin (m), `None` if purely kinematic.
+    #[getter]
+    fn required_stability_margin(&self) -> Option<f64> {
+        self.kin.stability().map(|(_, m)| m)
+    }
+
+    /// Postures (n·4) → stability margin (n, m): signed distance of the centre of mass to
+    /// the nearest support-polygon edge, NaN for a non-finite posture or without a mass model.
+    fn stability_margin<'py>(
+        &self,
+        py: Python<'py>,
+        postures: PyReadonlyArray1<'_, f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        guarded(|| {
+            let p = postures.as_slice()?;
+            let n = multiple_of("postures", p, 4)?;
+            let mut out = Vec::with_capacity(n);
+            for row in p.chunks_exact(4) {
+                let m = self
+                    .kin
+                    .stability_margin(&Posture::from_array(row.try_into().expect("4")));
+                out.push(m.unwrap_or(f64::NAN));
+            }
+            Ok(PyArray1::from_vec(py, out))
         })
     }
 
