@@ -11,9 +11,9 @@
 //!
 //!     cargo run --release -p a1posture-core --example stability_scan -- [targets] [threads] [margin]
 //!
-//! Defaults: 3000 targets, 2 threads, margin `DEFAULT_STABILITY_MARGIN`.
+//! Defaults: 2000 targets, 2 threads, margin `DEFAULT_STABILITY_MARGIN`; 0 targets: timing only.
 use a1posture_core::kinematics::{Kinematics, Posture, PostureAxis, DEFAULT_STABILITY_MARGIN};
-use a1posture_core::model::Model;
+use a1posture_core::model::{Geometry, Model};
 use a1posture_core::spec::Value;
 use a1posture_core::task::{Env, StepInfo, TaskConfig};
 use rand::{Rng, SeedableRng};
@@ -46,8 +46,22 @@ fn config(friction: Option<f64>) -> TaskConfig {
     TaskConfig::from_pairs(&pairs).unwrap()
 }
 
-/// Whether each target's episode terminates (falls) under the IK controller.
-fn run(model: &Model, friction: Option<f64>, nominal: &Posture, targets: &[Posture]) -> Vec<bool> {
+/// How one target's episode ended.
+#[derive(Clone, Copy, Debug)]
+struct Outcome {
+    /// Terminated (a fall) rather than truncated at the schedule's end.
+    fell: bool,
+    /// What terminated it: "trunk" (trunk touched the ground), "tilt" (past `max_tilt`),
+    /// "low" (base below `min_base_height`), "other"; "" if it did not fall.
+    cause: &'static str,
+    /// Largest measured tilt of the trunk's z axis from vertical, rad.
+    max_tilt: f64,
+}
+
+/// Runs each target's schedule under the IK controller (zero residual action).
+fn run(model: &Model, friction: Option<f64>, nominal: &Posture, targets: &[Posture]) -> Vec<Outcome> {
+    let cfg = config(friction);
+    let (tilt_limit, low) = (cfg.max_tilt, cfg.min_base_height);
     targets
         .par_iter()
         .enumerate()
@@ -56,13 +70,33 @@ fn run(model: &Model, friction: Option<f64>, nominal: &Posture, targets: &[Postu
             |env, (i, t)| {
                 env.reset(Some(i as u64), Some(schedule(nominal, t))).unwrap();
                 let mut info = StepInfo::default();
+                let mut max_tilt = 0.0f64;
                 loop {
                     let r = env.step(&[0.0; 12], &mut info).unwrap();
+                    let tilt = tilt_of(info.posture[0], info.posture[1]);
+                    max_tilt = max_tilt.max(tilt);
                     if r.terminated {
-                        return true;
+                        let cause = if info.trunk_contact {
+                            "trunk"
+                        } else if tilt > tilt_limit {
+                            "tilt"
+                        } else if info.posture[3] < low {
+                            "low"
+                        } else {
+                            "other"
+                        };
+                        return Outcome {
+                            fell: true,
+                            cause,
+                            max_tilt,
+                        };
                     }
                     if r.truncated {
-                        return false;
+                        return Outcome {
+                            fell: false,
+                            cause: "",
+                            max_tilt,
+                        };
                     }
                 }
             },
@@ -70,9 +104,54 @@ fn run(model: &Model, friction: Option<f64>, nominal: &Posture, targets: &[Postu
         .collect()
 }
 
+/// Angle (rad) between the trunk's z axis and the vertical for roll `r`, pitch `p`.
+fn tilt_of(r: f64, p: f64) -> f64 {
+    (r.cos() * p.cos()).clamp(-1.0, 1.0).acos()
+}
+
+/// Height (m) of the lowest corner of the trunk's collision box above the ground at `p`.
+fn trunk_clearance(model: &Model, p: &Posture) -> f64 {
+    let rot = p.rotation();
+    model.links[0]
+        .collisions
+        .iter()
+        .filter_map(|c| match c.geometry {
+            Geometry::Box { size } => {
+                let row = rot.matrix().row(2) * c.rotation.matrix();
+                let centre = p.height + (rot.matrix().row(2) * c.xyz)[0];
+                Some(centre - 0.5 * (row[0].abs() * size.x + row[1].abs() * size.y + row[2].abs() * size.z))
+            }
+            _ => None,
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Counts and falls of the targets whose `value` lies in each `[edges[k], edges[k+1])`.
+fn table(title: &str, edges: &[f64], value: &[f64], out: &[Outcome]) {
+    println!("{title:20} | targets | falls | fall rate");
+    for w in edges.windows(2) {
+        let idx: Vec<usize> = (0..value.len())
+            .filter(|&i| value[i] >= w[0] && value[i] < w[1])
+            .collect();
+        let f = idx.iter().filter(|&&i| out[i].fell).count();
+        println!(
+            "[{:>7.3}, {:>7.3})   | {:7} | {:5} | {:.3}",
+            w[0],
+            w[1],
+            idx.len(),
+            f,
+            if idx.is_empty() {
+                0.0
+            } else {
+                f as f64 / idx.len() as f64
+            }
+        );
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let n: usize = args.first().map_or(3000, |a| a.parse().unwrap());
+    let n: usize = args.first().map_or(2000, |a| a.parse().unwrap());
     let threads: usize = args.get(1).map_or(2, |a| a.parse().unwrap());
     let margin: f64 = args
         .get(2)
@@ -108,6 +187,10 @@ fn main() {
         .iter()
         .map(|t| mkin.stability_margin(t).unwrap())
         .collect();
+    if n == 0 {
+        timing(&kin, &skin, &mkin);
+        return;
+    }
 
     // How much the margin changes the projected targets.
     println!(
@@ -140,62 +223,60 @@ fn main() {
         );
     }
 
-    let buckets = [
-        f64::NEG_INFINITY,
-        0.0,
-        0.005,
-        0.01,
-        0.015,
-        0.02,
-        0.03,
-        0.05,
-        0.08,
-        f64::INFINITY,
-    ];
+    let clearance: Vec<f64> = targets.iter().map(|t| trunk_clearance(&model, t)).collect();
+    let tilts: Vec<f64> = targets.iter().map(|t| tilt_of(t.roll, t.pitch)).collect();
+    let min_margin = margins.iter().cloned().fold(f64::INFINITY, f64::min);
+    println!("\nsmallest stability margin of any projected target: {min_margin:.4} m");
+    let inf = f64::INFINITY;
     for friction in [None, Some(0.4)] {
         let t0 = Instant::now();
-        let fell = run(&model, friction, &nominal, &targets);
+        let out = run(&model, friction, &nominal, &targets);
         let label = friction.map_or("default friction".to_string(), |f| format!("friction {f}"));
-        let falls = fell.iter().filter(|&&f| f).count();
+        let falls = out.iter().filter(|o| o.fell).count();
+        let cause = |c: &str| out.iter().filter(|o| o.cause == c).count();
         println!(
-            "\n{label}: {falls} falls in {n} kinematically projected targets ({:.0} s)",
-            t0.elapsed().as_secs_f64()
+            "\n{label}: {falls} falls in {n} kinematically projected targets ({:.0} s): \
+             trunk contact {}, tilt {}, low {}, other {}",
+            t0.elapsed().as_secs_f64(),
+            cause("trunk"),
+            cause("tilt"),
+            cause("low"),
+            cause("other")
         );
-        println!("margin bucket (m)   | targets | falls | fall rate");
-        for w in buckets.windows(2) {
-            let idx: Vec<usize> = (0..n)
-                .filter(|&i| margins[i] >= w[0] && margins[i] < w[1])
-                .collect();
-            let f = idx.iter().filter(|&&i| fell[i]).count();
-            println!(
-                "[{:>6.3}, {:>6.3})    | {:7} | {:5} | {:.3}",
-                w[0],
-                w[1],
-                idx.len(),
-                f,
-                if idx.is_empty() {
-                    0.0
-                } else {
-                    f as f64 / idx.len() as f64
-                }
-            );
-        }
+        table(
+            "margin (m)",
+            &[-inf, 0.0, 0.02, 0.04, 0.06, 0.08, 0.1, 0.12, inf],
+            &margins,
+            &out,
+        );
+        table(
+            "trunk clearance (m)",
+            &[-inf, 0.0, 0.01, 0.02, 0.03, 0.05, 0.08, inf],
+            &clearance,
+            &out,
+        );
+        table(
+            "target tilt (rad)",
+            &[0.0, 0.4, 0.6, 0.7, 0.75, 0.8, inf],
+            &tilts,
+            &out,
+        );
         let max_fall = (0..n)
-            .filter(|&i| fell[i])
+            .filter(|&i| out[i].fell)
             .map(|i| margins[i])
-            .fold(f64::NEG_INFINITY, f64::max);
+            .fold(-inf, f64::max);
         let min_stand = (0..n)
-            .filter(|&i| !fell[i])
+            .filter(|&i| !out[i].fell)
             .map(|i| margins[i])
-            .fold(f64::INFINITY, f64::min);
+            .fold(inf, f64::min);
         println!("largest margin that fell {max_fall:.4} m, smallest margin that stood {min_stand:.4} m");
-        let mut worst: Vec<usize> = (0..n).filter(|&i| fell[i]).collect();
-        worst.sort_by(|&a, &b| margins[b].total_cmp(&margins[a]));
-        for &i in worst.iter().take(12) {
+        let mut fell: Vec<usize> = (0..n).filter(|&i| out[i].fell).collect();
+        fell.sort_by(|&a, &b| margins[a].total_cmp(&margins[b]));
+        for &i in fell.iter().take(20) {
+            let t = targets[i].to_array();
             println!(
-                "  fell: margin {:.4} target {:?}",
-                margins[i],
-                targets[i].to_array()
+                "  fell ({:5}): margin {:.4}, clearance {:.4}, tilt {:.3} (max measured {:.3}), target [{:.3}, {:.3}, {:.3}, {:.3}]",
+                out[i].cause, margins[i], clearance[i], tilts[i], out[i].max_tilt, t[0], t[1], t[2], t[3]
             );
         }
 
@@ -204,60 +285,87 @@ fn main() {
             .filter(|&i| skin.project(&raw[i]).0 != targets[i])
             .collect();
         let stable: Vec<Posture> = changed.iter().map(|&i| skin.project(&raw[i]).0).collect();
-        let refell = run(&model, friction, &nominal, &stable);
-        let still = (0..n).filter(|&i| fell[i] && !changed.contains(&i)).count();
-        let now = refell.iter().filter(|&&f| f).count();
+        let reout = run(&model, friction, &nominal, &stable);
+        let still = (0..n).filter(|&i| out[i].fell && !changed.contains(&i)).count();
+        let now = reout.iter().filter(|o| o.fell).count();
         println!(
             "with margin {margin}: {} targets change, {now} of them fall; falls overall {falls} -> {}",
             changed.len(),
             still + now
         );
-        for (j, &i) in changed.iter().enumerate() {
-            if refell[j] {
-                println!(
-                    "  still falls: {:?} (margin {:.4})",
-                    stable[j].to_array(),
-                    skin.stability_margin(&stable[j]).unwrap()
-                );
+    }
+
+    timing(&kin, &skin, &mkin);
+}
+
+/// Cost of `is_feasible`, `project`, `feasible_range` and `stability_margin` without
+/// (`kin`) and with (`skin`) the stability check; `mkin` carries the mass model only.
+fn timing(kin: &Kinematics, skin: &Kinematics, mkin: &Kinematics) {
+    // Cost with and without the check: random box postures, rounds alternating between the
+    // two models, the fastest round reported (the machine is shared).
+    println!("\ncost, µs per call (fastest of 7 rounds over 2000 random box postures)");
+    let mut rng = ChaCha8Rng::seed_from_u64(12);
+    let (lo, hi) = (kin.limits.lower.to_array(), kin.limits.upper.to_array());
+    let sample: Vec<Posture> = (0..2000)
+        .map(|_| Posture::from_array(std::array::from_fn(|i| rng.random_range(lo[i]..=hi[i]))))
+        .collect();
+    let time = |f: &dyn Fn(&Posture), set: &[Posture]| {
+        let t = Instant::now();
+        for p in set {
+            f(black_box(p));
+        }
+        t.elapsed().as_secs_f64() / set.len() as f64 * 1e6
+    };
+    let models = [("kinematic", kin), ("stable", skin)];
+    let mut best = [[f64::INFINITY; 5]; 2];
+    for _ in 0..7 {
+        for (m, (_, k)) in models.iter().enumerate() {
+            let feasible: Vec<Posture> = sample.iter().map(|p| k.project(p).0).collect();
+            let row = [
+                time(
+                    &|p| {
+                        black_box(k.is_feasible(p));
+                    },
+                    &sample,
+                ),
+                time(
+                    &|p| {
+                        black_box(k.project(p));
+                    },
+                    &sample,
+                ),
+                time(
+                    &|p| {
+                        black_box(k.project(p));
+                    },
+                    &feasible,
+                ),
+                time(
+                    &|p| {
+                        for axis in PostureAxis::ALL {
+                            black_box(k.feasible_range(axis, p));
+                        }
+                    },
+                    &sample,
+                ) / 4.0,
+                time(
+                    &|p| {
+                        black_box(mkin.stability_margin(p));
+                    },
+                    &feasible,
+                ),
+            ];
+            for (b, r) in best[m].iter_mut().zip(row) {
+                *b = b.min(r);
             }
         }
     }
-
-    // Cost with and without the check, random box postures.
-    println!("\ncost (µs per call, mean over random box postures; release build only is meaningful)");
-    let sample: Vec<Posture> = raw.iter().take(2000).cloned().collect();
-    for (name, k) in [("kinematic", &kin), ("stable", &skin)] {
-        let t = Instant::now();
-        for p in &sample {
-            black_box(k.is_feasible(black_box(p)));
-        }
-        let feas = t.elapsed().as_secs_f64() / sample.len() as f64 * 1e6;
-        let t = Instant::now();
-        for p in &sample {
-            black_box(k.project(black_box(p)));
-        }
-        let proj = t.elapsed().as_secs_f64() / sample.len() as f64 * 1e6;
-        let feasible: Vec<Posture> = sample.iter().map(|p| k.project(p).0).collect();
-        let t = Instant::now();
-        for p in &feasible {
-            black_box(k.project(black_box(p)));
-        }
-        let proj_ok = t.elapsed().as_secs_f64() / feasible.len() as f64 * 1e6;
-        let t = Instant::now();
-        for p in &sample {
-            for axis in PostureAxis::ALL {
-                black_box(k.feasible_range(axis, black_box(p)));
-            }
-        }
-        let range = t.elapsed().as_secs_f64() / (4 * sample.len()) as f64 * 1e6;
-        let t = Instant::now();
-        for p in &feasible {
-            black_box(mkin.stability_margin(black_box(p)));
-        }
-        let sm = t.elapsed().as_secs_f64() / feasible.len() as f64 * 1e6;
+    println!("model     | is_feasible | project (box sample) | project (feasible input) | feasible_range | stability_margin");
+    for (m, (name, _)) in models.iter().enumerate() {
+        let b = best[m];
         println!(
-            "{name:9}: is_feasible {feas:.3}, project (box sample) {proj:.2}, project (already feasible) {proj_ok:.3}, \
-             feasible_range {range:.2}, stability_margin {sm:.3}"
+            "{name:9} | {:11.3} | {:20.2} | {:24.3} | {:14.2} | {:.3}",
+            b[0], b[1], b[2], b[3], b[4]
         );
     }
 }

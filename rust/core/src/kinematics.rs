@@ -48,11 +48,14 @@ const BOX_KEEP: f64 = 0.9;
 /// i.e. a trunk height of 0.28 m with the 0.02 m foot radius).
 const NOMINAL_EXTENSION: f64 = 0.65;
 
-/// Default static stability margin (m) for [`Kinematics::with_stability`]:
-/// the smallest support-polygon margin of a projected command that was seen
-/// to fall under the IK controller, plus a safety allowance (see
-/// docs/kinematics.md, "Static stability").
-pub const DEFAULT_STABILITY_MARGIN: f64 = 0.02;
+/// Default static stability margin (m) for [`Kinematics::with_stability`].
+///
+/// A guard, not a binding constraint on the A1: every kinematically feasible
+/// posture of the command box keeps its centre of mass at least 0.124 m inside
+/// the support polygon (0.131 m at nominal), so 0.05 m changes no command; it
+/// rejects postures of a modified model whose centre of mass comes within
+/// 5 cm of a support edge. See docs/kinematics.md, "Static stability".
+pub const DEFAULT_STABILITY_MARGIN: f64 = 0.05;
 
 /// One of the four legs, in the project's order FR, FL, RR, RL.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -536,9 +539,8 @@ impl Kinematics {
     ///
     /// [`Kinematics::is_feasible`], [`Kinematics::feasible_range`] and
     /// [`Kinematics::project`] then all answer for the stable set, and the
-    /// command box is measured again on it (on the A1 with margins up to
-    /// about 5 cm no single-axis range binds on stability, so the box is
-    /// unchanged). `margin = -inf` attaches the mass model for
+    /// command box is measured again on it (on the A1, margins below about
+    /// 0.12 m never bind, so the box is unchanged). `margin = -inf` attaches the mass model for
     /// [`Kinematics::stability_margin`] only and leaves feasibility purely
     /// kinematic. A margin at or above the nominal posture's own margin
     /// makes the nominal posture infeasible, and [`Kinematics::project`]
@@ -1078,8 +1080,10 @@ mod tests {
         K.get_or_init(Kinematics::a1)
     }
 
-    /// Margin required by [`stable_kin`], m.
-    const TEST_MARGIN: f64 = 0.03;
+    /// Margin required by [`stable_kin`], m: between the smallest margin of a
+    /// kinematically feasible box posture (~0.124) and the nominal one
+    /// (~0.131), so that stability binds often.
+    const TEST_MARGIN: f64 = 0.128;
 
     /// The A1 with the mass model attached but no stability requirement.
     fn mass_kin() -> &'static Kinematics {
@@ -1117,6 +1121,13 @@ mod tests {
             sum += (pose * Point3::from(link.inertial.com)).coords * link.inertial.mass;
         }
         sum / model.mass()
+    }
+
+    /// True if some joint angle of the posture IK differs by more than 0.01 rad
+    /// between two nearby postures (an abduction branch switch).
+    fn ik_jumps(k: &Kinematics, a: &Posture, b: &Posture) -> bool {
+        let (qa, qb) = (k.posture_ik(a).0, k.posture_ik(b).0);
+        qa.iter().zip(&qb).any(|(x, y)| (x - y).abs() > 0.01)
     }
 
     /// Stability margin by the trig-free path that feasibility uses.
@@ -1607,7 +1618,11 @@ mod tests {
                             let m_at = k.stability_margin(&at).unwrap();
                             let m_past = k.stability_margin(&past).unwrap();
                             prop_assert!(m_past < TEST_MARGIN + 1e-9, "{p:?} {axis:?}: {m_past}");
-                            prop_assert!(m_at - TEST_MARGIN < 1e-4, "{p:?} {axis:?}: {m_at}");
+                            // Continuous there, unless a leg's IK changes branch across the end.
+                            prop_assert!(
+                                m_at - TEST_MARGIN < 1e-4 || ik_jumps(k, &at, &past),
+                                "{p:?} {axis:?}: {m_at}"
+                            );
                         }
                     }
                 }
@@ -1665,7 +1680,8 @@ mod tests {
         assert_eq!(mass_kin().limits, kin().limits);
         assert!(kin().stability().is_none());
         assert_eq!(stable_kin().stability().unwrap().1, TEST_MARGIN);
-        // The single-axis ranges at nominal do not bind on stability: same box.
+        // Single-axis ranges at nominal never bind on stability on the A1, even with
+        // a margin close to the nominal one: same box.
         assert_eq!(stable_kin().limits, kin().limits);
         assert_eq!(
             Kinematics::a1()
@@ -1692,6 +1708,48 @@ mod tests {
             assert!((m - want).abs() < 1e-12, "{c:?}: {m} vs {want}");
         }
         assert_eq!(s.margin_of(Vector2::new(f64::NAN, 0.0)), f64::NEG_INFINITY);
+    }
+
+    #[test]
+    fn stability_binds_with_a_margin_near_the_nominal_one() {
+        let (k, s) = (kin(), stable_kin());
+        let (lo, hi) = (k.limits.lower.to_array(), k.limits.upper.to_array());
+        let (mut kinematic, mut unstable, mut binding_ends) = (0, 0, 0);
+        let steps = 6;
+        for i in 0..(steps + 1usize).pow(4) {
+            let p = Posture::from_array(std::array::from_fn(|a| {
+                let j = (i / (steps + 1).pow(a as u32)) % (steps + 1);
+                lo[a] + (hi[a] - lo[a]) * j as f64 / steps as f64
+            }));
+            if !k.is_feasible(&p) {
+                continue;
+            }
+            kinematic += 1;
+            if s.is_feasible(&p) {
+                continue;
+            }
+            unstable += 1;
+            assert!(mass_kin().stability_margin(&p).unwrap() < TEST_MARGIN);
+            for axis in PostureAxis::ALL {
+                let Some((a, b)) = s.feasible_range(axis, &p) else {
+                    continue;
+                };
+                for (end, past) in [(a, a - 1e-4), (b, b + 1e-4)] {
+                    let past = p.with(axis, past);
+                    if s.limits.contains(&past) && k.is_feasible(&past) && !s.is_feasible(&past) {
+                        binding_ends += 1;
+                        let at = p.with(axis, end);
+                        let m = s.stability_margin(&at).unwrap();
+                        assert!(
+                            (m - TEST_MARGIN).abs() < 1e-4 || ik_jumps(s, &at, &past),
+                            "{p:?} {axis:?} {end}: {m}"
+                        );
+                    }
+                }
+            }
+        }
+        println!("{kinematic} kinematically feasible grid postures, {unstable} below the margin, {binding_ends} range ends set by stability");
+        assert!(unstable > 0 && binding_ends > 0);
     }
 
     #[test]
