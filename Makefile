@@ -35,8 +35,8 @@ $(VENV)/.installed-%: pyproject.toml tools/requirements.py | $(STAMP)
 build: $(STAMP)  ## build the extension in release mode into the venv
 	VIRTUAL_ENV=$(abspath $(VENV)) PATH=$(abspath $(VENV))/bin:$$PATH $(VENV)/bin/maturin develop --release --quiet
 
-run: build  ## build, then evaluate the IK controller against the shipped residual policy
-	$(VPY) training/evaluate.py --policy baseline --policy $(POLICY) $(RUN_ARGS)
+run: build  ## build, then evaluate the IK controller (filter on and off) and the shipped residual, nominal and robust
+	$(VPY) training/evaluate.py --policy baseline --policy baseline-nofilter --policy $(POLICY) --conditions nominal robust $(RUN_ARGS)
 
 test: vendor-check test-rust test-python  ## every test: the vendor check, cargo tests, then pytest
 

@@ -11,6 +11,16 @@ command against measured posture for one episode per policy. `--video out.mp4` (
 rendering env (needs the render extra: imageio, imageio-ffmpeg):
 
     python training/evaluate.py --policy baseline --video runs/eval/combined.mp4
+
+`baseline-nofilter` is the same IK controller in an env with `command_filter="none"` (the
+command jumps as given). `--conditions nominal robust ...` (default nominal; `all`: every
+one of `a1posture.evaluation.CONDITIONS`) runs each policy under each condition, the
+condition's env kwargs on top of the policy's, and prints one table per condition: the
+errors against the tracked command (`info["command"]`, filtered when the filter is on), the
+same against the goal command (`info["command_goal"]`, before the filter) and 95 % bootstrap
+intervals over episodes. The JSON is report[condition][policy]:
+
+    python training/evaluate.py --policy baseline --policy baseline-nofilter --conditions all
 """
 
 from __future__ import annotations
@@ -36,13 +46,32 @@ COLUMNS = [
     ("fall_rate", "falls", "{:.0%}"),
     ("foot_slip_mm", "slip mm", "{:.1f}"),
     ("mean_torque_nm", "|τ| N·m", "{:.2f}"),
+    ("goal_rms_orientation_deg", "goal RMS°", "{:.2f}"),
+    ("goal_rms_height_mm", "goal h mm", "{:.1f}"),
 ]
+
+#: The interval table: (summary key, header, format of the value and its bounds).
+INTERVAL_COLUMNS = [
+    ("rms_orientation_deg", "RMS orient°", "{:.2f}"),
+    ("rms_height_mm", "RMS h mm", "{:.1f}"),
+    ("fall_rate", "falls", "{:.0%}"),
+    ("foot_slip_mm", "slip mm", "{:.0f}"),
+    ("goal_rms_orientation_deg", "goal RMS°", "{:.2f}"),
+    ("goal_rms_height_mm", "goal h mm", "{:.1f}"),
+]
+
+#: --policy values that are the IK controller: label and env kwargs.
+BASELINES = {
+    "baseline": ("IK baseline", {"residual": True}),
+    "baseline-nofilter": ("IK baseline, no filter", {"residual": True, "command_filter": "none"}),
+}
 
 
 def load(spec: str):
     """(label, policy or None, env kwargs) for a --policy value."""
-    if spec == "baseline":
-        return "IK baseline", None, {"residual": True}
+    if spec in BASELINES:
+        label, kwargs = BASELINES[spec]
+        return label, None, dict(kwargs)
     from a1posture.policies import load_policy
 
     policy = load_policy(spec)
@@ -52,33 +81,68 @@ def load(spec: str):
 def table(rows: list[tuple[str, dict]]) -> str:
     head = ["policy"] + [c[1] for c in COLUMNS]
     body = [[label] + [fmt.format(summary[key]) for key, _, fmt in COLUMNS] for label, summary in rows]
+    return _layout(head, body)
+
+
+def interval_table(rows: list[tuple[str, dict, dict]]) -> str:
+    """One row per policy: each INTERVAL_COLUMNS value with its 95 % interval, `6.21 [5.80, 6.70]`."""
+    head = ["policy (95% CI)"] + [c[1] for c in INTERVAL_COLUMNS]
+    body = []
+    for label, summary, ci in rows:
+        cells = [label]
+        for key, _, fmt in INTERVAL_COLUMNS:
+            lo, hi = ci[key]
+            cells.append(f"{fmt.format(summary[key])} [{fmt.format(lo)}, {fmt.format(hi)}]")
+        body.append(cells)
+    return _layout(head, body)
+
+
+def _layout(head: list[str], body: list[list[str]]) -> str:
     widths = [max(len(r[i]) for r in [head] + body) for i in range(len(head))]
     line = lambda r: "  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths)))
     return "\n".join([line(head), "  ".join("-" * w for w in widths)] + [line(r) for r in body])
 
 
-def plot(traces: dict[str, dict[str, np.ndarray]], episode: str, path: Path, dt: float) -> None:
+def plot(traces: dict[str, dict[str, dict[str, np.ndarray]]], episode: str, path: Path, dt: float) -> None:
+    """traces[condition][policy]: one row of four panels (roll, pitch, yaw, height) per
+    condition; the dashed line is the goal command (before the command filter)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(4, 1, figsize=(9, 8), sharex=True)
+    n = len(traces)
+    one = n == 1
+    fig, axes = plt.subplots(4 if one else n, 1 if one else 4, figsize=(9, 8) if one else (18, 2.8 * n + 0.6),
+                             sharex=True, squeeze=False)
     labels = ["roll (deg)", "pitch (deg)", "yaw (deg)", "height (mm)"]
     scale = [np.degrees(1.0)] * 3 + [1000.0]
-    first = next(iter(traces.values()))
-    t = np.arange(len(first["command"])) * dt
-    for k, ax in enumerate(axes):
-        ax.plot(t, first["command"][:, k] * scale[k], "k--", lw=1.5, label="command")
-        for label, tr in traces.items():
-            tt = np.arange(len(tr["posture"])) * dt
-            ax.plot(tt, tr["posture"][:, k] * scale[k], lw=1.2, label=label)
-        ax.set_ylabel(labels[k])
-        ax.grid(alpha=0.3)
-    axes[0].legend(loc="upper right", fontsize=8)
-    axes[0].set_title(f"A1Posture-v0, episode '{episode}': command vs measured")
-    axes[-1].set_xlabel("time (s)")
-    fig.tight_layout()
+    for r, (condition, by_policy) in enumerate(traces.items()):
+        if not by_policy:
+            continue
+        first = next(iter(by_policy.values()))
+        ref = first.get("command_goal", first["command"])
+        t = np.arange(len(ref)) * dt
+        for k in range(4):
+            ax = axes[k, 0] if one else axes[r, k]
+            ax.plot(t, ref[:, k] * scale[k], "k--", lw=1.5, label="command (goal)")
+            for label, tr in by_policy.items():
+                tt = np.arange(len(tr["posture"])) * dt
+                ax.plot(tt, tr["posture"][:, k] * scale[k], lw=1.2, label=label)
+            ax.set_ylabel(labels[k] if one else f"{condition}\n{labels[k]}" if k == 0 else labels[k])
+            if not one:
+                ax.set_title(f"{condition}: {labels[k]}", fontsize=9)
+            ax.grid(alpha=0.3)
+    (axes[0, 0]).legend(loc="upper right", fontsize=8)
+    title = f"A1Posture-v0, episode '{episode}': command vs measured"
+    if one:
+        axes[0, 0].set_title(f"{title} ({next(iter(traces))})")
+        axes[-1, 0].set_xlabel("time (s)")
+    else:
+        fig.suptitle(title)
+        for ax in axes[-1]:
+            ax.set_xlabel("time (s)")
+    fig.tight_layout(rect=None if one else (0, 0, 1, 1 - 0.4 / fig.get_figheight()))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -118,7 +182,11 @@ def _change(cut: float) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--policy", action="append", help="'baseline' or a checkpoint path; repeat to compare")
+    ap.add_argument("--policy", action="append",
+                    help="'baseline', 'baseline-nofilter' or a checkpoint path; repeat to compare")
+    ap.add_argument("--conditions", nargs="+", default=["nominal"], metavar="NAME",
+                    help=f"evaluation conditions, each run for every policy: {', '.join(evaluation.CONDITIONS)}, "
+                         "or 'all' (default nominal)")
     ap.add_argument("--episodes", type=int, default=8, help="seeded random episodes besides the named scenarios")
     ap.add_argument("--seed", type=int, default=12345,
                     help="the random episodes are random_<seed>, random_<seed + 1>, ..., each run with that "
@@ -138,6 +206,10 @@ def main(argv: list[str] | None = None) -> int:
                     help="keep every n-th control step as a frame (default 1 for MP4, 3 for GIF)")
     args = ap.parse_args(argv)
     specs = args.policy or ["baseline"]
+    conditions = list(evaluation.CONDITIONS) if "all" in args.conditions else list(dict.fromkeys(args.conditions))
+    unknown = [c for c in conditions if c not in evaluation.CONDITIONS]
+    if unknown:
+        ap.error(f"--conditions: expected names from {list(evaluation.CONDITIONS)} or 'all', got {unknown}")
     if args.episodes < 0:
         ap.error(f"--episodes: expected >= 0, got {args.episodes}")
     if args.video is not None:
@@ -162,39 +234,64 @@ def main(argv: list[str] | None = None) -> int:
     schedules = evaluation.evaluation_set(args.episodes, args.seed)
     if args.episode not in schedules:
         ap.error(f"--episode: expected one of {sorted(schedules)}, got {args.episode!r}")
-    rows, traces, report = [], {}, {}
-    for spec in specs:
-        label, policy, env_kwargs = load(spec)
-        t0 = time.perf_counter()
-        metrics, trace = evaluation.evaluate(
-            policy, env_kwargs, schedules, seed=args.seed, num_threads=args.threads, record=args.episode
-        )
-        wall = time.perf_counter() - t0
-        summary = evaluation.summarize(metrics)
-        rows.append((label, summary))
-        traces[label] = trace
-        report[label] = {"spec": spec, "env_kwargs": env_kwargs, "summary": summary,
-                         "episodes": evaluation.to_json(metrics), "wall_seconds": wall}
-        print(f"evaluated {label}: {len(metrics)} episodes, {sum(m.steps for m in metrics)} steps in {wall:.1f} s",
-              file=sys.stderr)
-        if args.per_episode:
-            print(table([(f"{label}:{m.name}", evaluation.summarize([m])) for m in metrics]))
-            print()
-        if args.video is not None:
-            record_video(args, schedules, label, policy, env_kwargs, trace, len(specs))
+    loaded = [(spec, *load(spec)) for spec in specs]
+    several = len(conditions) > 1
+    traces: dict[str, dict[str, dict[str, np.ndarray]]] = {}
+    report: dict[str, dict[str, dict]] = {}
+    tables: list[tuple[str, list, list]] = []
+    for condition in conditions:
+        overrides = evaluation.CONDITIONS[condition]
+        rows, ci_rows = [], []
+        traces[condition], report[condition] = {}, {}
+        for spec, label, policy, policy_kwargs in loaded:
+            env_kwargs = {**policy_kwargs, **overrides}
+            t0 = time.perf_counter()
+            metrics, trace = evaluation.evaluate(
+                policy, env_kwargs, schedules, seed=args.seed, num_threads=args.threads, record=args.episode
+            )
+            wall = time.perf_counter() - t0
+            summary = evaluation.summarize(metrics)
+            ci = evaluation.bootstrap_intervals(metrics)
+            rows.append((label, summary))
+            ci_rows.append((label, summary, ci))
+            traces[condition][label] = trace
+            report[condition][label] = {
+                "spec": spec, "condition": overrides, "env_kwargs": env_kwargs, "summary": summary,
+                "intervals_95": {k: list(v) for k, v in ci.items()},
+                "episodes": evaluation.to_json(metrics), "wall_seconds": wall,
+            }
+            print(f"evaluated {label} [{condition}]: {len(metrics)} episodes, {sum(m.steps for m in metrics)} steps "
+                  f"in {wall:.1f} s", file=sys.stderr)
+            if args.per_episode:
+                print(table([(f"{label}:{m.name}", evaluation.summarize([m])) for m in metrics]))
+                print()
+            if args.video is not None:
+                vlabel = f"{label} [{condition}]" if several else label
+                record_video(args, schedules, vlabel, policy, env_kwargs, trace, len(specs) * len(conditions))
+        tables.append((condition, rows, ci_rows))
 
     print(f"A1Posture-v0 evaluation set: {len(schedules)} episodes ({', '.join(evaluation.named_scenarios())}"
           f" + {args.episodes} random, seed {args.seed})")
-    print(table(rows))
-    if len(rows) > 1:
-        base = rows[0][1]
-        for label, s in rows[1:]:
-            d_o = 1 - s["rms_orientation_deg"] / max(base["rms_orientation_deg"], 1e-12)
-            d_h = 1 - s["rms_height_mm"] / max(base["rms_height_mm"], 1e-12)
-            print(f"{label} vs {rows[0][0]}: RMS orientation error {_change(d_o)}, RMS height error {_change(d_h)}")
+    print("Errors against the tracked command (info['command'], filtered when the command filter is on); "
+          "'goal' columns: against the goal command (info['command_goal'], before the filter).")
+    for condition, rows, ci_rows in tables:
+        overrides = evaluation.CONDITIONS[condition]
+        shown = ", ".join(f"{k}={v!r}" for k, v in overrides.items()) or "the policy's env kwargs"
+        print()
+        print(f"== condition {condition}: {shown}")
+        print(table(rows))
+        print(interval_table(ci_rows))
+        if len(rows) > 1:
+            base = rows[0][1]
+            for label, s in rows[1:]:
+                d_o = 1 - s["rms_orientation_deg"] / max(base["rms_orientation_deg"], 1e-12)
+                d_h = 1 - s["rms_height_mm"] / max(base["rms_height_mm"], 1e-12)
+                print(f"{label} vs {rows[0][0]}: RMS orientation error {_change(d_o)}, "
+                      f"RMS height error {_change(d_h)}")
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(report, indent=2))
-    plot(traces, args.episode, args.plot, float(env_kwargs.get("control_dt", a1posture.ENV_KWARGS["control_dt"])))
+    dt = float(loaded[-1][3].get("control_dt", a1posture.ENV_KWARGS["control_dt"]))
+    plot(traces, args.episode, args.plot, dt)
     print(f"wrote {args.json} and {args.plot}")
     return 0
 

@@ -9,12 +9,20 @@ policy on every schedule in one native vector env and returns per-episode metric
 - foot slip (mm): horizontal travel of the feet while touching the ground, summed over the
   four feet and the episode;
 - mean |torque| (N·m) over joints and steps.
+
+The errors are measured against `info["command"]`, the command the env tracks: with the
+command filter on (`command_filter="limit"`, the default) that is the filtered command. The
+same errors against `info["command_goal"]` (the command as given, projected, before the
+filter) are the `goal_*` fields, so runs with and without the filter compare on one
+reference. `CONDITIONS` names env-kwarg overrides to evaluate under (payload, low friction,
+latency, pushes, the `robust` randomisation preset); `bootstrap_intervals` gives 95 %
+intervals over episodes.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
@@ -23,10 +31,30 @@ from .kinematics import nominal_posture, project
 from .spec import ENV_KWARGS
 from .vector import A1PostureVectorEnv
 
-__all__ = ["EpisodeMetrics", "evaluate", "evaluation_set", "named_scenarios", "summarize", "episode_metrics"]
+__all__ = [
+    "CONDITIONS",
+    "INTERVAL_KEYS",
+    "EpisodeMetrics",
+    "bootstrap_intervals",
+    "episode_metrics",
+    "evaluate",
+    "evaluation_set",
+    "named_scenarios",
+    "summarize",
+]
 
 #: The control step the scenarios are laid out at by default: the env's declared default.
 DT = float(ENV_KWARGS["control_dt"])
+
+#: Named evaluation conditions: env-kwarg overrides applied on top of a policy's env kwargs.
+CONDITIONS: dict[str, dict[str, Any]] = {
+    "nominal": {},
+    "payload_3kg": {"payload_mass": 3.0},
+    "friction_0.4": {"friction": 0.4},
+    "latency_10ms": {"latency": 0.01},
+    "pushes": {"push_velocity": 0.5, "push_interval": (3.0, 6.0)},
+    "robust": {"randomize": "robust"},
+}
 
 
 def _hold(p, seconds: float, dt: float) -> np.ndarray:
@@ -125,15 +153,36 @@ class EpisodeMetrics:
     foot_slip_mm: float
     mean_torque_nm: float
     clamped_steps: int
+    #: The RMS errors against the goal command (`info["command_goal"]`: projected, before the
+    #: command filter); NaN when no goal was recorded.
+    goal_rms_roll_deg: float = float("nan")
+    goal_rms_pitch_deg: float = float("nan")
+    goal_rms_yaw_deg: float = float("nan")
+    goal_rms_height_mm: float = float("nan")
+    #: The values the env drew for the episode (`episode_parameters()`: payload_mass, friction, ...).
+    parameters: dict[str, Any] = field(default_factory=dict)
+    #: How many pushes the env gave the trunk during the episode (`info["pushed"]`).
+    pushes: int = 0
 
     @property
     def rms_orientation_deg(self) -> float:
         """RMS of the three angle errors together."""
         return float(np.sqrt((self.rms_roll_deg**2 + self.rms_pitch_deg**2 + self.rms_yaw_deg**2) / 3.0))
 
+    @property
+    def goal_rms_orientation_deg(self) -> float:
+        """RMS of the three angle errors against the goal command together."""
+        return float(np.sqrt((self.goal_rms_roll_deg**2 + self.goal_rms_pitch_deg**2 + self.goal_rms_yaw_deg**2) / 3.0))
+
 
 def _wrap(a: np.ndarray) -> np.ndarray:
     return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+def _errors(posture: np.ndarray, command: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Angle errors (T, 3) in degrees (wrapped) and height errors (T,) in m."""
+    deg = np.degrees(_wrap(posture[:, :3] - command[:, :3]))
+    return deg, posture[:, 3] - command[:, 3]
 
 
 def episode_metrics(
@@ -144,14 +193,21 @@ def episode_metrics(
     torque: np.ndarray,
     fell: bool,
     clamped: np.ndarray | None = None,
+    goal: np.ndarray | None = None,
+    parameters: dict[str, Any] | None = None,
+    pushed: np.ndarray | None = None,
 ) -> EpisodeMetrics:
-    """Metrics from per-step records: posture, command (T, 4), foot_slip (T, 4) m, torque (T, 12)."""
-    e = np.empty_like(posture)
-    e[:, :3] = _wrap(posture[:, :3] - command[:, :3])
-    e[:, 3] = posture[:, 3] - command[:, 3]
-    deg = np.degrees(e[:, :3])
+    """Metrics from per-step records: posture, command (T, 4), foot_slip (T, 4) m, torque
+    (T, 12); `goal` (T, 4), the command before the filter, gives the `goal_*` errors."""
+    deg, dh = _errors(posture, command)
     rms = np.sqrt(np.mean(deg**2, axis=0))
     mx = np.max(np.abs(deg), axis=0)
+    if goal is not None:
+        gdeg, gdh = _errors(posture, goal)
+        grms = np.sqrt(np.mean(gdeg**2, axis=0))
+        gh = float(1000 * np.sqrt(np.mean(gdh**2)))
+    else:
+        grms, gh = np.full(3, np.nan), float("nan")
     return EpisodeMetrics(
         name=name,
         steps=int(len(posture)),
@@ -161,11 +217,17 @@ def episode_metrics(
         max_roll_deg=float(mx[0]),
         max_pitch_deg=float(mx[1]),
         max_yaw_deg=float(mx[2]),
-        rms_height_mm=float(1000 * np.sqrt(np.mean(e[:, 3] ** 2))),
+        rms_height_mm=float(1000 * np.sqrt(np.mean(dh**2))),
         fell=bool(fell),
         foot_slip_mm=float(1000 * np.sum(foot_slip)),
         mean_torque_nm=float(np.mean(np.abs(torque))),
         clamped_steps=int(0 if clamped is None else np.sum(clamped)),
+        goal_rms_roll_deg=float(grms[0]),
+        goal_rms_pitch_deg=float(grms[1]),
+        goal_rms_yaw_deg=float(grms[2]),
+        goal_rms_height_mm=gh,
+        parameters=dict(parameters or {}),
+        pushes=int(0 if pushed is None else np.sum(pushed)),
     )
 
 
@@ -183,7 +245,9 @@ def evaluate(
     """Runs `policy` (an object with SB3's `predict`, or None for the zero action) on every
     schedule at once. A schedule of None is a random episode, seeded with s when it is named
     `random_<s>` (else `seed + its index`). Returns the metrics per episode and, for the
-    episode named `record`, its per-step `posture` and `command` arrays (for plots)."""
+    episode named `record`, its per-step `posture`, `command` and `command_goal` arrays (for
+    plots). Each episode's drawn values (payload, friction, latency, ...) are in its
+    metrics' `parameters`."""
     kwargs = dict(env_kwargs or {})
     dt = float(kwargs.get("control_dt", DT))
     schedules = evaluation_set(seed=seed, dt=dt) if schedules is None else schedules
@@ -196,8 +260,11 @@ def evaluate(
             obs[i] = env.set_command_schedule(i, s, seed + i)
         else:
             obs[i] = env.reset_one(i, seed=_episode_seed(name, seed + i))
+    drawn = env._live().episode_parameters()
+    parameters = [{k: np.asarray(v)[i].tolist() for k, v in drawn.items()} for i in range(len(names))]
     live = np.ones(len(names), dtype=bool)
-    records: dict[str, list] = {k: [[] for _ in names] for k in ("posture", "command", "foot_slip", "torque", "clamped")}
+    keys = ("posture", "command", "command_goal", "foot_slip", "torque", "clamped", "pushed")
+    records: dict[str, list] = {k: [[] for _ in names] for k in keys}
     fell = np.zeros(len(names), dtype=bool)
     while live.any():
         if policy is None:
@@ -208,9 +275,11 @@ def evaluate(
         for i in np.flatnonzero(live):
             records["posture"][i].append(info["posture"][i])
             records["command"][i].append(info["command"][i])
+            records["command_goal"][i].append(info["command_goal"][i])
             records["foot_slip"][i].append(info["foot_slip"][i])
             records["torque"][i].append(info["joint_torque"][i])
             records["clamped"][i].append(info["command_clamped"][i])
+            records["pushed"][i].append(info["pushed"][i])
         fell |= live & term
         live &= ~(term | trunc)
     env.close()
@@ -223,13 +292,16 @@ def evaluate(
             np.array(records["torque"][i]),
             bool(fell[i]),
             np.array(records["clamped"][i]),
+            goal=np.array(records["command_goal"][i]),
+            parameters=parameters[i],
+            pushed=np.array(records["pushed"][i]),
         )
         for i, name in enumerate(names)
     ]
     trace = {}
     if record is not None and record in names:
         i = names.index(record)
-        trace = {"posture": np.array(records["posture"][i]), "command": np.array(records["command"][i])}
+        trace = {k: np.array(records[k][i]) for k in ("posture", "command", "command_goal")}
     return metrics, trace
 
 
@@ -254,7 +326,58 @@ def summarize(metrics: list[EpisodeMetrics]) -> dict[str, float]:
         "fall_rate": float(np.mean([m.fell for m in metrics])),
         "foot_slip_mm": float(np.mean([m.foot_slip_mm for m in metrics])),
         "mean_torque_nm": float(np.mean([m.mean_torque_nm for m in metrics])),
+        "goal_rms_orientation_deg": pooled("goal_rms_orientation_deg"),
+        "goal_rms_height_mm": pooled("goal_rms_height_mm"),
     }
+
+
+#: The summary keys `bootstrap_intervals` gives intervals for.
+INTERVAL_KEYS = (
+    "rms_orientation_deg",
+    "rms_height_mm",
+    "fall_rate",
+    "foot_slip_mm",
+    "goal_rms_orientation_deg",
+    "goal_rms_height_mm",
+)
+
+
+def bootstrap_intervals(
+    metrics: list[EpisodeMetrics],
+    level: float = 0.95,
+    resamples: int = 2000,
+    seed: int = 0,
+) -> dict[str, tuple[float, float]]:
+    """Percentile bootstrap intervals over episodes for the `INTERVAL_KEYS` of `summarize`:
+    `resamples` resamplings of the episodes with replacement (a fixed-seed generator, so the
+    same metrics give the same intervals), each aggregated as `summarize` does (RMS errors
+    pooled with step weights, fall rate and slip as means over episodes)."""
+    if not metrics:
+        raise ValueError("bootstrap_intervals: expected at least one episode")
+    rng = np.random.default_rng(seed)
+    n = len(metrics)
+    idx = rng.integers(0, n, size=(resamples, n))
+    w = np.array([m.steps for m in metrics], dtype=float)[idx]
+    alpha = 100 * (1 - level) / 2
+
+    def interval(stat: np.ndarray) -> tuple[float, float]:
+        if np.all(np.isnan(stat)):
+            return float("nan"), float("nan")
+        lo, hi = np.percentile(stat, [alpha, 100 - alpha])
+        return float(lo), float(hi)
+
+    out = {}
+    for key in INTERVAL_KEYS:
+        if key == "fall_rate":
+            v = np.array([m.fell for m in metrics], dtype=float)[idx]
+            out[key] = interval(v.mean(axis=1))
+        elif key == "foot_slip_mm":
+            v = np.array([m.foot_slip_mm for m in metrics])[idx]
+            out[key] = interval(v.mean(axis=1))
+        else:
+            v = np.array([getattr(m, key) for m in metrics])[idx]
+            out[key] = interval(np.sqrt(np.sum(w * v**2, axis=1) / np.sum(w, axis=1)))
+    return out
 
 
 def to_json(metrics: list[EpisodeMetrics]) -> list[dict[str, Any]]:
