@@ -62,6 +62,8 @@ ENGINES = ("mujoco", "rollout", "pybullet", "ours", "task", "gym")
 TARGET_SCALING = 1.8
 TARGET_OVERHEAD = 0.05
 TARGET_GROWTH = 0.01
+#: The robust randomisation preset keeps at least this fraction of the nominal task's env steps/s.
+TARGET_ROBUST = 0.9
 
 
 def _zero_actions(shape: tuple[int, ...], dtype=np.float64) -> np.ndarray:
@@ -72,10 +74,12 @@ def _zero_actions(shape: tuple[int, ...], dtype=np.float64) -> np.ndarray:
 class TaskVecEnv:
     """A1PostureVectorEnv: N task envs, IK baseline (residual, zero actions), next-step autoreset."""
 
-    def __init__(self, num_envs: int, num_threads: int):
+    def __init__(self, num_envs: int, num_threads: int, randomize: str = "nominal"):
         from a1posture.vector import A1PostureVectorEnv
 
-        self.env = A1PostureVectorEnv(num_envs=num_envs, num_threads=num_threads, residual=True)
+        self.env = A1PostureVectorEnv(
+            num_envs=num_envs, num_threads=num_threads, residual=True, randomize=randomize
+        )
         self.num_envs = num_envs
         self.targets = _zero_actions((num_envs, 12))
 
@@ -157,6 +161,16 @@ def cases(args: argparse.Namespace) -> list[peers.Case]:
                     threads=t,
                 )
             )
+    for n, t in ((1, 1), (64, 2)):
+        out.append(
+            peers.Case(
+                f"task_robust_{n}x{t}",
+                "task",
+                f"A1PostureVectorEnv, {n} env{'s' if n > 1 else ''}, randomize='robust'",
+                {"num_envs": n, "num_threads": t, "randomize": "robust"},
+                threads=t,
+            )
+        )
     out.append(peers.Case("gym_1", "gym", "gym.make, 1 env", {}))
     return [c for c in out if c.engine in args.only]
 
@@ -629,6 +643,12 @@ def main() -> None:
             r["target"] = TARGET_SCALING
             r["met"] = r["median_per_round"] >= TARGET_SCALING
             targets[f"scaling_{kind}_64"] = r
+    for n, t in ((1, 1), (64, 2)):
+        r = paired_ratio(measured, f"task_robust_{n}x{t}", f"task_{n}x{t}")
+        if r:
+            r["target"] = TARGET_ROBUST
+            r["met"] = r["median_per_round"] >= TARGET_ROBUST
+            targets[f"robust_{n}x{t}"] = r
     for key in (f"task_{PROBE_N}x2", f"task_{PROBE_N}x1", f"w1_{PROBE_N}x2", f"w1_{PROBE_N}x1"):
         if key in overhead:
             o = overhead[key]
@@ -662,6 +682,11 @@ def main() -> None:
             print(
                 f"  scaling {key[8:]}: 2 thr / 1 thr = {t['median_per_round']:.2f} per round "
                 f"({t['of_medians']:.2f} of medians{est_text}) >= {TARGET_SCALING}: {verdict(t['met'])}"
+            )
+        elif key.startswith("robust_"):
+            print(
+                f"  task {key[7:]}: robust preset / nominal = {t['median_per_round']:.3f} per round "
+                f"({t['of_medians']:.3f} of medians) >= {TARGET_ROBUST}: {verdict(t['met'])}"
             )
         elif key.startswith("overhead_"):
             print(

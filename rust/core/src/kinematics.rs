@@ -398,6 +398,16 @@ impl MassModel {
         o_hip * (hip.mass + thigh.mass + calf.mass) + rx(in_hip)
     }
 
+    /// Knee (calf joint) of leg `i` in the trunk frame, m, from (cos, sin) of its hip and
+    /// thigh angles.
+    fn knee(&self, i: usize, cs: &[(f64, f64); 3]) -> Vector3<f64> {
+        let [o_hip, o_thigh, o_calf] = &self.joint_origins[i];
+        let ((c0, s0), (c1, s1)) = (cs[0], cs[1]);
+        let rx = |v: Vector3<f64>| Vector3::new(v.x, c0 * v.y - s0 * v.z, s0 * v.y + c0 * v.z);
+        let ry = |v: Vector3<f64>| Vector3::new(c1 * v.x + s1 * v.z, v.y, c1 * v.z - s1 * v.x);
+        o_hip + rx(o_thigh + ry(*o_calf))
+    }
+
     /// Whole-robot centre of mass in the trunk frame, m, from (cos, sin) of all 12 joint angles.
     fn body_com(&self, cs: &[[(f64, f64); 3]; 4]) -> Vector3<f64> {
         let mut sum = self.trunk.com * self.trunk.mass;
@@ -420,12 +430,21 @@ impl MassModel {
     }
 }
 
+/// Radius of a knee for [`Kinematics::ground_clearance`]: half the thigh's 0.034 m thickness
+/// plus a little, m.
+pub const KNEE_RADIUS: f64 = 0.02;
+
 /// Static stability requirement: mass model, support polygon and the margin asked for.
 #[derive(Clone, Debug)]
 struct Stability {
     masses: MassModel,
     /// Required margin, m (`-inf`: the mass model is attached but does not constrain).
     margin: f64,
+    /// Required height of the trunk's and the knees' lowest points above the ground, m
+    /// (`-inf`: none).
+    clearance: f64,
+    /// Half extents of the trunk's collision box, m.
+    trunk_half_extents: Vector3<f64>,
     /// Edges of the support polygon (convex hull of the nominal feet, ground
     /// plane): a point on the edge and the inward unit normal.
     edges: Vec<(Vector2<f64>, Vector2<f64>)>,
@@ -468,6 +487,8 @@ impl Stability {
         Stability {
             masses,
             margin,
+            clearance: f64::NEG_INFINITY,
+            trunk_half_extents: Vector3::new(0.1335, 0.097, 0.057),
             edges,
         }
     }
@@ -560,6 +581,22 @@ impl Kinematics {
     /// `Kinematics::new(model.leg_geometry()).with_model_stability(&model, margin)`.
     pub fn with_model_stability(self, model: &crate::model::Model, margin: f64) -> Self {
         self.with_stability(model.mass_model(), margin)
+    }
+
+    /// This model (with a stability check attached) also requiring the trunk box, of
+    /// `trunk_half_extents` (m) about the trunk origin, and the knees to stay `clearance` (m)
+    /// above the ground: a trunk or a knee on the ground takes the load off a foot, and the
+    /// robot topples.
+    ///
+    /// # Panics
+    /// Without a stability check attached, or if `clearance` is NaN.
+    pub fn with_ground_clearance(mut self, clearance: f64, trunk_half_extents: Vector3<f64>) -> Self {
+        assert!(!clearance.is_nan(), "ground clearance is NaN");
+        let s = self.stability.as_mut().expect("with_stability first");
+        s.clearance = clearance;
+        s.trunk_half_extents = trunk_half_extents;
+        self.limits = self.measure_box();
+        self
     }
 
     /// The mass model and required margin (m), if a stability check is attached.
@@ -806,10 +843,31 @@ impl Kinematics {
         }
     }
 
-    /// Stability margin of a kinematically feasible posture, from the
-    /// trig-free leg solutions (equal to [`Kinematics::stability_margin`] up
-    /// to round-off); `None` if some leg cannot reach.
-    fn margin_with(&self, lim: &ReachLimits, s: &Stability, posture: &Posture) -> Option<f64> {
+    /// Lowest point of the trunk box and the knees above the ground, m (the knees as
+    /// spheres of [`KNEE_RADIUS`] at the calf joints), for a posture every leg reaches.
+    fn clearance_with(&self, s: &Stability, posture: &Posture, cs: &[[(f64, f64); 3]; 4]) -> f64 {
+        let r = posture.rotation();
+        let h = s.trunk_half_extents;
+        // The lowest corner of a box rotated by r: centre z minus Σ |r_zk| h_k.
+        let row = r.matrix().row(2);
+        let trunk = posture.height - (row[0].abs() * h.x + row[1].abs() * h.y + row[2].abs() * h.z);
+        let knees = (0..4)
+            .map(|i| posture.height + (r * s.masses.knee(i, &cs[i])).z - KNEE_RADIUS)
+            .fold(f64::INFINITY, f64::min);
+        trunk.min(knees)
+    }
+
+    /// Lowest point of the trunk box and the knees above the ground (m) for `posture`, legs
+    /// at the IK angles; `None` without an attached mass model or if a leg cannot reach.
+    pub fn ground_clearance(&self, posture: &Posture) -> Option<f64> {
+        let s = self.stability.as_ref()?;
+        let lim = self.reach_limits();
+        let cs = self.leg_solutions(&lim, posture)?;
+        Some(self.clearance_with(s, posture, &cs))
+    }
+
+    /// (cos, sin) of every joint angle of the trig-free leg solutions for `posture`.
+    fn leg_solutions(&self, lim: &ReachLimits, posture: &Posture) -> Option<[[(f64, f64); 3]; 4]> {
         let r = posture.rotation();
         let centre = Vector3::new(0.0, 0.0, posture.height);
         let mut cs = [[(0.0, 0.0); 3]; 4];
@@ -819,7 +877,21 @@ impl Kinematics {
                 r.inverse_transform_vector(&(self.nominal_feet[i] - centre)) - self.geometry.hip_positions[i];
             cs[i] = self.leg_reach_trig(lim, leg, &target)?.1;
         }
-        Some(s.margin_of((r * s.masses.body_com(&cs)).xy()))
+        Some(cs)
+    }
+
+    /// Stability margin of a kinematically feasible posture, from the
+    /// trig-free leg solutions (equal to [`Kinematics::stability_margin`] up
+    /// to round-off); `None` if some leg cannot reach.
+    ///
+    /// A posture whose trunk or knees come closer to the ground than the required clearance
+    /// ([`Kinematics::with_ground_clearance`]) counts as unstable too: `-inf`.
+    fn margin_with(&self, lim: &ReachLimits, s: &Stability, posture: &Posture) -> Option<f64> {
+        let cs = self.leg_solutions(lim, posture)?;
+        if s.clearance > f64::NEG_INFINITY && self.clearance_with(s, posture, &cs) < s.clearance {
+            return Some(f64::NEG_INFINITY);
+        }
+        Some(s.margin_of((posture.rotation() * s.masses.body_com(&cs)).xy()))
     }
 
     /// Foot centres relative to each hip joint (body-frame axes) when the

@@ -113,6 +113,10 @@ crate::settings! {
         max_base_speed: f64 = 20.0, float_above(0.0, 1000.0), "m/s";
         /// Uniform noise added to the starting joint angles, ±.
         reset_noise_scale: f64 = 0.0, float(0.0, 0.5), "rad";
+        /// Feasible commands keep the robot's centre of mass this far inside the feet's support polygon.
+        stability_margin: f64 = crate::kinematics::DEFAULT_STABILITY_MARGIN, float(0.0, 0.2), "m";
+        /// Feasible commands keep the trunk box and the knees this high above the ground.
+        ground_clearance: f64 = 0.03, float(0.0, 0.2), "m";
         /// Command filter: per-axis rate and acceleration limits, or none (raw steps).
         command_filter: FilterMode = FilterMode::Limit, Kind::Choice(FilterMode::NAMES), "";
         /// Largest roll rate of the filtered command.
@@ -746,7 +750,10 @@ const PUSH_STREAM: u64 = 3;
 /// One posture-tracking environment.
 pub struct Env {
     model: Model,
+    /// The kinematics of this episode's robot (the stability check uses its masses).
     kin: Kinematics,
+    /// The kinematics of the nominal robot.
+    nominal_kin: Kinematics,
     config: TaskConfig,
     weights: [f64; REWARD.len()],
     robot: Robot,
@@ -779,7 +786,7 @@ impl Env {
     /// Builds an env, reset with seed 0.
     pub fn new(model: &Model, config: TaskConfig) -> Result<Self> {
         config.validate()?;
-        let kin = Kinematics::new(model.leg_geometry());
+        let kin = task_kinematics(model, &config);
         let weights = std::array::from_fn(|k| match config.get(REWARD[k].weight) {
             Some(crate::spec::Value::Float(w)) => w,
             other => panic!(
@@ -819,6 +826,7 @@ impl Env {
             noise_rng: ChaCha8Rng::seed_from_u64(0),
             push_rng: ChaCha8Rng::seed_from_u64(0),
             next_push: None,
+            nominal_kin: kin.clone(),
             kin,
             config,
             weights,
@@ -909,17 +917,23 @@ impl Env {
             sim.solver_substep(),
             &mut randomize_rng,
         );
+        let (model, sim, actuators) = self.episode_robot(&params);
+        // The stability check follows this episode's masses (a payload moves the centre of mass).
+        let kin = match &model {
+            Some(m) => task_kinematics(m, &self.config),
+            None => self.nominal_kin.clone(),
+        };
         let mut source = match schedule {
             Some(rows) => Source::Schedule(rows),
             None => match self.config.commands {
                 CommandMode::Random => {
                     let dt = self.config.sim.control_dt;
-                    Source::Random(Box::new(RandomCommands::new(&self.kin, command_rng, dt)))
+                    Source::Random(Box::new(RandomCommands::new(&kin, command_rng, dt)))
                 }
-                CommandMode::Live => Source::Live(self.kin.nominal_posture().to_array()),
+                CommandMode::Live => Source::Live(kin.nominal_posture().to_array()),
             },
         };
-        let current = Command::new(&self.kin, next_command(&mut source, &self.kin, 0));
+        let current = Command::new(&kin, next_command(&mut source, &kin, 0));
         let start = Posture::from_array(current.projected);
         let mut q = current.ik;
         let noise = self.config.reset_noise_scale;
@@ -937,10 +951,10 @@ impl Env {
             start.yaw,
         )));
         // A fresh world each episode keeps episodes bit-identical whatever came before.
-        let (model, sim, actuators) = self.episode_robot(&params);
         let model = model.as_ref().unwrap_or(&self.model);
         let robot = Robot::with_actuators(model, &sim, [0.0, 0.0, start.height], rot, &q, &actuators)?;
         self.robot = robot;
+        self.kin = kin;
         self.rng = rng;
         self.source = source;
         self.goal = current;
@@ -1202,6 +1216,22 @@ impl Env {
     pub fn legs() -> [Leg; 4] {
         Leg::ALL
     }
+}
+
+/// The kinematics the task projects commands with: reach, static stability with
+/// `stability_margin` and `ground_clearance` for the trunk's collision box and the knees.
+pub fn task_kinematics(model: &Model, config: &TaskConfig) -> Kinematics {
+    let half = model.links[0]
+        .collisions
+        .iter()
+        .find_map(|c| match c.geometry {
+            crate::model::Geometry::Box { size } => Some(size / 2.0 + c.xyz.abs()),
+            _ => None,
+        })
+        .unwrap_or_else(Vector3::zeros);
+    Kinematics::new(model.leg_geometry())
+        .with_model_stability(model, config.stability_margin)
+        .with_ground_clearance(config.ground_clearance, half)
 }
 
 /// The command of control step `t` from `source`.
