@@ -50,9 +50,8 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 import a1posture
+import numpy as np
 from a1posture.kinematics import AXES, feasible_range, nominal_posture, posture_limits, project
 
 try:
@@ -307,7 +306,7 @@ def part_combined(args, out):
         env = a1posture.A1PostureEnv(residual=True, friction=fr)
         rng = np.random.default_rng(1000)
         falls, slips, errs, excess = 0, [], [], []
-        for ep in range(args.combined_episodes):
+        for _episode in range(args.combined_episodes):
             goals = [nom]
             for _ in range(args.combined_targets):
                 p = rng.uniform(lo, hi)
@@ -467,7 +466,7 @@ def part_filter(args, out):
     base = out.get("baseline")
     if base is not None:
         b = np.asarray(base["slip_mm_per_episode_values"])
-        for label, r in res.items():
+        for r in res.values():
             r["slip_diff_vs_baseline_mm"] = bootstrap(np.asarray(r["slip_mm_per_episode_values"]) - b)
     out["filter"] = res
 

@@ -61,7 +61,7 @@ def test_command_schedule_is_followed_exactly_and_truncates():
     nom = K.nominal_posture()
     s = np.repeat(nom[None], 40, axis=0)
     s[20:, 1] = 0.2
-    env = gym.make("A1Posture-v0", residual=True)
+    env = gym.make("A1Posture-v0", residual=True, command_filter="none")
     obs, info = env.reset(seed=0, options={"command_schedule": s})
     np.testing.assert_array_equal(info["command"], s[0])
     for k in range(40):
@@ -72,6 +72,24 @@ def test_command_schedule_is_followed_exactly_and_truncates():
         assert not term
         assert trunc == (k == 39)
     assert abs(info["posture"][1] - 0.2) < 0.05
+
+
+def test_the_command_filter_follows_a_schedule_jump_within_its_limits():
+    nom = K.nominal_posture()
+    s = np.repeat(nom[None], 120, axis=0)
+    s[20:, 1] = 0.2
+    env = gym.make("A1Posture-v0", residual=True)
+    env.reset(seed=0, options={"command_schedule": s})
+    cfg = env.unwrapped.config
+    tracked = []
+    for k in range(120):
+        _, _, term, _, info = env.step(np.zeros(12, np.float32))
+        np.testing.assert_allclose(info["command_goal"], s[k], atol=1e-12)
+        tracked.append(info["command"][1])
+        assert not term
+    rate = np.abs(np.diff(tracked)) / cfg["control_dt"]
+    assert rate.max() <= cfg["command_rate_pitch"] * (1 + 1e-9)
+    assert 0.1 < rate.max() and tracked[-1] == pytest.approx(0.2, abs=1e-12)
 
 
 def test_unreachable_commands_are_clamped_and_reported_never_nan():

@@ -170,7 +170,7 @@ def test_render_fps_follows_control_dt():
 
 
 def test_live_commands_drive_the_single_and_the_vector_env():
-    env = gym.make("A1Posture-v0", residual=True, commands="live")
+    env = gym.make("A1Posture-v0", residual=True, commands="live", command_filter="none")
     env.reset(seed=0)
     out = env.unwrapped.set_command(0.0, 0.2, 0.0, 0.26)
     assert not out["command_clamped"]
@@ -189,7 +189,7 @@ def test_live_commands_drive_the_single_and_the_vector_env():
     with pytest.raises(TypeError, match="height"):
         env.unwrapped.set_command(0.0, 0.0, 0.0, "0.28")
 
-    venv = A1PostureVectorEnv(3, residual=True)
+    venv = A1PostureVectorEnv(3, residual=True, command_filter="none")
     venv.reset(seed=1)
     cmds = np.tile([0.1, 0.0, 0.0, 0.27], (3, 1))
     projected, clamped = venv.set_command(cmds, mask=np.array([True, False, True]))

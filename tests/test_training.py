@@ -156,7 +156,7 @@ def test_train_smoke_then_evaluate(tmp_path):
                        capture_output=True, text=True, cwd=tmp_path, timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
     assert "IK baseline" in r.stdout and "ck" in r.stdout and ("lower" in r.stdout or "higher" in r.stdout)
-    report = json.loads(j.read_text())
+    report = json.loads(j.read_text())["nominal"]
     assert set(report) == {"IK baseline", "ck"}
     assert report["ck"]["env_kwargs"] == policy.env_kwargs
     assert len(report["ck"]["episodes"]) == len(evaluation.named_scenarios())

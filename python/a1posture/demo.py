@@ -39,7 +39,7 @@ import numpy as np
 
 from ._checks import require
 from .env import A1PostureEnv
-from .kinematics import AXES, feasible_range, nominal_posture, posture_ik, posture_limits, project
+from .kinematics import AXES, feasible_range, nominal_posture, posture_limits, project
 from .spec import ENV_KWARGS
 
 __all__ = [
@@ -87,8 +87,9 @@ def _scalar(x) -> float:
 
 
 def _feasible(p: np.ndarray) -> bool:
-    _, ok = posture_ik(p[0], p[1], p[2], p[3])
-    return bool(np.asarray(ok).reshape(-1)[0])
+    # The env's feasible set (reach, stability, clearance): what project() leaves unchanged.
+    _, clamped = project(p[0], p[1], p[2], p[3])
+    return not bool(np.asarray(clamped).reshape(-1)[0])
 
 
 class SliderModel:

@@ -31,6 +31,7 @@ __all__ = [
     "posture_limits",
     "project",
     "stability_margin",
+    "ground_clearance",
 ]
 
 AXES = ("roll", "pitch", "yaw", "height")
@@ -38,7 +39,14 @@ AXES = ("roll", "pitch", "yaw", "height")
 
 @lru_cache(maxsize=1)
 def _kin() -> _native.Kinematics:
-    return _native.Kinematics(model_text())
+    # The env's feasible set: reach, static stability and ground clearance at the defaults.
+    from .spec import ENV_KWARGS
+
+    return _native.Kinematics(
+        model_text(),
+        stability_margin=ENV_KWARGS["stability_margin"],
+        ground_clearance=ENV_KWARGS["ground_clearance"],
+    )
 
 
 @lru_cache(maxsize=1)
@@ -93,6 +101,10 @@ def posture_ik(roll, pitch, yaw, height) -> tuple[np.ndarray, np.ndarray]:
 def project(roll, pitch, yaw, height) -> tuple[np.ndarray, np.ndarray]:
     """A feasible posture near the request, (..., 4), and whether it was clamped (...).
 
+    Feasible as the env means it at its defaults: every leg reaches its foot, the centre of
+    mass stays `stability_margin` inside the support polygon, and the trunk and knees stay
+    `ground_clearance` above the ground.
+
     Not the nearest one: the request clamped into the command box if that is feasible, else
     the farthest feasible point on the segment from the nominal posture towards it, with each
     axis then pushed towards its requested value as far as stays feasible (docs/kinematics.md).
@@ -144,8 +156,16 @@ def stability_margin(roll, pitch, yaw, height) -> np.ndarray:
 
     Signed distance from the whole-robot centre of mass (trunk plus legs at the posture IK
     angles), projected onto the ground, to the nearest edge of the support polygon of the four
-    nominal feet: positive inside, negative outside. NaN for a non-finite posture. The
-    functions above are purely kinematic and do not require any margin.
+    nominal feet: positive inside, negative outside. NaN for a non-finite posture. The env's
+    feasible set (`project`, `feasible_range`) requires at least `stability_margin`.
     """
     p, shape = _postures(roll, pitch, yaw, height)
     return _mass_kin().stability_margin(p.reshape(-1)).reshape(shape)
+
+
+def ground_clearance(roll, pitch, yaw, height) -> np.ndarray:
+    """Height (m) of the lowest point of the trunk box and the knees above the ground for each
+    posture, legs at the posture IK angles, (...); NaN where a leg cannot reach. The env's
+    feasible set requires at least `ground_clearance`."""
+    p, shape = _postures(roll, pitch, yaw, height)
+    return _kin().ground_clearance(p.reshape(-1)).reshape(shape)

@@ -323,7 +323,11 @@ impl Robot {
         actuators: &Actuators,
     ) -> Result<Self> {
         let substeps = config.substeps()?;
-        for (name, v) in [("kp", &actuators.kp), ("kd", &actuators.kd), ("joint_friction", &actuators.friction)] {
+        for (name, v) in [
+            ("kp", &actuators.kp),
+            ("kd", &actuators.kd),
+            ("joint_friction", &actuators.friction),
+        ] {
             if let Some(x) = v.iter().find(|x| !(x.is_finite() && **x >= 0.0)) {
                 return Err(Error::OutOfRange {
                     name: name.into(),
@@ -709,8 +713,9 @@ impl Robot {
             let due = self.clock + self.actuators.delay_substeps as u64;
             self.pending.push_back((due, targets));
             // A limit is handed over if either the acting or the coming targets could reach it.
-            let near: [bool; 12] =
-                std::array::from_fn(|i| self.limit_within_reach(i, &self.targets) || self.limit_within_reach(i, &targets));
+            let near: [bool; 12] = std::array::from_fn(|i| {
+                self.limit_within_reach(i, &self.targets) || self.limit_within_reach(i, &targets)
+            });
             for _ in 0..self.substeps {
                 let end = self.clock + iters;
                 while self.clock < end {
@@ -813,7 +818,11 @@ impl Robot {
             Joints::Multibody(handles) => {
                 // The root's free joint: its first three velocity coordinates are the trunk's
                 // linear velocity.
-                let (mb, _) = self.world.multibody_joints.get_mut(handles[0]).expect("joint exists");
+                let (mb, _) = self
+                    .world
+                    .multibody_joints
+                    .get_mut(handles[0])
+                    .expect("joint exists");
                 let mut v = mb.generalized_velocity_mut();
                 for k in 0..3 {
                     v[k] += d[k];

@@ -171,7 +171,9 @@ impl TaskConfig {
             let mut probe = *self;
             probe.set(s.name, &v)?;
         }
-        if self.sim.joint_model == crate::sim::JointModel::Articulated && self.randomize.joint_friction.hi > 0.0 {
+        if self.sim.joint_model == crate::sim::JointModel::Articulated
+            && self.randomize.joint_friction.hi > 0.0
+        {
             return Err(Error::OutOfRange {
                 name: "joint_friction".into(),
                 expected: "0 with joint_model=\"articulated\" (its solver has no joint friction rows)".into(),
@@ -1221,17 +1223,21 @@ impl Env {
 /// The kinematics the task projects commands with: reach, static stability with
 /// `stability_margin` and `ground_clearance` for the trunk's collision box and the knees.
 pub fn task_kinematics(model: &Model, config: &TaskConfig) -> Kinematics {
-    let half = model.links[0]
+    Kinematics::new(model.leg_geometry())
+        .with_model_stability(model, config.stability_margin)
+        .with_ground_clearance(config.ground_clearance, trunk_half_extents(model))
+}
+
+/// Half extents of the trunk's collision box about the trunk origin (its offset included), m.
+pub fn trunk_half_extents(model: &Model) -> Vector3<f64> {
+    model.links[0]
         .collisions
         .iter()
         .find_map(|c| match c.geometry {
             crate::model::Geometry::Box { size } => Some(size / 2.0 + c.xyz.abs()),
             _ => None,
         })
-        .unwrap_or_else(Vector3::zeros);
-    Kinematics::new(model.leg_geometry())
-        .with_model_stability(model, config.stability_margin)
-        .with_ground_clearance(config.ground_clearance, half)
+        .unwrap_or_else(Vector3::zeros)
 }
 
 /// The command of control step `t` from `source`.
@@ -1468,13 +1474,19 @@ mod tests {
             tracked.push(info.command);
         }
         assert_eq!(info.command_goal, goal);
-        assert!(info.command.iter().zip(&goal).all(|(a, b)| (a - b).abs() < 1e-12), "arrives");
+        assert!(
+            info.command.iter().zip(&goal).all(|(a, b)| (a - b).abs() < 1e-12),
+            "arrives"
+        );
         for w in tracked.windows(3) {
             for k in 0..4 {
                 let v1 = (w[1][k] - w[0][k]) / dt;
                 let v2 = (w[2][k] - w[1][k]) / dt;
                 assert!(v2.abs() <= rate[k] * (1.0 + 1e-9), "axis {k}: rate {v2}");
-                assert!((v2 - v1).abs() <= accel[k] * dt * (1.0 + 1e-6) + 1e-12, "axis {k}: accel");
+                assert!(
+                    (v2 - v1).abs() <= accel[k] * dt * (1.0 + 1e-6) + 1e-12,
+                    "axis {k}: accel"
+                );
             }
         }
         // The live command is followed the same way.
@@ -1482,8 +1494,44 @@ mod tests {
         assert_eq!(p, nominal);
         env.step(&[0.0; 12], &mut info).unwrap();
         env.step(&[0.0; 12], &mut info).unwrap();
-        assert!((info.command[2] - goal[2]).abs() < 0.02, "no jump back: {:?}", info.command);
+        assert!(
+            (info.command[2] - goal[2]).abs() < 0.02,
+            "no jump back: {:?}",
+            info.command
+        );
         assert_eq!(info.command_goal, nominal);
+    }
+
+    #[test]
+    fn projected_commands_keep_the_trunk_and_knees_off_the_ground() {
+        let c = TaskConfig::default();
+        let kin = task_kinematics(&Model::a1(), &c);
+        let reach_only = Kinematics::a1();
+        // A posture the legs reach whose front-left knee sits on the ground (the robot then
+        // topples onto its right feet).
+        let knee_down = Posture::new(-0.13, 0.40, 0.317, 0.215);
+        assert!(reach_only.is_feasible(&knee_down));
+        assert!(kin.ground_clearance(&knee_down).unwrap() < 0.0);
+        assert!(!kin.is_feasible(&knee_down));
+        let (p, clamped) = kin.project(&knee_down);
+        assert!(clamped);
+        assert!(
+            kin.ground_clearance(&p).unwrap() >= c.ground_clearance - 1e-6,
+            "{p:?}"
+        );
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        for _ in 0..300 {
+            let p = sample_target(&kin, &mut rng);
+            assert!(
+                kin.ground_clearance(&p).unwrap() >= c.ground_clearance - 1e-6,
+                "{p:?}"
+            );
+            assert!(
+                kin.stability_margin(&p).unwrap() >= c.stability_margin - 1e-6,
+                "{p:?}"
+            );
+        }
+        assert!(kin.ground_clearance(&kin.nominal_posture()).unwrap() > 0.1);
     }
 
     #[test]

@@ -2,6 +2,8 @@
 //! latency in whole substeps, fixed ranges bit-identical to nominal, the same draws across
 //! thread counts, noise within its scale, pushes on schedule.
 
+#![allow(clippy::needless_range_loop)]
+
 use a1posture_core::batch::EnvBatch;
 use a1posture_core::kinematics::{Kinematics, Leg};
 use a1posture_core::model::Model;
@@ -129,9 +131,15 @@ fn observation_noise_changes_the_observation_only_within_its_scale() {
     let n = joint_vel_noise.len() as f64;
     let mean = joint_vel_noise.iter().sum::<f64>() / n;
     let sd = (joint_vel_noise.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt();
-    assert!(mean.abs() < 0.05 && (sd - 0.866).abs() < 0.05, "mean {mean}, sd {sd}");
+    assert!(
+        mean.abs() < 0.05 && (sd - 0.866).abs() < 0.05,
+        "mean {mean}, sd {sd}"
+    );
 
-    let mut gauss = env(&[("noise_joint_vel", Value::Float(1.5)), ("noise_distribution", Value::Str("gaussian".into()))]);
+    let mut gauss = env(&[
+        ("noise_joint_vel", Value::Float(1.5)),
+        ("noise_distribution", Value::Str("gaussian".into())),
+    ]);
     gauss.reset(Some(3), None).unwrap();
     let mut draws = Vec::new();
     for _ in 0..200 {
@@ -142,7 +150,10 @@ fn observation_noise_changes_the_observation_only_within_its_scale() {
     }
     let sd = (draws.iter().map(|v| v * v).sum::<f64>() / draws.len() as f64).sqrt();
     assert!((sd - 1.5).abs() < 0.1, "gaussian sd {sd}");
-    assert!(draws.iter().any(|v| v.abs() > 1.5), "a gaussian goes past one sigma");
+    assert!(
+        draws.iter().any(|v| v.abs() > 1.5),
+        "a gaussian goes past one sigma"
+    );
 }
 
 /// Vertical compliance of the four legs at the nominal stance, m/N per leg: `Σ (∂z/∂q)² / kp`.
@@ -179,19 +190,32 @@ fn a_payload_lowers_the_stand_by_what_the_pd_gains_predict() {
     let q = kin.posture_ik(&kin.nominal_posture()).0;
     let c = leg_compliance(&kin, &q, SimConfig::default().kp);
     let predicted = c.iter().sum::<f64>() / 4.0 * 3.0 * 9.81 / 4.0;
-    println!("payload 3 kg: sag {:.2} mm, PD prediction {:.2} mm", sag * 1e3, predicted * 1e3);
+    println!(
+        "payload 3 kg: sag {:.2} mm, PD prediction {:.2} mm",
+        sag * 1e3,
+        predicted * 1e3
+    );
     assert!(
         (sag - predicted).abs() < 1.0e-3,
         "sag {sag} m against the PD prediction {predicted} m"
     );
-    let mut e = env(&[("payload_mass", range(3.0, 3.0)), ("payload_offset", range(0.05, 0.05))]);
+    let mut e = env(&[
+        ("payload_mass", range(3.0, 3.0)),
+        ("payload_offset", range(0.05, 0.05)),
+    ]);
     e.reset(Some(0), None).unwrap();
     let p = e.episode_params();
-    assert_eq!((p.payload_mass, p.payload_position[0], p.payload_position[1]), (3.0, 0.05, 0.05));
+    assert_eq!(
+        (p.payload_mass, p.payload_position[0], p.payload_position[1]),
+        (3.0, 0.05, 0.05)
+    );
     let trunk = &e.robot().model().links[0].inertial;
-    let nominal_trunk = Model::a1().links[0].inertial.clone();
+    let nominal_trunk = Model::a1().links[0].inertial;
     assert!((trunk.mass - nominal_trunk.mass - 3.0).abs() < 1e-12);
-    assert!(trunk.com.x > nominal_trunk.com.x + 0.01, "the payload moves the trunk's centre of mass");
+    assert!(
+        trunk.com.x > nominal_trunk.com.x + 0.01,
+        "the payload moves the trunk's centre of mass"
+    );
 }
 
 #[test]
@@ -230,8 +254,15 @@ fn joint_damping_and_friction_slow_a_joint_down() {
         let model = Model::a1();
         let c = SimConfig::default();
         let stand = standing_pose();
-        let mut r = Robot::with_actuators(&model, &c, [0.0, 0.0, 0.6], UnitQuaternion::identity(), &stand, act)
-            .unwrap();
+        let mut r = Robot::with_actuators(
+            &model,
+            &c,
+            [0.0, 0.0, 0.6],
+            UnitQuaternion::identity(),
+            &stand,
+            act,
+        )
+        .unwrap();
         let mut t = stand;
         t[0] += 0.3;
         r.step(&t).unwrap();
@@ -269,8 +300,15 @@ fn latency_delays_the_targets_by_whole_substeps() {
     let run = |c: &SimConfig, delay: usize, change_at: usize, steps: usize| {
         let mut act = Actuators::nominal(c);
         act.delay_substeps = delay;
-        let mut r = Robot::with_actuators(&model, c, [0.0, 0.0, 0.6], UnitQuaternion::identity(), &stand, &act)
-            .unwrap();
+        let mut r = Robot::with_actuators(
+            &model,
+            c,
+            [0.0, 0.0, 0.6],
+            UnitQuaternion::identity(),
+            &stand,
+            &act,
+        )
+        .unwrap();
         (0..steps)
             .map(|t| {
                 r.step(if t >= change_at { &moved } else { &stand }).unwrap();
@@ -285,8 +323,15 @@ fn latency_delays_the_targets_by_whole_substeps() {
         // as a change issued k steps later, bit for bit.
         assert_eq!(delayed, later, "delay {k}");
         let unchanged = run(&fine, 0, usize::MAX, 40);
-        assert_eq!(delayed[..10 + k], unchanged[..10 + k], "delay {k}: nothing moves before");
-        assert!((delayed[10 + k] - unchanged[10 + k]).abs() > 1e-4, "delay {k}: moves at substep {k}");
+        assert_eq!(
+            delayed[..10 + k],
+            unchanged[..10 + k],
+            "delay {k}: nothing moves before"
+        );
+        assert!(
+            (delayed[10 + k] - unchanged[10 + k]).abs() > 1e-4,
+            "delay {k}: moves at substep {k}"
+        );
     }
     // Default physics: 8 substeps a step. A delay of 8 is one control step, exactly; 3 splits
     // the step and lands between 0 and 8.
@@ -296,7 +341,13 @@ fn latency_delays_the_targets_by_whole_substeps() {
     assert_eq!(d8, later);
     let (d0, d3) = (run(&c, 0, 5, 20), run(&c, 3, 5, 20));
     let first = |v: &[f64]| v[5] - v[4];
-    assert!(first(&d0) > first(&d3) && first(&d3) > first(&d8), "{} {} {}", first(&d0), first(&d3), first(&d8));
+    assert!(
+        first(&d0) > first(&d3) && first(&d3) > first(&d8),
+        "{} {} {}",
+        first(&d0),
+        first(&d3),
+        first(&d8)
+    );
 }
 
 #[test]
@@ -348,10 +399,17 @@ fn friction_scale_sets_the_episode_friction() {
         assert_eq!(e.robot().config().friction, f);
         seen.push(f);
     }
-    assert!(seen.iter().any(|&f| f < 0.6) && seen.iter().any(|&f| f > 1.05), "{seen:?}");
+    assert!(
+        seen.iter().any(|&f| f < 0.6) && seen.iter().any(|&f| f > 1.05),
+        "{seen:?}"
+    );
     // On ice a fast yaw slides the feet further than on the nominal floor.
     let slip = |p: &[(&str, Value)]| {
-        let mut e = env(&p.iter().cloned().chain([("command_filter", Value::Str("none".into()))]).collect::<Vec<_>>());
+        let mut e = env(&p
+            .iter()
+            .cloned()
+            .chain([("command_filter", Value::Str("none".into()))])
+            .collect::<Vec<_>>());
         let kin = e.kinematics().clone();
         let mut rows = vec![kin.nominal_posture().to_array(); 30];
         let mut turned = kin.nominal_posture().to_array();
@@ -372,7 +430,10 @@ fn friction_scale_sets_the_episode_friction() {
 
 #[test]
 fn pushes_kick_the_trunk_on_their_schedule() {
-    let mut e = env(&[("push_velocity", range(0.5, 0.5)), ("push_interval", range(1.0, 1.0))]);
+    let mut e = env(&[
+        ("push_velocity", range(0.5, 0.5)),
+        ("push_interval", range(1.0, 1.0)),
+    ]);
     let nominal = e.kinematics().nominal_posture().to_array();
     e.reset(Some(0), Some(vec![nominal; 260])).unwrap();
     let mut info = StepInfo::default();

@@ -28,23 +28,54 @@ pub struct Kinematics {
 impl Kinematics {
     /// `stability_margin` (m): when given, feasibility, `project` and `feasible_range` also
     /// require the whole-robot centre of mass to lie that far inside the support polygon of
-    /// the feet; `-inf` only enables `stability_margin()`. `None`: purely kinematic.
+    /// the feet; `-inf` only enables `stability_margin()`. `ground_clearance` (m): when given,
+    /// they also require the trunk box and the knees to stay that high above the ground.
+    /// Both `None`: purely kinematic.
     #[new]
-    #[pyo3(signature = (model_urdf, stability_margin=None))]
-    fn new(model_urdf: &str, stability_margin: Option<f64>) -> PyResult<Self> {
+    #[pyo3(signature = (model_urdf, stability_margin=None, ground_clearance=None))]
+    fn new(model_urdf: &str, stability_margin: Option<f64>, ground_clearance: Option<f64>) -> PyResult<Self> {
         guarded(|| {
             let model = Model::from_urdf_str(model_urdf).map_err(to_py)?;
-            let kin = Core::new(model.leg_geometry());
-            let kin = match stability_margin {
-                None => kin,
-                Some(m) if m.is_nan() => {
-                    return Err(PyValueError::new_err(
-                        "stability_margin: expected a number, got nan",
-                    ));
+            for (name, v) in [
+                ("stability_margin", stability_margin),
+                ("ground_clearance", ground_clearance),
+            ] {
+                if v.is_some_and(f64::is_nan) {
+                    return Err(PyValueError::new_err(format!(
+                        "{name}: expected a number, got nan"
+                    )));
                 }
-                Some(m) => kin.with_model_stability(&model, m),
+            }
+            let kin = Core::new(model.leg_geometry());
+            let kin = match (stability_margin, ground_clearance) {
+                (None, None) => kin,
+                (m, None) => kin.with_model_stability(&model, m.unwrap_or(f64::NEG_INFINITY)),
+                (m, Some(c)) => kin
+                    .with_model_stability(&model, m.unwrap_or(f64::NEG_INFINITY))
+                    .with_ground_clearance(c, a1posture_core::task::trunk_half_extents(&model)),
             };
             Ok(Self { kin })
+        })
+    }
+
+    /// Postures (n·4) → lowest point of the trunk box and the knees above the ground (n, m),
+    /// NaN where a leg cannot reach or without a mass model.
+    fn ground_clearance<'py>(
+        &self,
+        py: Python<'py>,
+        postures: PyReadonlyArray1<'_, f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        guarded(|| {
+            let p = postures.as_slice()?;
+            let n = multiple_of("postures", p, 4)?;
+            let mut out = Vec::with_capacity(n);
+            for row in p.chunks_exact(4) {
+                let c = self
+                    .kin
+                    .ground_clearance(&Posture::from_array(row.try_into().expect("4")));
+                out.push(c.unwrap_or(f64::NAN));
+            }
+            Ok(PyArray1::from_vec(py, out))
         })
     }
 

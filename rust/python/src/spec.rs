@@ -2,8 +2,8 @@
 //! declaration tables (`SETTINGS`, `OBSERVATION`, `INFO`, `REWARD`) as lists of dicts.
 
 use crate::to_py;
-use a1posture_core::spec::{all_settings, Dtype, InfoField, Kind, Read, Setting, Settings, Value};
 use a1posture_core::randomize::{EpisodeParams, EPISODE_INFO};
+use a1posture_core::spec::{all_settings, Dtype, InfoField, Kind, Read, Setting, Settings, Value};
 use a1posture_core::task::{StepInfo, TaskConfig, INFO, OBSERVATION, REWARD};
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
@@ -63,7 +63,9 @@ fn to_value(setting: &Setting, value: &Bound<'_, PyAny>) -> PyResult<Value> {
         Kind::Range { .. } => {
             let number = |v: &Bound<'_, PyAny>| -> PyResult<f64> {
                 let ok = !(v.is_instance_of::<PyBool>() || v.get_type().name()? == "bool_")
-                    && (v.is_instance_of::<PyFloat>() || v.is_instance_of::<PyInt>() || v.hasattr("__float__")?);
+                    && (v.is_instance_of::<PyFloat>()
+                        || v.is_instance_of::<PyInt>()
+                        || v.hasattr("__float__")?);
                 if !ok {
                     return Err(wrong_type());
                 }
@@ -307,7 +309,11 @@ pub fn episode_info_table<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyList>> 
 
 /// The episode values of `params` as a dict of arrays with leading dimension N (`squeeze`:
 /// one env, scalars as Python floats).
-pub fn episode_dict<'py>(py: Python<'py>, params: &[EpisodeParams], squeeze: bool) -> PyResult<Bound<'py, PyDict>> {
+pub fn episode_dict<'py>(
+    py: Python<'py>,
+    params: &[EpisodeParams],
+    squeeze: bool,
+) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     let n = params.len();
     for f in EPISODE_INFO {
