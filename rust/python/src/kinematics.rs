@@ -24,6 +24,26 @@ pub struct Kinematics {
     kin: Core,
 }
 
+impl Kinematics {
+    /// `f` of each posture of a flat (n·4) array, NaN where it has no value.
+    fn per_posture<'py>(
+        &self,
+        py: Python<'py>,
+        postures: PyReadonlyArray1<'_, f64>,
+        f: fn(&Core, &Posture) -> Option<f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        guarded(|| {
+            let p = postures.as_slice()?;
+            multiple_of("postures", p, 4)?;
+            let out = p
+                .chunks_exact(4)
+                .map(|row| f(&self.kin, &Posture::from_array(row.try_into().expect("4"))).unwrap_or(f64::NAN))
+                .collect();
+            Ok(PyArray1::from_vec(py, out))
+        })
+    }
+}
+
 #[pymethods]
 impl Kinematics {
     /// `stability_margin` (m): when given, feasibility, `project` and `feasible_range` also
@@ -65,18 +85,7 @@ impl Kinematics {
         py: Python<'py>,
         postures: PyReadonlyArray1<'_, f64>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        guarded(|| {
-            let p = postures.as_slice()?;
-            let n = multiple_of("postures", p, 4)?;
-            let mut out = Vec::with_capacity(n);
-            for row in p.chunks_exact(4) {
-                let c = self
-                    .kin
-                    .ground_clearance(&Posture::from_array(row.try_into().expect("4")));
-                out.push(c.unwrap_or(f64::NAN));
-            }
-            Ok(PyArray1::from_vec(py, out))
-        })
+        self.per_posture(py, postures, Core::ground_clearance)
     }
 
     /// Required stability margin (m), `None` if purely kinematic.
@@ -92,18 +101,7 @@ impl Kinematics {
         py: Python<'py>,
         postures: PyReadonlyArray1<'_, f64>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        guarded(|| {
-            let p = postures.as_slice()?;
-            let n = multiple_of("postures", p, 4)?;
-            let mut out = Vec::with_capacity(n);
-            for row in p.chunks_exact(4) {
-                let m = self
-                    .kin
-                    .stability_margin(&Posture::from_array(row.try_into().expect("4")));
-                out.push(m.unwrap_or(f64::NAN));
-            }
-            Ok(PyArray1::from_vec(py, out))
-        })
+        self.per_posture(py, postures, Core::stability_margin)
     }
 
     /// Joint angles (n·12) → foot centres relative to each hip joint (n·12).

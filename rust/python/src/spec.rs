@@ -221,13 +221,7 @@ pub fn info_table<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
         rows.append(d)?;
     }
     for f in INFO {
-        let d = PyDict::new(py);
-        d.set_item("name", f.name)?;
-        d.set_item("size", f.size)?;
-        d.set_item("dtype", f.dtype().name())?;
-        d.set_item("unit", f.unit)?;
-        d.set_item("doc", f.doc)?;
-        rows.append(d)?;
+        rows.append(info_row(py, f)?)?;
     }
     Ok(rows)
 }
@@ -265,11 +259,11 @@ pub fn info_dict<'py>(py: Python<'py>, infos: &[StepInfo], squeeze: bool) -> PyR
     Ok(d)
 }
 
-fn put_field<'py>(
+fn put_field<'py, I>(
     py: Python<'py>,
     d: &Bound<'py, PyDict>,
-    f: &InfoField<StepInfo>,
-    infos: &[StepInfo],
+    f: &InfoField<I>,
+    infos: &[I],
     n: usize,
     squeeze: bool,
 ) -> PyResult<()> {
@@ -296,15 +290,20 @@ fn put_field<'py>(
 pub fn episode_info_table<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
     let rows = PyList::empty(py);
     for f in EPISODE_INFO {
-        let d = PyDict::new(py);
-        d.set_item("name", f.name)?;
-        d.set_item("size", f.size)?;
-        d.set_item("dtype", f.dtype().name())?;
-        d.set_item("unit", f.unit)?;
-        d.set_item("doc", f.doc)?;
-        rows.append(d)?;
+        rows.append(info_row(py, f)?)?;
     }
     Ok(rows)
+}
+
+/// One info key's declaration as a dict.
+fn info_row<'py, I>(py: Python<'py>, f: &InfoField<I>) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("name", f.name)?;
+    d.set_item("size", f.size)?;
+    d.set_item("dtype", f.dtype().name())?;
+    d.set_item("unit", f.unit)?;
+    d.set_item("doc", f.doc)?;
+    Ok(d)
 }
 
 /// The episode values of `params` as a dict of arrays with leading dimension N (`squeeze`:
@@ -315,19 +314,8 @@ pub fn episode_dict<'py>(
     squeeze: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    let n = params.len();
     for f in EPISODE_INFO {
-        let Read::Float(read) = f.read else {
-            unreachable!("episode values are floats")
-        };
-        let flat: Vec<f64> = params.iter().flat_map(|p| read(p).iter().copied()).collect();
-        if squeeze && f.size == 1 {
-            d.set_item(f.name, flat[0])?;
-        } else if squeeze || f.size == 1 {
-            d.set_item(f.name, PyArray1::from_vec(py, flat))?;
-        } else {
-            d.set_item(f.name, PyArray1::from_vec(py, flat).reshape([n, f.size])?)?;
-        }
+        put_field(py, &d, f, params, params.len(), squeeze)?;
     }
     Ok(d)
 }
