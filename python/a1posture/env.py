@@ -65,9 +65,12 @@ class A1PostureEnv(gym.Env):
     - a live command, `env.unwrapped.set_command(roll, pitch, yaw, height)` at any step,
       held until changed (`commands="live"` starts every episode live at the nominal
       posture).
-    Commands outside the feasible set are projected onto it (`info["command_raw"]` is the
-    command as given, `info["command"]` the one tracked, `info["command_clamped"]` says it
-    moved); they never produce NaN joint targets.
+    Commands outside the feasible set (every leg reaches its foot, the centre of mass stays
+    `stability_margin` inside the feet, the trunk and knees stay `ground_clearance` above the
+    ground) are projected onto it, then followed through the command filter
+    (`info["command_raw"]` is the command as given, `info["command_goal"]` it projected,
+    `info["command"]` the one tracked, `info["command_clamped"]` says the projection moved
+    it); they never produce NaN joint targets.
 
     ## Action Space
     `Box(-1, 1, (12,), float32)`, joints ordered FR, FL, RR, RL x (hip, thigh, calf). With
