@@ -140,6 +140,21 @@ def case_kinematics(fn, args):
     return getattr(kinematics, fn)(*args)
 
 
+def case_settings(kwargs, steps, seed):
+    """An env built with these settings (ranges arrive as lists), reset and stepped."""
+    kwargs = {k: tuple(v) if isinstance(v, list) else v for k, v in kwargs.items()}
+    e = a1posture.A1PostureEnv(**kwargs)
+    obs, _ = e.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    out = [obs]
+    for _ in range(steps):
+        o, r, term, trunc, _ = e.step(rng.uniform(-1, 1, 12).astype(np.float32))
+        out += [o, r]
+        if term or trunc:
+            out.append(e.reset()[0])
+    return out
+
+
 def main() -> None:
     for line in sys.stdin:
         req = json.loads(line)

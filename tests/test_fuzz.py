@@ -285,3 +285,52 @@ def test_fuzz_kinematics_never_crash_or_return_nan(worker, data):
             args = [data.draw(st.one_of(st.integers(-1, 4), st.sampled_from(["roll", 2**64])))] + args
     # feasible_range returns NaN by design where no value of the axis is feasible.
     check(worker, "kinematics", "kinematics", {"fn": fn, "args": args}, finite_required=fn != "feasible_range")
+
+
+# Settings whose in-range extremes only cost time: kept where a case stays within seconds.
+_COSTLY = {"solver_iterations": 16, "pgs_iterations": 32}
+
+
+@st.composite
+def env_settings(draw):
+    """A random subset of the declared settings in range (from the spec), in one case of four
+    with one of them out of range; physics_dt and control_dt drawn as a whole multiple of each
+    other."""
+    from a1posture import spec
+
+    out = {}
+    for s in spec.SETTINGS:
+        if s.name in ("physics_dt", "control_dt") or not draw(st.booleans()) or not draw(st.booleans()):
+            continue
+        if s.type == "float":
+            v = draw(st.floats(s.min, s.max, exclude_min=s.min_exclusive))
+        elif s.type == "int":
+            v = draw(st.integers(int(s.min), int(min(s.max, _COSTLY.get(s.name, s.max)))))
+        elif s.type == "bool":
+            v = draw(st.booleans())
+        elif s.type == "choice":
+            v = draw(st.sampled_from(s.choices))
+        else:  # range
+            lo, hi = sorted(draw(st.lists(st.floats(s.min, s.max), min_size=2, max_size=2)))
+            v = [lo, hi]
+        out[s.name] = v
+    if out and draw(st.integers(0, 3)) == 0:  # one case in four: one setting out of its range
+        name = draw(st.sampled_from(sorted(out)))
+        s = spec.setting(name)
+        if s.type in ("float", "int"):
+            out[name] = type(s.default)(s.max * 2 + 1)
+        elif s.type == "range":
+            out[name] = [s.max + 1, s.max + 2]
+        else:
+            out[name] = "out of range"
+    if draw(st.booleans()):
+        physics_dt = draw(st.sampled_from([0.02, 0.01, 0.005, 0.0025]))
+        out["physics_dt"] = physics_dt
+        out["control_dt"] = physics_dt * draw(st.integers(1, 4))
+    return out
+
+
+@settings(FUZZ, max_examples=150)
+@given(kwargs=env_settings(), seed=st.integers(0, 2**32))
+def test_fuzz_env_settings_never_crash_or_return_nan(worker, kwargs, seed):
+    check(worker, "env settings", "settings", {"kwargs": kwargs, "steps": 5, "seed": seed})
