@@ -52,6 +52,7 @@ from pathlib import Path
 
 import a1posture
 import numpy as np
+from a1posture.evaluation import mean_interval
 from a1posture.kinematics import AXES, feasible_range, nominal_posture, posture_limits, project
 
 try:
@@ -234,7 +235,7 @@ def part_rates(args, out):
     total = len(frictions) * n_axes * (1 + len(RATE_GRID["angle"]) + 2 * len(ACCEL_GRID["angle"]))
     bar = Progress(total, "rates")
     for fr in frictions:
-        env = a1posture.A1PostureEnv(residual=True, friction=fr)
+        env = a1posture.A1PostureEnv(residual=True, friction=fr, command_filter="none")
         res[str(fr)] = {}
         for name in args.axes:
             axis = AXES.index(name)
@@ -303,7 +304,7 @@ def part_combined(args, out):
     res = {}
     bar = Progress(len(args.frictions) * args.combined_episodes, "combined")
     for fr in args.frictions:
-        env = a1posture.A1PostureEnv(residual=True, friction=fr)
+        env = a1posture.A1PostureEnv(residual=True, friction=fr, command_filter="none")
         rng = np.random.default_rng(1000)
         falls, slips, errs, excess = 0, [], [], []
         for _episode in range(args.combined_episodes):
@@ -378,10 +379,8 @@ def fall_info(fall, raw):
 
 
 def bootstrap(x, n=10000, seed=0):
-    x = np.asarray(x, float)
-    rng = np.random.default_rng(seed)
-    means = x[rng.integers(0, len(x), (n, len(x)))].mean(axis=1)
-    return [float(np.mean(x)), float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))]
+    lo, hi = mean_interval(x, resamples=n, seed=seed)
+    return [float(np.mean(x)), lo, hi]
 
 
 def summarize_runs(falls, slips, raws, label):
@@ -395,7 +394,7 @@ def summarize_runs(falls, slips, raws, label):
 
 
 def part_baseline(args, out):
-    env = a1posture.A1PostureEnv(residual=True)
+    env = a1posture.A1PostureEnv(residual=True, command_filter="none")
     raws, cmds, falls, slips = [], [], [], []
     bar = Progress(args.episodes, "baseline")
     for s in range(args.episodes):
@@ -426,7 +425,7 @@ def part_filter(args, out):
     raws = np.load(args.raw_out)["command_raw"]
     chosen = out.get("chosen_limits") or args.limits
     variants = [("unfiltered replay", None)] + [(f"limiter x{s:g}", s) for s in args.scales]
-    env = a1posture.A1PostureEnv(residual=True)
+    env = a1posture.A1PostureEnv(residual=True, command_filter="none")
     res = {}
     bar = Progress(len(variants) * len(raws), "filter")
     for label, scale in variants:

@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from a1posture.evaluation import CONDITIONS
+from a1posture.evaluation import CONDITIONS, mean_interval
 from a1posture.vector import A1PostureVectorEnv
 
 JUMP_RAD, JUMP_M, AFTER_JUMP = 0.05, 0.01, 30
@@ -51,8 +51,7 @@ def run(kwargs: dict, episodes: int, seed0: int, steps: int = 500) -> dict:
         if not live.any():
             break
     env.close()
-    rng = np.random.default_rng(0)
-    boot = [slip[rng.integers(0, episodes, episodes)].mean() for _ in range(2000)]
+    lo, hi = mean_interval(1e3 * slip)
     since = (fall_step - last_jump)[fell]
     return {
         "falls": int(fell.sum()),
@@ -61,7 +60,7 @@ def run(kwargs: dict, episodes: int, seed0: int, steps: int = 500) -> dict:
         "steps_since_jump": since.tolist(),
         "falls_after_jump": int(np.sum(since <= AFTER_JUMP)),
         "slip_mm": 1e3 * float(slip.mean()),
-        "slip_mm_95": [1e3 * float(np.percentile(boot, 2.5)), 1e3 * float(np.percentile(boot, 97.5))],
+        "slip_mm_95": [lo, hi],
     }
 
 

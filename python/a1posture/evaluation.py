@@ -39,6 +39,7 @@ __all__ = [
     "episode_metrics",
     "evaluate",
     "evaluation_set",
+    "mean_interval",
     "named_scenarios",
     "summarize",
 ]
@@ -340,6 +341,21 @@ INTERVAL_KEYS = (
     "goal_rms_orientation_deg",
     "goal_rms_height_mm",
 )
+
+
+def mean_interval(
+    values, level: float = 0.95, resamples: int = 2000, seed: int = 0
+) -> tuple[float, float]:
+    """Percentile bootstrap interval of the mean of `values`: `resamples` resamplings with
+    replacement from a fixed-seed generator, so the same values give the same interval."""
+    x = np.asarray(values, dtype=float)
+    if x.size == 0:
+        raise ValueError("mean_interval: expected at least one value")
+    rng = np.random.default_rng(seed)
+    means = x[rng.integers(0, len(x), (resamples, len(x)))].mean(axis=1)
+    alpha = 100 * (1 - level) / 2
+    lo, hi = np.percentile(means, [alpha, 100 - alpha])
+    return float(lo), float(hi)
 
 
 def bootstrap_intervals(

@@ -49,12 +49,6 @@ def _kin() -> _native.Kinematics:
     )
 
 
-@lru_cache(maxsize=1)
-def _mass_kin() -> _native.Kinematics:
-    # A margin of -inf attaches the mass model without changing feasibility.
-    return _native.Kinematics(model_text(), stability_margin=float("-inf"))
-
-
 def _trailing(name: str, value, tail: tuple[int, ...]) -> np.ndarray:
     arr = float_array(name, value)
     if arr.shape[arr.ndim - len(tail) :] != tail or arr.ndim < len(tail):
@@ -160,7 +154,7 @@ def stability_margin(roll, pitch, yaw, height) -> np.ndarray:
     feasible set (`project`, `feasible_range`) requires at least `stability_margin`.
     """
     p, shape = _postures(roll, pitch, yaw, height)
-    return _mass_kin().stability_margin(p.reshape(-1)).reshape(shape)
+    return _kin().stability_margin(p.reshape(-1)).reshape(shape)
 
 
 def ground_clearance(roll, pitch, yaw, height) -> np.ndarray:

@@ -488,7 +488,8 @@ impl Stability {
             masses,
             margin,
             clearance: f64::NEG_INFINITY,
-            trunk_half_extents: Vector3::new(0.1335, 0.097, 0.057),
+            // Set with the clearance by `with_ground_clearance`; unused until then.
+            trunk_half_extents: Vector3::zeros(),
             edges,
         }
     }

@@ -259,6 +259,19 @@ impl Actuators {
     }
 }
 
+/// Refuses joint friction (largest torque `max_friction`, N·m) with the articulated model,
+/// whose solver has no joint friction rows.
+pub fn check_joint_friction(joint_model: JointModel, max_friction: f64) -> Result<()> {
+    if joint_model == JointModel::Articulated && max_friction > 0.0 {
+        return Err(Error::OutOfRange {
+            name: "joint_friction".into(),
+            expected: "0 with joint_model=\"articulated\" (its solver has no joint friction rows)".into(),
+            got: crate::model::short(max_friction),
+        });
+    }
+    Ok(())
+}
+
 /// Damping of the velocity row that models a joint's Coulomb friction: stiff enough to hold
 /// the joint still below the friction torque, N·m·s/rad.
 const JOINT_FRICTION_DAMPING: f32 = 1000.0;
@@ -336,13 +349,10 @@ impl Robot {
                 });
             }
         }
-        if config.joint_model == JointModel::Articulated && actuators.friction.iter().any(|&f| f > 0.0) {
-            return Err(Error::OutOfRange {
-                name: "joint_friction".into(),
-                expected: "0 with joint_model=\"articulated\" (its solver has no joint friction rows)".into(),
-                got: crate::model::short(actuators.friction.iter().fold(0.0, |a: f64, b| a.max(*b))),
-            });
-        }
+        check_joint_friction(
+            config.joint_model,
+            actuators.friction.iter().fold(0.0, |a: f64, b| a.max(*b)),
+        )?;
         check_finite("base_pos", &base_pos)?;
         check_finite("joint_pos", q)?;
         let (lo, hi) = BASE_HEIGHT_RANGE;

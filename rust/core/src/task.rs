@@ -171,15 +171,7 @@ impl TaskConfig {
             let mut probe = *self;
             probe.set(s.name, &v)?;
         }
-        if self.sim.joint_model == crate::sim::JointModel::Articulated
-            && self.randomize.joint_friction.hi > 0.0
-        {
-            return Err(Error::OutOfRange {
-                name: "joint_friction".into(),
-                expected: "0 with joint_model=\"articulated\" (its solver has no joint friction rows)".into(),
-                got: crate::spec::short(self.randomize.joint_friction.hi),
-            });
-        }
+        crate::sim::check_joint_friction(self.sim.joint_model, self.randomize.joint_friction.hi)?;
         self.sim.validate()
     }
 
@@ -770,6 +762,8 @@ pub struct Env {
     params: EpisodeParams,
     /// Noise (and encoder bias) added to the observation of the current step.
     obs_noise: [f32; OBS_DIM],
+    /// This episode's encoder bias in observation slots (zero outside the joint angles).
+    obs_bias: [f64; OBS_DIM],
     /// Noise scale of each observation slot.
     noise_scale: [f64; OBS_DIM],
     noise_rng: ChaCha8Rng,
@@ -824,6 +818,7 @@ impl Env {
             filter: CommandFilter::at(nominal),
             params: EpisodeParams::default(),
             obs_noise: [0.0; OBS_DIM],
+            obs_bias: [0.0; OBS_DIM],
             noise_scale,
             noise_rng: ChaCha8Rng::seed_from_u64(0),
             push_rng: ChaCha8Rng::seed_from_u64(0),
@@ -962,6 +957,9 @@ impl Env {
         self.goal = current;
         self.filter = CommandFilter::at(current.projected);
         self.current = current;
+        let joints = obs_offset("joint_pos_rel");
+        self.obs_bias = [0.0; OBS_DIM];
+        self.obs_bias[joints..joints + 12].copy_from_slice(&params.encoder_bias);
         self.params = params;
         self.noise_rng = stream(NOISE_STREAM);
         self.push_rng = stream(PUSH_STREAM);
@@ -1008,19 +1006,14 @@ impl Env {
     /// angles), so that every read of this step's observation sees the same values.
     fn draw_observation_noise(&mut self) {
         let dist = self.config.randomize.noise_distribution;
-        let bias = &self.params.encoder_bias;
-        let joints = obs_offset("joint_pos_rel");
         for (k, n) in self.obs_noise.iter_mut().enumerate() {
             let scale = self.noise_scale[k];
-            let mut v = if scale > 0.0 {
+            let noise = if scale > 0.0 {
                 scale * unit_noise(dist, &mut self.noise_rng)
             } else {
                 0.0
             };
-            if (joints..joints + 12).contains(&k) {
-                v += bias[k - joints];
-            }
-            *n = v as f32;
+            *n = (noise + self.obs_bias[k]) as f32;
         }
     }
 

@@ -22,20 +22,10 @@ fn to_value(setting: &Setting, value: &Bound<'_, PyAny>) -> PyResult<Value> {
             value.repr().map(|r| r.to_string()).unwrap_or_default()
         ))
     };
-    let is_bool = value.is_instance_of::<PyBool>() || value.get_type().name()? == "bool_";
     match setting.kind {
-        Kind::Float { .. } => {
-            if is_bool
-                || !(value.is_instance_of::<PyFloat>()
-                    || value.is_instance_of::<PyInt>()
-                    || value.hasattr("__float__")?)
-            {
-                return Err(wrong_type());
-            }
-            Ok(Value::Float(value.extract::<f64>().map_err(|_| wrong_type())?))
-        }
+        Kind::Float { .. } => Ok(Value::Float(number(value).ok_or_else(wrong_type)?)),
         Kind::Int { .. } => {
-            if is_bool || !value.hasattr("__index__")? {
+            if is_bool(value) || !value.hasattr("__index__")? {
                 return Err(wrong_type());
             }
             match value.extract::<i64>() {
@@ -49,7 +39,7 @@ fn to_value(setting: &Setting, value: &Bound<'_, PyAny>) -> PyResult<Value> {
             }
         }
         Kind::Bool => {
-            if !is_bool {
+            if !is_bool(value) {
                 return Err(wrong_type());
             }
             Ok(Value::Bool(value.is_truthy()?))
@@ -61,32 +51,42 @@ fn to_value(setting: &Setting, value: &Bound<'_, PyAny>) -> PyResult<Value> {
             Ok(Value::Str(value.extract()?))
         }
         Kind::Range { .. } => {
-            let number = |v: &Bound<'_, PyAny>| -> PyResult<f64> {
-                let ok = !(v.is_instance_of::<PyBool>() || v.get_type().name()? == "bool_")
-                    && (v.is_instance_of::<PyFloat>()
-                        || v.is_instance_of::<PyInt>()
-                        || v.hasattr("__float__")?);
-                if !ok {
-                    return Err(wrong_type());
-                }
-                v.extract::<f64>().map_err(|_| wrong_type())
-            };
+            if let Some(x) = number(value) {
+                return Ok(Value::Range(x, x));
+            }
             if value.is_instance_of::<PyString>() {
                 return Err(wrong_type());
-            }
-            if let Ok(x) = number(value) {
-                return Ok(Value::Range(x, x));
             }
             let items: Vec<Bound<'_, PyAny>> = match value.try_iter() {
                 Ok(it) => it.collect::<PyResult<_>>().map_err(|_| wrong_type())?,
                 Err(_) => return Err(wrong_type()),
             };
-            if items.len() != 2 {
-                return Err(wrong_type());
+            match items.as_slice() {
+                [lo, hi] => Ok(Value::Range(
+                    number(lo).ok_or_else(wrong_type)?,
+                    number(hi).ok_or_else(wrong_type)?,
+                )),
+                _ => Err(wrong_type()),
             }
-            Ok(Value::Range(number(&items[0])?, number(&items[1])?))
         }
     }
+}
+
+/// A Python bool or numpy bool.
+fn is_bool(value: &Bound<'_, PyAny>) -> bool {
+    value.is_instance_of::<PyBool>() || value.get_type().name().is_ok_and(|n| n == "bool_")
+}
+
+/// `value` as a float if it is a number (a float, an int or anything with `__float__`, not a
+/// bool).
+fn number(value: &Bound<'_, PyAny>) -> Option<f64> {
+    let numeric = value.is_instance_of::<PyFloat>()
+        || value.is_instance_of::<PyInt>()
+        || value.hasattr("__float__").unwrap_or(false);
+    if is_bool(value) || !numeric {
+        return None;
+    }
+    value.extract::<f64>().ok()
 }
 
 /// A [`Value`] as a Python object.
