@@ -97,6 +97,26 @@ def interval_table(rows: list[tuple[str, dict, dict]]) -> str:
     return _layout(head, body)
 
 
+def scenario_table(rows: list[tuple[str, list]]) -> str:
+    """One row per named scenario (and the worst random episode): each policy's RMS
+    orientation (deg) / RMS height (mm) error, `F` after a fall; rows[i] = (label, metrics)."""
+    named = evaluation.named_scenarios()
+    head = ["scenario"] + [label for label, _ in rows]
+    by_name = [{m.name: m for m in metrics} for _, metrics in rows]
+
+    def cell(m) -> str:
+        return f"{m.rms_orientation_deg:.2f}° / {m.rms_height_mm:.1f}" + (" F" if m.fell else "")
+
+    body = [[name] + [cell(d[name]) for d in by_name] for name in named if all(name in d for d in by_name)]
+    worst = []
+    for _, metrics in rows:
+        rnd = [m for m in metrics if m.name not in named]
+        worst.append(max(rnd, key=lambda m: m.rms_orientation_deg) if rnd else None)
+    if all(w is not None for w in worst):
+        body.append(["worst random"] + [f"{cell(w)} ({w.name})" for w in worst])
+    return _layout(head, body)
+
+
 def _layout(head: list[str], body: list[list[str]]) -> str:
     widths = [max(len(r[i]) for r in [head] + body) for i in range(len(head))]
     line = lambda r: "  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths)))
@@ -187,7 +207,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--conditions", nargs="+", default=["nominal"], metavar="NAME",
                     help=f"evaluation conditions, each run for every policy: {', '.join(evaluation.CONDITIONS)}, "
                          "or 'all' (default nominal)")
-    ap.add_argument("--episodes", type=int, default=8, help="seeded random episodes besides the named scenarios")
+    ap.add_argument("--episodes", type=int, default=64, help="seeded random episodes besides the named scenarios")
     ap.add_argument("--seed", type=int, default=12345,
                     help="the random episodes are random_<seed>, random_<seed + 1>, ..., each run with that "
                          "env seed; the named scenarios run with seed + their index")
@@ -239,10 +259,11 @@ def main(argv: list[str] | None = None) -> int:
     traces: dict[str, dict[str, dict[str, np.ndarray]]] = {}
     report: dict[str, dict[str, dict]] = {}
     tables: list[tuple[str, list, list]] = []
+    scenario_rows: dict[str, list[tuple[str, list]]] = {}
     for condition in conditions:
         overrides = evaluation.CONDITIONS[condition]
         rows, ci_rows = [], []
-        traces[condition], report[condition] = {}, {}
+        traces[condition], report[condition], scenario_rows[condition] = {}, {}, []
         for spec, label, policy, policy_kwargs in loaded:
             env_kwargs = {**policy_kwargs, **overrides}
             t0 = time.perf_counter()
@@ -254,6 +275,7 @@ def main(argv: list[str] | None = None) -> int:
             ci = evaluation.bootstrap_intervals(metrics)
             rows.append((label, summary))
             ci_rows.append((label, summary, ci))
+            scenario_rows[condition].append((label, metrics))
             traces[condition][label] = trace
             report[condition][label] = {
                 "spec": spec, "condition": overrides, "env_kwargs": env_kwargs, "summary": summary,
@@ -281,6 +303,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"== condition {condition}: {shown}")
         print(table(rows))
         print(interval_table(ci_rows))
+        print("per scenario: RMS orientation error / RMS height error mm (F: fell)")
+        print(scenario_table(scenario_rows[condition]))
         if len(rows) > 1:
             base = rows[0][1]
             for label, s in rows[1:]:

@@ -62,10 +62,9 @@ DEFAULTS: dict[str, Any] = {
     "out": None,  # default: runs/<name>; into training/checkpoints only with --ship
     "logdir": None,  # default: <out>/logs
     "env": {"residual": True},  # A1Posture-v0 kwargs (action_scale default: 0.1 residual, 1.0 otherwise)
-    # joint: the policy outputs the env's 12 joint actions. posture: 16 outputs, a posture
-    # correction (roll, pitch, yaw, height) * posture_scale fed to the IK on top of the command,
-    # plus the 12 joint residuals (a1posture.policies.posture_head_actions); residual env only.
-    "action_head": {"type": "joint", "posture_scale": [0.1, 0.1, 0.3, 0.03]},
+    # Stop learning after this many seconds of wall clock (None: run total_timesteps); the
+    # final evaluation and saving come after it.
+    "budget_seconds": None,
     "normalize": {"obs": True, "reward": True, "clip_obs": 10.0, "clip_reward": 10.0, "gamma": None},
     "policy": {
         "net_arch": [128, 128],
@@ -173,26 +172,13 @@ def env_kwargs_of(cfg: dict[str, Any]) -> dict[str, Any]:
     return kw
 
 
-def posture_scale_of(cfg: dict[str, Any]) -> list[float] | None:
-    head = cfg["action_head"]
-    if head["type"] == "joint":
-        return None
-    if head["type"] != "posture":
-        raise ValueError(f"action_head.type: expected 'joint' or 'posture', got {head['type']!r}")
-    if not cfg["env"].get("residual", False):
-        raise ValueError("action_head.type 'posture' needs env.residual: true")
-    return [float(x) for x in head["posture_scale"]]
-
-
 # ----------------------------------------------------------------------------- building
 def make_env(cfg: dict[str, Any], seed: int):
     from a1posture.sb3 import make_vec_env
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    venv = make_vec_env(cfg["num_envs"], num_threads=cfg["num_threads"], seed=seed, **env_kwargs_of(cfg))
-    if posture_scale_of(cfg) is not None:
-        venv = PostureHead(venv, posture_scale_of(cfg), env_kwargs_of(cfg)["action_scale"])
-    venv = VecMonitor(venv)
+    venv = VecMonitor(StepTimer(make_vec_env(cfg["num_envs"], num_threads=cfg["num_threads"], seed=seed,
+                                             **env_kwargs_of(cfg))))
     n = cfg["normalize"]
     if n["obs"] or n["reward"]:
         gamma = n["gamma"] or cfg[cfg["algo"]]["gamma"]
@@ -201,33 +187,28 @@ def make_env(cfg: dict[str, Any], seed: int):
     return venv
 
 
-def PostureHead(venv, posture_scale: list[float], action_scale: float):
-    """16 policy outputs (posture correction + joint residual) -> the env's 12 joint actions."""
-    import gymnasium as gym
-    from a1posture.policies import posture_head_actions
+def StepTimer(venv):
+    """The SB3 VecEnv `venv`, timing its `step_wait`: `seconds` in the call in all, of which
+    `core_seconds` inside the native batch step (the rest builds the info dicts)."""
     from stable_baselines3.common.vec_env import VecEnvWrapper
 
-    class _PostureHead(VecEnvWrapper):
+    class _StepTimer(VecEnvWrapper):
         def __init__(self):
-            super().__init__(venv, action_space=gym.spaces.Box(-1.0, 1.0, (16,), np.float32))
-            self._obs = None
+            super().__init__(venv)
+            self.seconds = 0.0
+            self.core_seconds = 0.0
 
         def reset(self):
-            self._obs = self.venv.reset()
-            return self._obs
-
-        def step_async(self, actions):
-            a = np.asarray(actions)
-            if a.shape != (self.num_envs, 16):
-                raise ValueError(f"actions: expected shape ({self.num_envs}, 16), got {a.shape}")
-            self.venv.step_async(posture_head_actions(self._obs, a, posture_scale, action_scale))
+            return self.venv.reset()
 
         def step_wait(self):
-            obs, rew, done, infos = self.venv.step_wait()
-            self._obs = obs
-            return obs, rew, done, infos
+            t0 = time.perf_counter()
+            out = self.venv.step_wait()
+            self.seconds += time.perf_counter() - t0
+            self.core_seconds += self.venv._live().last_step_seconds
+            return out
 
-    return _PostureHead()
+    return _StepTimer()
 
 
 def _activation(name: str):
@@ -310,6 +291,7 @@ def make_callback(cfg: dict[str, Any], venv, curve_path: Path, logdir: Path, t_s
     from stable_baselines3.common.callbacks import BaseCallback
 
     env_kwargs = env_kwargs_of(cfg)
+    budget = cfg["budget_seconds"]
     every = int(cfg["eval"]["every"])
     ck_every = int(cfg["checkpoint_every"] or 0)
     select_best = cfg["eval"]["select"] == "best"  # only then is the best policy kept on disk
@@ -322,6 +304,9 @@ def make_callback(cfg: dict[str, Any], venv, curve_path: Path, logdir: Path, t_s
             self.next_eval = 0
             self.next_ck = ck_every if ck_every > 0 else math.inf
             self.eval_seconds = 0.0
+            self.rollout_seconds = 0.0
+            self._rollout_t0 = 0.0
+            self.stopped_by_budget = False
             self.rows: list[dict[str, Any]] = []
             self.best: tuple[float, dict[str, Any]] | None = None
             self.best_dir = logdir / "best"
@@ -331,7 +316,7 @@ def make_callback(cfg: dict[str, Any], venv, curve_path: Path, logdir: Path, t_s
 
         def policy(self) -> TrainedPolicy:
             vn = _find_vecnormalize(venv)
-            return TrainedPolicy.from_sb3(self.model, env_kwargs, vn, posture_scale=posture_scale_of(cfg))
+            return TrainedPolicy.from_sb3(self.model, env_kwargs, vn)
 
         def evaluate_now(self) -> dict[str, Any]:
             t0 = time.perf_counter()
@@ -367,7 +352,16 @@ def make_callback(cfg: dict[str, Any], venv, curve_path: Path, logdir: Path, t_s
             self.evaluate_now()  # step 0: the untrained policy (zero residual = IK baseline)
             self.next_eval = every
 
+        def _on_rollout_start(self) -> None:
+            self._rollout_t0 = time.perf_counter()
+
+        def _on_rollout_end(self) -> None:
+            self.rollout_seconds += time.perf_counter() - self._rollout_t0
+
         def _on_step(self) -> bool:
+            if budget is not None and time.perf_counter() - t_start > float(budget):
+                self.stopped_by_budget = True
+                return False
             if self.num_timesteps >= self.next_eval:
                 self.evaluate_now()
                 while self.next_eval <= self.num_timesteps:
@@ -473,6 +467,8 @@ def train(cfg: dict[str, Any], out: Path, logdir: Path, progress: bool = True) -
         "eval_seconds": round(cb.eval_seconds, 1),
         "timesteps_per_second": round(steps / max(wall_train - cb.eval_seconds, 1e-9), 1),
         "timesteps_per_second_overall": round(steps / max(wall, 1e-9), 1),
+        "stopped_by_budget": cb.stopped_by_budget,
+        "breakdown_seconds": breakdown(venv, cb, wall_train),
         "final_quick_eval": cb.rows[-1],
         "machine": {"cpus": os.cpu_count(), "python": platform.python_version(), "torch": torch.__version__},
         "command": " ".join(sys.argv),
@@ -493,8 +489,7 @@ def train(cfg: dict[str, Any], out: Path, logdir: Path, progress: bool = True) -
         (out / "policy.json").write_text(json.dumps(pj, indent=2) + "\n")
     else:
         info["selected"] = {"by": "last", "timesteps": steps}
-        policy = TrainedPolicy.from_sb3(model, env_kwargs_of(cfg), vn, posture_scale=posture_scale_of(cfg),
-                                        metadata=meta)
+        policy = TrainedPolicy.from_sb3(model, env_kwargs_of(cfg), vn, metadata=meta)
         policy.save(out, model)
         if vn is not None:
             vn.save(str(out / "vecnormalize.pkl"))
@@ -514,6 +509,27 @@ def train(cfg: dict[str, Any], out: Path, logdir: Path, progress: bool = True) -
               f"(validation score {info['selected']['score']:.3f})", file=sys.stderr)
     print(f"wrote {out} (load with a1posture.policies.load_policy), logs in {logdir}", file=sys.stderr)
     return info
+
+
+def breakdown(venv, cb, wall_train: float) -> dict[str, float]:
+    """Where the learning time went: the native batch step, the adapter's Python around it
+    (info dicts), the rest of the rollouts (policy inference, VecNormalize, VecMonitor, the
+    rollout buffer), the PPO/SAC updates and the quick evaluations."""
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    v = venv
+    while isinstance(v, VecEnvWrapper) and not hasattr(v, "core_seconds"):
+        v = v.venv
+    core, step = float(getattr(v, "core_seconds", float("nan"))), float(getattr(v, "seconds", float("nan")))
+    rollout = cb.rollout_seconds
+    return {
+        "env_step_core": round(core, 1),
+        "env_step_python": round(step - core, 1),
+        "rollout_other": round(rollout - step, 1),
+        "updates": round(wall_train - rollout - cb.eval_seconds, 1),
+        "quick_eval": round(cb.eval_seconds, 1),
+        "total": round(wall_train, 1),
+    }
 
 
 SHIPPED = ROOT / "training" / "checkpoints"

@@ -165,7 +165,7 @@ class A1PostureEnv(gym.Env):
         self._native = _native.NativeEnv(model_text(model_path), **native_kwargs)
         self.config: dict[str, Any] = dict(self._native.config())
         self.metadata = dict(self.metadata, render_fps=render_fps(self.config["control_dt"]))
-        self.action_space = gym.spaces.Box(-1.0, 1.0, (_native.ACT_DIM,), np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (self._native.action_dim,), np.float32)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (_native.OBS_DIM,), np.float32)
         #: Name to size of each observation segment, in order.
         self.observation_structure: dict[str, int] = spec.observation_structure()
@@ -219,7 +219,7 @@ class A1PostureEnv(gym.Env):
         return self._native.observation()
 
     def step(self, action):
-        a = _check_action(action, (12,))
+        a = _check_action(action, self.action_space.shape)
         obs, reward, terminated, truncated, info = self._native.step(a)
         return obs, float(reward), bool(terminated), bool(truncated), info
 

@@ -79,11 +79,25 @@ def _offsets(*pairs) -> list[np.ndarray]:
     return out
 
 
+#: Trunk heights of the low and high static holds, m (the feasible range at the nominal
+#: orientation is 0.13-0.36 m).
+HOLD_HEIGHTS = {"hold_low": 0.14, "hold_high": 0.34}
+
+
+def _steps(targets, seconds, dt: float) -> np.ndarray:
+    """Holds of `seconds[i]` at `targets[i]`, one after the other: jumps the command filter
+    turns into motion at its rate and acceleration limits."""
+    return np.concatenate([_hold(p, t, dt) for p, t in zip(targets, seconds)])
+
+
 def named_scenarios(dt: float = DT) -> dict[str, np.ndarray]:
     """The named command schedules (T, 4), 10 s each at control step `dt`, all inside the
-    feasible set: a nominal hold, one-second steps on each axis (eight targets, then the
-    nominal posture again), a roll+pitch sweep, a combined four-axis motion and fast drags
-    (0.2 s ramps between one-second holds)."""
+    feasible set: static holds at the nominal posture and at the low and high ends of the
+    height range, one-second steps on each axis (eight targets, then the nominal posture
+    again), a roll+pitch sweep, a combined four-axis motion, fast drags (0.2 s ramps between
+    one-second holds) and two drags at the command filter's limits (roll and pitch; yaw and
+    height: jumps long enough apart that the filtered command moves at its largest rate and
+    acceleration between them)."""
     nom = nominal_posture()
     n = int(round(10.0 / dt))
     t = np.arange(n) * dt
@@ -108,12 +122,19 @@ def named_scenarios(dt: float = DT) -> dict[str, np.ndarray]:
         prev = p
     drag = np.concatenate(drag)
     drag = np.concatenate([drag, _hold(prev, 10.0, dt)])[:n]
+    rp = _offsets((0, 0.45), (0, -0.45), (0, 0.0), (1, 0.35), (1, -0.35), (1, 0.0))
+    limit_rp = _steps([nom] + rp + [nom], [0.5, 1.0, 1.4, 0.9, 1.6, 2.0, 1.3, 10.0], dt)[:n]
+    yh = _offsets((2, 0.35), (2, -0.35), (2, 0.0), (3, 0.18 - nom[3]), (3, 0.34 - nom[3]))
+    limit_yh = _steps([nom] + yh + [nom], [0.5, 1.6, 3.0, 1.6, 1.4, 1.9, 10.0], dt)[:n]
     raw = {
         "hold": _hold(nom, 10.0, dt),
+        **{name: _hold(_offsets((3, h - nom[3]))[0], 10.0, dt) for name, h in HOLD_HEIGHTS.items()},
         "steps": steps,
         "sweep": sweep,
         "combined": combined,
         "fast_drag": drag,
+        "limit_drag_rp": limit_rp,
+        "limit_drag_yh": limit_yh,
     }
     out = {}
     for name, s in raw.items():
@@ -122,7 +143,7 @@ def named_scenarios(dt: float = DT) -> dict[str, np.ndarray]:
     return out
 
 
-def evaluation_set(random_episodes: int = 8, seed: int = 12345, dt: float = DT) -> dict[str, np.ndarray | None]:
+def evaluation_set(random_episodes: int = 64, seed: int = 12345, dt: float = DT) -> dict[str, np.ndarray | None]:
     """Named scenarios plus `random_episodes` random episodes (None: commands drawn by the
     env). A random episode named `random_<s>` runs with env seed s: seeds `seed`, `seed + 1`, ..."""
     out: dict[str, np.ndarray | None] = dict(named_scenarios(dt))
@@ -269,7 +290,7 @@ def evaluate(
     fell = np.zeros(len(names), dtype=bool)
     while live.any():
         if policy is None:
-            actions = np.zeros((len(names), 12), np.float32)
+            actions = np.zeros(env.action_space.shape, np.float32)
         else:
             actions, _ = policy.predict(obs, deterministic=True)
         obs, _, term, trunc, info = env.step(np.asarray(actions, dtype=np.float32))

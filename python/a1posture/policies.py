@@ -11,21 +11,24 @@ import numpy as np
 from . import _native
 from .kinematics import posture_ik
 
-__all__ = ["IKBaseline", "TrainedPolicy", "load_policy", "posture_head_actions"]
+__all__ = ["IKBaseline", "TrainedPolicy", "absolute_action", "load_policy"]
 
 _STAND = np.array(_native.STANDING_POSE)
+_LOWER = np.array(_native.JOINT_LOWER)
+_UPPER = np.array(_native.JOINT_UPPER)
 
 
 class IKBaseline:
     """The analytic posture IK as a policy for the `residual=False` env.
 
-    It reads the command (observation indices 0-3) and returns the action whose joint targets
-    are the IK solution: `(ik(command) - standing_pose) / action_scale`, clipped to [-1, 1].
-    In a `residual=True` env the same controller is the zero action.
+    It reads the command (observation indices 0-3) and returns the absolute action whose
+    joint targets are the IK solution: per joint, `(ik(command) - standing_pose)` over the
+    range from the standing pose to the limit on that side, times `1 / action_scale`. In a
+    `residual=True` env the same controller is the zero action.
 
     Args:
         action_scale: the env's `action_scale` (default 1.0, the env's default for
-            `residual=False`).
+            `residual=False`: an action of ±1 reaches the joint limits).
     """
 
     def __init__(self, action_scale: float = 1.0):
@@ -35,14 +38,27 @@ class IKBaseline:
         self.env_kwargs: dict[str, Any] = {"residual": False, "action_scale": self.action_scale}
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
-        """Actions for one observation (48,) or a batch (N, 48); returns (actions, None)."""
+        """Actions for one observation (OBS_DIM,) or a batch (N, OBS_DIM); returns (actions, None)."""
         obs = np.asarray(observation, dtype=np.float64)
         if obs.shape[-1:] != (_native.OBS_DIM,):
             raise ValueError(f"observation: expected shape (..., {_native.OBS_DIM}), got {obs.shape}")
         cmd = obs[..., :4]
         q, _ = posture_ik(cmd[..., 0], cmd[..., 1], cmd[..., 2], cmd[..., 3])
-        action = np.clip((q - _STAND) / self.action_scale, -1.0, 1.0)
-        return action.astype(np.float32), None
+        return absolute_action(q, self.action_scale).astype(np.float32), None
+
+
+def action_dim(env_kwargs: dict[str, Any]) -> int:
+    """Length of the action of an env built with `env_kwargs`: 16 with the posture head, else 12."""
+    return _native.ACT_DIM + (4 if env_kwargs.get("action_head", "joint") == "posture" else 0)
+
+
+def absolute_action(q, action_scale: float = 1.0) -> np.ndarray:
+    """The absolute action (..., 12) whose joint targets are `q` (..., 12) rad: per joint
+    and side, `(q - standing_pose) / (action_scale * (limit - standing_pose))`, clipped to
+    [-1, 1] (the env's map from absolute actions to joint targets, inverted)."""
+    d = np.asarray(q, dtype=np.float64) - _STAND
+    side = np.where(d >= 0.0, _UPPER - _STAND, _STAND - _LOWER)
+    return np.clip(d / (float(action_scale) * side), -1.0, 1.0)
 
 
 # --------------------------------------------------------------------------------------------
@@ -52,22 +68,9 @@ class IKBaseline:
 #   model.zip    - the full stable-baselines3 model (to resume or inspect; optional)
 # --------------------------------------------------------------------------------------------
 
-POLICY_FORMAT = "a1posture-policy/1"
+POLICY_FORMAT = "a1posture-policy/2"
 
 
-def posture_head_actions(observation, raw, posture_scale, action_scale: float) -> np.ndarray:
-    """Env actions (N, 12) of a policy with a posture head: `raw` (N, 16) in [-1, 1] holds a
-    posture correction (roll, pitch, yaw, height) = raw[:, :4] * posture_scale added to the
-    command before the IK, plus a joint residual raw[:, 4:]. The result is the residual env's
-    action: (ik(command + correction) - ik(command)) / action_scale + raw[:, 4:], clipped to
-    [-1, 1]. A zero raw action is the zero residual (the IK controller)."""
-    obs = np.asarray(observation, dtype=np.float64).reshape(-1, _native.OBS_DIM)
-    raw = np.clip(np.asarray(raw, dtype=np.float64).reshape(len(obs), 4 + _native.ACT_DIM), -1.0, 1.0)
-    cmd = obs[:, :4]
-    target = cmd + raw[:, :4] * np.asarray(posture_scale, dtype=np.float64)
-    q0, _ = posture_ik(cmd[:, 0], cmd[:, 1], cmd[:, 2], cmd[:, 3])
-    q1, _ = posture_ik(target[:, 0], target[:, 1], target[:, 2], target[:, 3])
-    return np.clip((q1 - q0) / float(action_scale) + raw[:, 4:], -1.0, 1.0).astype(np.float32)
 _ACTIVATIONS = {
     "Tanh": np.tanh,
     "ReLU": lambda x: np.maximum(x, 0.0),
@@ -96,7 +99,6 @@ class TrainedPolicy:
         epsilon: float = 1e-8,
         squash: bool = False,
         metadata: dict[str, Any] | None = None,
-        posture_scale: Any = None,
     ):
         if not layers:
             raise ValueError("layers: expected at least one (weight, bias, activation) layer")
@@ -105,16 +107,12 @@ class TrainedPolicy:
                 raise ValueError(f"layers: weight (out, in) and bias (out,) expected, got {w.shape} and {b.shape}")
             if act not in _ACTIVATIONS:
                 raise ValueError(f"layers: unknown activation {act!r}; known: {sorted(_ACTIVATIONS)}")
-        n_out = _native.ACT_DIM + (0 if posture_scale is None else 4)
+        n_out = action_dim(env_kwargs)
         if layers[0][0].shape[1] != _native.OBS_DIM or layers[-1][0].shape[0] != n_out:
             raise ValueError(
                 f"layers: expected {_native.OBS_DIM} inputs and {n_out} outputs, "
                 f"got {layers[0][0].shape[1]} and {layers[-1][0].shape[0]}"
             )
-        #: (4,) scale of the posture head (roll, pitch, yaw rad, height m), or None (joint actions)
-        self.posture_scale = None if posture_scale is None else np.asarray(posture_scale, np.float64).reshape(4)
-        if self.posture_scale is not None and "action_scale" not in env_kwargs:
-            raise ValueError("env_kwargs: a posture-head policy needs the env's action_scale")
         self.layers = [(np.asarray(w, np.float32), np.asarray(b, np.float32), act) for w, b, act in layers]
         self.env_kwargs: dict[str, Any] = dict(env_kwargs)
         self.obs_mean = None if obs_mean is None else np.asarray(obs_mean, np.float64)
@@ -132,10 +130,9 @@ class TrainedPolicy:
         return np.clip(z, -self.clip_obs, self.clip_obs).astype(np.float32)
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
-        """Actions for one observation (48,) or a batch (N, 48); returns (actions, None).
+        """Actions for one observation (OBS_DIM,) or a batch (N, OBS_DIM); returns (actions, None).
 
-        Always the deterministic action (the mean; tanh-squashed for SAC), clipped to [-1, 1];
-        with a posture head, mapped to the env's 12 joint actions (`posture_head_actions`).
+        Always the deterministic action (the mean; tanh-squashed for SAC), clipped to [-1, 1].
         """
         obs = np.asarray(observation)
         if obs.dtype.kind not in "fiu":
@@ -143,13 +140,10 @@ class TrainedPolicy:
         if obs.shape[-1:] != (_native.OBS_DIM,) or obs.ndim not in (1, 2):
             raise ValueError(f"observation: expected shape ({_native.OBS_DIM},) or (N, {_native.OBS_DIM}), got {obs.shape}")
         actions = self.raw_predict(obs)
-        if self.posture_scale is not None:
-            actions = posture_head_actions(obs.reshape(-1, _native.OBS_DIM), actions, self.posture_scale,
-                                           self.env_kwargs["action_scale"])
         return (actions[0] if obs.ndim == 1 else actions), None
 
     def raw_predict(self, observation) -> np.ndarray:
-        """The network's clipped output (N, 12), or (N, 16) with a posture head."""
+        """The network's clipped output (N, action_dim)."""
         x = self.normalize(np.asarray(observation).reshape(-1, _native.OBS_DIM))
         for w, b, act in self.layers:
             x = _ACTIVATIONS[act](x @ w.T + b).astype(np.float32, copy=False)
@@ -170,7 +164,6 @@ class TrainedPolicy:
             "weights": "policy.npz",
             "activations": acts,
             "squash": self.squash,
-            "posture_scale": None if self.posture_scale is None else self.posture_scale.tolist(),
             "env_kwargs": self.env_kwargs,
             "obs_norm": None
             if self.obs_mean is None
@@ -195,12 +188,9 @@ class TrainedPolicy:
         env_kwargs: dict[str, Any],
         vec_normalize: Any = None,
         metadata: dict[str, Any] | None = None,
-        posture_scale: Any = None,
     ) -> TrainedPolicy:
         """The deterministic actor of an SB3 PPO/A2C (MlpPolicy) or SAC/TD3 model, with the
-        observation statistics of `vec_normalize` (a VecNormalize with norm_obs, or None).
-        `posture_scale`: the model acts through a posture head (16 outputs, see
-        `posture_head_actions`)."""
+        observation statistics of `vec_normalize` (a VecNormalize with norm_obs, or None)."""
         policy = model.policy
         squash = False
         if hasattr(policy, "mlp_extractor") and hasattr(policy, "action_net"):  # PPO / A2C
@@ -227,7 +217,7 @@ class TrainedPolicy:
             mean = np.array(vec_normalize.obs_rms.mean, np.float64)
             var = np.array(vec_normalize.obs_rms.var, np.float64)
             clip_obs, eps = float(vec_normalize.clip_obs), float(vec_normalize.epsilon)
-        return cls(layers, env_kwargs, mean, var, clip_obs, eps, squash, metadata, posture_scale)
+        return cls(layers, env_kwargs, mean, var, clip_obs, eps, squash, metadata)
 
 
 def _is_flatten(policy: Any) -> bool:
@@ -288,7 +278,7 @@ def load_policy(path: str | Path) -> TrainedPolicy:
 
     `path` is the checkpoint directory, its policy.json, or its model.zip. The returned
     object has SB3's `predict(obs, state=None, episode_start=None, deterministic=True)` for
-    one observation (48,) or a batch (N, 48), the observation normalisation of training
+    one observation (OBS_DIM,) or a batch (N, OBS_DIM), the observation normalisation of training
     built in, and `env_kwargs`, the settings of the env it was trained in. Inference is
     numpy only: neither torch nor stable-baselines3 is needed.
     """
@@ -305,4 +295,4 @@ def load_policy(path: str | Path) -> TrainedPolicy:
         kw = dict(obs_mean=np.array(norm["mean"]), obs_var=np.array(norm["var"]),
                   clip_obs=norm["clip_obs"], epsilon=norm["epsilon"])
     return TrainedPolicy(layers, meta["env_kwargs"], squash=meta.get("squash", False),
-                         metadata=meta.get("metadata", {}), posture_scale=meta.get("posture_scale"), **kw)
+                         metadata=meta.get("metadata", {}), **kw)

@@ -188,7 +188,7 @@ class A1PostureSB3VecEnv(VecEnv):
         super().__init__(
             n,
             gym.spaces.Box(-np.inf, np.inf, (_native.OBS_DIM,), np.float32),
-            gym.spaces.Box(-1.0, 1.0, (_native.ACT_DIM,), np.float32),
+            gym.spaces.Box(-1.0, 1.0, (self._native.action_dim,), np.float32),
         )
         self.metadata = dict(self.metadata, render_fps=render_fps(self.config["control_dt"]))
         self._actions: np.ndarray | None = None
@@ -222,16 +222,17 @@ class A1PostureSB3VecEnv(VecEnv):
 
     def step_async(self, actions: np.ndarray) -> None:
         a = np.asarray(actions)
+        dim = self.action_space.shape[0]
         if a.dtype.kind != "f":
             raise TypeError(
-                f"actions: expected a float32 or float64 array of shape ({self.num_envs}, 12), got dtype {a.dtype}"
+                f"actions: expected a float32 or float64 array of shape ({self.num_envs}, {dim}), got dtype {a.dtype}"
             )
-        if a.shape != (self.num_envs, _native.ACT_DIM):
-            if a.shape == (self.num_envs * _native.ACT_DIM,) or (self.num_envs == 1 and a.shape == (_native.ACT_DIM,)):
-                a = a.reshape(self.num_envs, _native.ACT_DIM)
+        if a.shape != (self.num_envs, dim):
+            if a.shape == (self.num_envs * dim,) or (self.num_envs == 1 and a.shape == (dim,)):
+                a = a.reshape(self.num_envs, dim)
             else:
-                raise ValueError(f"actions: expected shape ({self.num_envs}, 12) (one row per env), got {a.shape}")
-        self._actions = float_array("actions", a, (self.num_envs, _native.ACT_DIM))
+                raise ValueError(f"actions: expected shape ({self.num_envs}, {dim}) (one row per env), got {a.shape}")
+        self._actions = float_array("actions", a, (self.num_envs, dim))
 
     def step_wait(self) -> VecEnvStepReturn:
         if self._actions is None:

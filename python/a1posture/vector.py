@@ -78,7 +78,7 @@ class A1PostureVectorEnv(gym.vector.VectorEnv):
         self.metadata = dict(self.metadata, autoreset_mode=mode, render_fps=render_fps(self.config["control_dt"]))
         #: Name to size of each observation segment, in order.
         self.observation_structure: dict[str, int] = spec.observation_structure()
-        self.single_action_space = gym.spaces.Box(-1.0, 1.0, (12,), np.float32)
+        self.single_action_space = gym.spaces.Box(-1.0, 1.0, (self._native.action_dim,), np.float32)
         self.single_observation_space = gym.spaces.Box(-np.inf, np.inf, (_native.OBS_DIM,), np.float32)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
@@ -130,9 +130,9 @@ class A1PostureVectorEnv(gym.vector.VectorEnv):
     def step(self, actions):
         a = np.asarray(actions)
         if a.dtype.kind != "f":
-            raise TypeError(f"actions: expected a float32 or float64 array of shape ({self.num_envs}, 12), got dtype {a.dtype}")
-        if a.shape != (self.num_envs, 12):
-            raise ValueError(f"actions: expected shape ({self.num_envs}, 12), got {a.shape}")
+            raise TypeError(f"actions: expected a float32 or float64 array of shape {self.action_space.shape}, got dtype {a.dtype}")
+        if a.shape != self.action_space.shape:
+            raise ValueError(f"actions: expected shape {self.action_space.shape}, got {a.shape}")
         # NaN and inf are rejected by the core ("actions: expected finite values ...") before
         # any env moves, so the hot path only converts.
         a = np.ascontiguousarray(a, dtype=np.float64)

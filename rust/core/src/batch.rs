@@ -6,7 +6,7 @@
 use crate::error::{check_finite, Error, Result};
 use crate::model::Model;
 use crate::sim::{Robot, RobotState, SimConfig};
-use crate::task::{Env, StepInfo, StepResult, TaskConfig, ACT_DIM, OBS_DIM};
+use crate::task::{Env, StepInfo, StepResult, TaskConfig, OBS_DIM};
 use nalgebra::UnitQuaternion;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
@@ -325,6 +325,11 @@ impl EnvBatch {
         self.envs.len()
     }
 
+    /// Length of each env's action vector (one config for all).
+    pub fn action_dim(&self) -> usize {
+        self.envs[0].action_dim()
+    }
+
     /// Always false: a batch holds at least one env.
     pub fn is_empty(&self) -> bool {
         self.envs.is_empty()
@@ -384,7 +389,7 @@ impl EnvBatch {
         })
     }
 
-    /// Steps every env with `actions` (N×12). With `autoreset`, an env that ended is reset in
+    /// Steps every env with `actions` (N × action dim). With `autoreset`, an env that ended is reset in
     /// the same call: its final observation goes to `final_obs` (when given) and `obs` holds
     /// the first observation of its next episode. Envs whose `active` entry is false are left
     /// untouched (reward 0, not done), which is how next-step autoreset skips a reset env.
@@ -396,7 +401,8 @@ impl EnvBatch {
         active: Option<&[bool]>,
     ) -> Result<()> {
         let n = self.len();
-        check_rows("actions", actions, n, ACT_DIM)?;
+        let act_dim = self.action_dim();
+        check_rows("actions", actions, n, act_dim)?;
         if let Some(m) = active {
             if m.len() != n {
                 return Err(Error::Shape {
@@ -442,7 +448,7 @@ impl EnvBatch {
         let items = envs
             .iter_mut()
             .zip(obs.chunks_exact_mut(OBS_DIM))
-            .zip(actions.chunks_exact(ACT_DIM))
+            .zip(actions.chunks_exact(act_dim))
             .zip(rewards.iter_mut())
             .zip(terminated.iter_mut())
             .zip(truncated.iter_mut())
@@ -462,7 +468,7 @@ impl EnvBatch {
                     reward,
                     terminated,
                     truncated,
-                } = env.step(a.try_into().expect("chunk of 12"), info)?;
+                } = env.step(a, info)?;
                 *r = reward;
                 *term = terminated;
                 *trunc = truncated;

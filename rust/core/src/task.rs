@@ -12,16 +12,20 @@ use crate::model::Model;
 use crate::randomize::{unit_noise, EpisodeParams, RandomizeConfig};
 use crate::sim::{standing_pose, Actuators, Robot, RobotState, SimConfig};
 use crate::spec::{
-    float, float_above, int, obs_dim, Group, InfoField, Kind, ObsSegment, Read, RenderConfig, RewardTerm,
-    Settings,
+    float, float_above, int, obs_dim, range, Group, InfoField, Kind, ObsSegment, Range, Read, RenderConfig,
+    RewardTerm, Settings,
 };
 use nalgebra::{Quaternion, Rotation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::collections::VecDeque;
 
-/// Length of the action vector.
+/// Length of the joint action: one per joint.
 pub const ACT_DIM: usize = 12;
+
+/// Length of the longest action vector: the posture head's four posture corrections and
+/// twelve joint residuals.
+pub const MAX_ACT_DIM: usize = 16;
 
 /// Where an episode's commands come from when `reset` is given no schedule.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -53,6 +57,37 @@ crate::choice_setting!(FilterMode {
     FilterMode::Limit => "limit",
 });
 
+/// What the action vector holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ActionHead {
+    /// Twelve joint actions.
+    #[default]
+    Joint,
+    /// Four posture corrections (roll, pitch, yaw, height) added to the command before the IK,
+    /// then twelve joint residuals; residual mode only.
+    Posture,
+}
+
+crate::choice_setting!(ActionHead {
+    ActionHead::Joint => "joint",
+    ActionHead::Posture => "posture",
+});
+
+/// Where the random command generator starts an episode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum StartMode {
+    /// At the nominal posture.
+    #[default]
+    Nominal,
+    /// At a posture drawn from the feasible set, as the generator draws its targets.
+    Random,
+}
+
+crate::choice_setting!(StartMode {
+    StartMode::Nominal => "nominal",
+    StartMode::Random => "random",
+});
+
 crate::settings! {
     /// Weights and kernel widths of the reward terms ([`REWARD`]).
     pub struct RewardConfig [Group::Reward] {
@@ -73,6 +108,10 @@ crate::settings! {
         w_yaw: f64 = 0.0, float(-1000.0, 1000.0), "";
         /// Weight of the fall term.
         w_fall: f64 = 0.0, float(-1000.0, 1000.0), "";
+        /// Weight of the linear orientation term.
+        w_orientation_abs: f64 = 0.0, float(-1000.0, 1000.0), "1/rad";
+        /// Weight of the linear height term.
+        w_height_abs: f64 = 0.0, float(-1000.0, 1000.0), "1/m";
         /// Width σ of the orientation kernel.
         orientation_sigma: f64 = 0.1, float(1e-3, 10.0), "rad";
         /// Width σ of the height kernel.
@@ -101,10 +140,26 @@ crate::settings! {
         max_episode_steps: usize = 500, int(0, 100_000_000), "steps";
         /// Add the action to the IK controller's targets instead of to the standing pose.
         residual: bool = false, Kind::Bool, "";
-        /// Joint target per unit of action.
-        action_scale: f64 = 1.0, float(0.0, 10.0), "rad", note "1.0; 0.1 with residual=True";
+        /// Residual: joint target per unit of action, rad. Absolute: the fraction of each joint's range, from the standing pose to either limit, that an action of ±1 reaches.
+        action_scale: f64 = 1.0, float(0.0, 10.0), "", note "1.0; 0.1 with residual=True";
+        /// What the action holds: twelve joint actions, or four posture corrections then twelve joint residuals (residual mode only).
+        action_head: ActionHead = ActionHead::Joint, Kind::Choice(ActionHead::NAMES), "";
+        /// Roll correction of a posture-head action of 1.
+        posture_scale_roll: f64 = 0.1, float(0.0, 1.0), "rad";
+        /// Pitch correction of a posture-head action of 1.
+        posture_scale_pitch: f64 = 0.1, float(0.0, 1.0), "rad";
+        /// Yaw correction of a posture-head action of 1.
+        posture_scale_yaw: f64 = 0.3, float(0.0, 1.0), "rad";
+        /// Height correction of a posture-head action of 1.
+        posture_scale_height: f64 = 0.03, float(0.0, 0.2), "m";
+        /// Action filter: each step applies α·(previous applied action) + (1 - α)·action (0: no filter).
+        action_filter: f64 = 0.0, float(0.0, 0.99), "";
         /// Where commands come from without a fixed schedule: the random generator or live.
         commands: CommandMode = CommandMode::Random, Kind::Choice(CommandMode::NAMES), "";
+        /// Where the random generator starts an episode: the nominal posture or a feasible posture drawn at random.
+        command_start: StartMode = StartMode::Nominal, Kind::Choice(StartMode::NAMES), "";
+        /// How long the random generator holds each target, drawn per target.
+        command_hold: Range = Range { lo: 1.0, hi: 3.0 }, range(0.02, 1000.0), "s";
         /// Terminate when the trunk tilts more than this from upright.
         max_tilt: f64 = 0.8, float_above(0.0, std::f64::consts::PI), "rad";
         /// Terminate when the trunk origin is lower than this above the ground.
@@ -172,7 +227,33 @@ impl TaskConfig {
             probe.set(s.name, &v)?;
         }
         crate::sim::check_joint_friction(self.sim.joint_model, self.randomize.joint_friction.hi)?;
+        if self.action_head == ActionHead::Posture && !self.residual {
+            return Err(Error::OutOfRange {
+                name: "action_head".into(),
+                expected: "'joint' with residual=False ('posture' corrects the IK controller's command)"
+                    .into(),
+                got: "'posture' with residual=False".into(),
+            });
+        }
         self.sim.validate()
+    }
+
+    /// Length of the action vector: 12, or 16 with the posture head.
+    pub fn action_dim(&self) -> usize {
+        match self.action_head {
+            ActionHead::Joint => ACT_DIM,
+            ActionHead::Posture => MAX_ACT_DIM,
+        }
+    }
+
+    /// Posture correction per unit of posture-head action, (roll, pitch, yaw, height).
+    pub fn posture_scale(&self) -> [f64; 4] {
+        [
+            self.posture_scale_roll,
+            self.posture_scale_pitch,
+            self.posture_scale_yaw,
+            self.posture_scale_height,
+        ]
     }
 
     /// Rate limits of the command filter, (roll, pitch, yaw, height).
@@ -350,10 +431,10 @@ pub const INFO: &[InfoField<StepInfo>] = &[
 pub struct RewardInputs {
     /// Tracking error (roll, pitch, yaw wrapped; height), rad and m.
     pub error: [f64; 4],
-    /// This step's action, clipped to [-1, 1].
-    pub action: [f64; 12],
-    /// The previous step's action, clipped.
-    pub prev_action: [f64; 12],
+    /// This step's applied action (clipped to [-1, 1], filtered), zero-padded.
+    pub action: [f64; MAX_ACT_DIM],
+    /// The previous step's applied action.
+    pub prev_action: [f64; MAX_ACT_DIM],
     /// Joint angles after the step, rad.
     pub joint_pos: [f64; 12],
     /// PD torques of the step, N·m.
@@ -390,9 +471,9 @@ pub const REWARD: &[RewardTerm<RewardInputs>] = &[
     RewardTerm {
         name: "action_rate",
         weight: "w_action_rate",
-        doc: "-|a_t - a_(t-1)|², actions clipped to [-1, 1]",
+        doc: "-|a_t - a_(t-1)|², the applied actions (clipped to [-1, 1], after the action filter)",
         compute: |r| {
-            -(0..12)
+            -(0..MAX_ACT_DIM)
                 .map(|i| (r.action[i] - r.prev_action[i]).powi(2))
                 .sum::<f64>()
         },
@@ -428,6 +509,18 @@ pub const REWARD: &[RewardTerm<RewardInputs>] = &[
         weight: "w_yaw",
         doc: "exp(-e_yaw² / yaw_sigma²), a wide kernel on the wrapped yaw error",
         compute: |r| (-(r.error[2] * r.error[2]) / (r.config.yaw_sigma * r.config.yaw_sigma)).exp(),
+    },
+    RewardTerm {
+        name: "orientation_abs",
+        weight: "w_orientation_abs",
+        doc: "-(|e_roll| + |e_pitch| + |e_yaw|), rad: a gradient however small the error",
+        compute: |r| -(r.error[0].abs() + r.error[1].abs() + r.error[2].abs()),
+    },
+    RewardTerm {
+        name: "height_abs",
+        weight: "w_height_abs",
+        doc: "-|e_h|, m",
+        compute: |r| -r.error[3].abs(),
     },
     RewardTerm {
         name: "fall",
@@ -513,9 +606,31 @@ pub const OBSERVATION: &[ObsSegment<Env>] = &[
         name: "prev_action",
         size: 12,
         unit: "",
-        doc: "previous action, clipped to [-1, 1]",
+        doc: "previous applied joint action (clipped to [-1, 1], after the action filter)",
         noise: "",
-        write: |e, out| put(out, &e.prev_action),
+        write: |e, out| put(out, e.joint_part(&e.prev_action)),
+    },
+    ObsSegment {
+        name: "command_rate",
+        size: 4,
+        unit: "rad/s, m/s",
+        doc: "rate of the tracked command (the command filter's; zero without the filter)",
+        noise: "",
+        write: |e, out| match e.config.command_filter {
+            FilterMode::Limit => put(out, &e.filter.v),
+            FilterMode::None => out.fill(0.0),
+        },
+    },
+    ObsSegment {
+        name: "prev_posture_action",
+        size: 4,
+        unit: "",
+        doc: "previous applied posture correction of the posture head (zero without it)",
+        noise: "",
+        write: |e, out| match e.config.action_head {
+            ActionHead::Posture => put(out, &e.prev_action[..4]),
+            ActionHead::Joint => out.fill(0.0),
+        },
     },
 ];
 
@@ -583,17 +698,37 @@ pub fn measured_posture(state: &RobotState) -> [f64; 4] {
 pub struct RandomCommands {
     rng: ChaCha8Rng,
     dt: f64,
+    /// Hold of each target, s.
+    hold: Range,
     current: [f64; 4],
     queue: VecDeque<[f64; 4]>,
 }
 
 impl RandomCommands {
-    /// A generator for control step `dt`, starting at the nominal posture.
+    /// A generator for control step `dt`, starting at the nominal posture, holding each
+    /// target 1–3 s.
     pub fn new(kin: &Kinematics, rng: ChaCha8Rng, dt: f64) -> Self {
+        Self::with_options(kin, rng, dt, StartMode::Nominal, Range { lo: 1.0, hi: 3.0 })
+    }
+
+    /// A generator for control step `dt` that starts as `start` says and holds each target
+    /// for a duration drawn from `hold` seconds.
+    pub fn with_options(
+        kin: &Kinematics,
+        mut rng: ChaCha8Rng,
+        dt: f64,
+        start: StartMode,
+        hold: Range,
+    ) -> Self {
+        let current = match start {
+            StartMode::Nominal => kin.nominal_posture().to_array(),
+            StartMode::Random => sample_target(kin, &mut rng).to_array(),
+        };
         let mut g = Self {
             rng,
             dt,
-            current: kin.nominal_posture().to_array(),
+            hold,
+            current,
             queue: VecDeque::new(),
         };
         let hold = g.draw_steps(0.5..1.5);
@@ -631,7 +766,11 @@ impl RandomCommands {
             self.queue
                 .push_back(std::array::from_fn(|i| a[i] + s * (target[i] - a[i])));
         }
-        let hold = self.draw_steps(1.0..3.0);
+        let hold = if self.hold.is_fixed() {
+            ((self.hold.lo / self.dt).round() as usize).max(1)
+        } else {
+            self.draw_steps(self.hold.lo..self.hold.hi)
+        };
         self.queue.extend(std::iter::repeat_n(target, hold));
         self.current = target;
     }
@@ -771,7 +910,9 @@ pub struct Env {
     /// Control step at which the next push comes.
     next_push: Option<usize>,
     t: usize,
-    prev_action: [f64; 12],
+    /// The action applied last step (clipped, after the action filter), zero-padded to
+    /// [`MAX_ACT_DIM`]; at reset, the action that holds the starting pose.
+    prev_action: [f64; MAX_ACT_DIM],
     state: RobotState,
     feet: [Vector3<f64>; 4],
     lower: [f64; 12],
@@ -831,7 +972,7 @@ impl Env {
             rng: ChaCha8Rng::seed_from_u64(0),
             source: Source::Live(nominal),
             t: 0,
-            prev_action: [0.0; 12],
+            prev_action: [0.0; MAX_ACT_DIM],
             state: RobotState::default(),
             feet: [Vector3::zeros(); 4],
             lower: std::array::from_fn(|i| model.joints[i].lower),
@@ -924,8 +1065,10 @@ impl Env {
             Some(rows) => Source::Schedule(rows),
             None => match self.config.commands {
                 CommandMode::Random => {
-                    let dt = self.config.sim.control_dt;
-                    Source::Random(Box::new(RandomCommands::new(&kin, command_rng, dt)))
+                    let (dt, c) = (self.config.sim.control_dt, &self.config);
+                    let g =
+                        RandomCommands::with_options(&kin, command_rng, dt, c.command_start, c.command_hold);
+                    Source::Random(Box::new(g))
                 }
                 CommandMode::Live => Source::Live(kin.nominal_posture().to_array()),
             },
@@ -966,7 +1109,12 @@ impl Env {
         self.next_push = None;
         self.schedule_push(0);
         self.t = 0;
-        self.prev_action = [0.0; 12];
+        self.prev_action = [0.0; MAX_ACT_DIM];
+        if !self.config.residual {
+            // The action filter starts from the action that holds the starting pose.
+            let hold = absolute_action(&current.ik, &self.lower, &self.upper, self.config.action_scale);
+            self.prev_action[..ACT_DIM].copy_from_slice(&hold);
+        }
         self.robot.write_state(&mut self.state);
         self.feet = self.robot.foot_positions();
         self.draw_observation_noise();
@@ -1048,22 +1196,64 @@ impl Env {
         self.current.ik
     }
 
-    /// Applies one action and advances a control step.
-    ///
-    /// Terminated when the trunk touches the ground, tilts more than `max_tilt`, its origin
-    /// drops below `min_base_height`, it moves faster than `max_base_speed`, or the state is
-    /// not finite.
-    pub fn step(&mut self, action: &[f64; 12], info: &mut StepInfo) -> Result<StepResult> {
-        check_finite("action", action)?;
-        let base = if self.config.residual {
-            self.current.ik
+    /// Length of the action vector (see [`TaskConfig::action_dim`]).
+    pub fn action_dim(&self) -> usize {
+        self.config.action_dim()
+    }
+
+    /// The joint part of a zero-padded action: all of it, or what follows the posture head's
+    /// four corrections.
+    fn joint_part<'a>(&self, action: &'a [f64; MAX_ACT_DIM]) -> &'a [f64] {
+        match self.config.action_head {
+            ActionHead::Joint => &action[..ACT_DIM],
+            ActionHead::Posture => &action[4..],
+        }
+    }
+
+    /// Joint targets of an applied (clipped, filtered) action.
+    fn joint_targets(&self, a: &[f64; MAX_ACT_DIM]) -> [f64; 12] {
+        let c = &self.config;
+        let joints = self.joint_part(a);
+        let q: [f64; 12] = if !c.residual {
+            absolute_targets(joints, &self.lower, &self.upper, c.action_scale)
         } else {
-            standing_pose()
+            let base = match c.action_head {
+                ActionHead::Joint => self.current.ik,
+                ActionHead::Posture => {
+                    let scale = c.posture_scale();
+                    let corrected: [f64; 4] =
+                        std::array::from_fn(|k| self.current.projected[k] + scale[k] * a[k]);
+                    if corrected == self.current.projected {
+                        self.current.ik
+                    } else {
+                        Command::new(&self.kin, corrected).ik
+                    }
+                }
+            };
+            std::array::from_fn(|i| base[i] + c.action_scale * joints[i])
         };
-        let a: [f64; 12] = action.map(|v| v.clamp(-1.0, 1.0));
-        let targets: [f64; 12] = std::array::from_fn(|i| {
-            (base[i] + self.config.action_scale * a[i]).clamp(self.lower[i], self.upper[i])
-        });
+        std::array::from_fn(|i| q[i].clamp(self.lower[i], self.upper[i]))
+    }
+
+    /// Applies one action (length [`Env::action_dim`]) and advances a control step.
+    ///
+    /// The action is clipped to [-1, 1] and passed through the action filter. Terminated when
+    /// the trunk touches the ground, tilts more than `max_tilt`, its origin drops below
+    /// `min_base_height`, it moves faster than `max_base_speed`, or the state is not finite.
+    pub fn step(&mut self, action: &[f64], info: &mut StepInfo) -> Result<StepResult> {
+        crate::error::check_len("action", action, self.action_dim())?;
+        check_finite("action", action)?;
+        let alpha = self.config.action_filter;
+        let mut a = [0.0; MAX_ACT_DIM];
+        for (k, v) in action.iter().enumerate() {
+            let v = v.clamp(-1.0, 1.0);
+            a[k] = if alpha > 0.0 {
+                alpha * self.prev_action[k] + (1.0 - alpha) * v
+            } else {
+                v
+            };
+        }
+        let targets = self.joint_targets(&a);
         let mut push_velocity = [0.0; 3];
         let pushed = self.next_push == Some(self.t);
         if pushed {
@@ -1211,6 +1401,39 @@ impl Env {
     pub fn legs() -> [Leg; 4] {
         Leg::ALL
     }
+}
+
+/// Joint targets of an absolute joint action: per joint and per side, [-1, 1] × `scale`
+/// onto the range from the standing pose to the joint limit (zero action = standing).
+pub fn absolute_targets(action: &[f64], lower: &[f64; 12], upper: &[f64; 12], scale: f64) -> [f64; 12] {
+    let stand = standing_pose();
+    std::array::from_fn(|i| {
+        let side = if action[i] >= 0.0 {
+            upper[i] - stand[i]
+        } else {
+            stand[i] - lower[i]
+        };
+        stand[i] + scale * action[i] * side
+    })
+}
+
+/// The absolute joint action whose targets are `q` (the inverse of [`absolute_targets`]),
+/// clipped to [-1, 1].
+pub fn absolute_action(q: &[f64; 12], lower: &[f64; 12], upper: &[f64; 12], scale: f64) -> [f64; 12] {
+    let stand = standing_pose();
+    std::array::from_fn(|i| {
+        let d = q[i] - stand[i];
+        let side = if d >= 0.0 {
+            upper[i] - stand[i]
+        } else {
+            stand[i] - lower[i]
+        };
+        if scale * side > 0.0 {
+            (d / (scale * side)).clamp(-1.0, 1.0)
+        } else {
+            0.0
+        }
+    })
 }
 
 /// The kinematics the task projects commands with: reach, static stability with
@@ -1566,5 +1789,185 @@ mod tests {
             -1.0,
             "the fall term marks the last step"
         );
+    }
+
+    fn env_with(pairs: &[(&str, Value)]) -> Env {
+        let pairs: Vec<(String, Value)> = pairs.iter().map(|(n, v)| (n.to_string(), v.clone())).collect();
+        Env::new(&Model::a1(), TaskConfig::from_pairs(&pairs).unwrap()).unwrap()
+    }
+
+    #[test]
+    fn absolute_actions_map_onto_the_joint_limits_around_standing() {
+        let m = Model::a1();
+        let lower: [f64; 12] = std::array::from_fn(|i| m.joints[i].lower);
+        let upper: [f64; 12] = std::array::from_fn(|i| m.joints[i].upper);
+        assert_eq!(absolute_targets(&[0.0; 12], &lower, &upper, 1.0), standing_pose());
+        let top = absolute_targets(&[1.0; 12], &lower, &upper, 1.0);
+        let bottom = absolute_targets(&[-1.0; 12], &lower, &upper, 1.0);
+        for i in 0..12 {
+            assert!(
+                (top[i] - upper[i]).abs() < 1e-12 && (bottom[i] - lower[i]).abs() < 1e-12,
+                "joint {i}"
+            );
+        }
+        // The inverse: any target inside the limits is reached, at any scale that reaches it.
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for _ in 0..200 {
+            let q: [f64; 12] = std::array::from_fn(|i| rng.random_range(lower[i]..=upper[i]));
+            let a = absolute_action(&q, &lower, &upper, 1.0);
+            let back = absolute_targets(&a, &lower, &upper, 1.0);
+            for i in 0..12 {
+                assert!(
+                    (back[i] - q[i]).abs() < 1e-12,
+                    "joint {i}: {} vs {}",
+                    back[i],
+                    q[i]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn the_absolute_ik_action_gives_the_residual_zero_action_targets() {
+        let mut res = residual_env();
+        let mut abs = Env::new(&Model::a1(), TaskConfig::default()).unwrap();
+        res.reset(Some(11), None).unwrap();
+        abs.reset(Some(11), None).unwrap();
+        let (mut ri, mut ai) = (StepInfo::default(), StepInfo::default());
+        for _ in 0..200 {
+            let a = absolute_action(&abs.ik_targets(), &abs.lower, &abs.upper, 1.0);
+            res.step(&[0.0; 12], &mut ri).unwrap();
+            abs.step(&a, &mut ai).unwrap();
+            for i in 0..12 {
+                assert!((ri.joint_targets[i] - ai.joint_targets[i]).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn the_action_filter_blends_the_previous_applied_action() {
+        let mut env = env_with(&[
+            ("residual", Value::Bool(true)),
+            ("action_filter", Value::Float(0.75)),
+        ]);
+        let mut info = StepInfo::default();
+        let mut applied = 0.0;
+        for k in 0..6 {
+            let ik = env.ik_targets();
+            env.step(&[1.0; 12], &mut info).unwrap();
+            applied = 0.75 * applied + 0.25;
+            let expected = ik[0] + 0.1 * applied;
+            assert!((info.joint_targets[0] - expected).abs() < 1e-12, "step {k}");
+            let mut obs = vec![0.0f32; OBS_DIM];
+            env.write_observation(&mut obs);
+            let prev = obs_offset("prev_action");
+            assert!((obs[prev] as f64 - applied).abs() < 1e-6);
+        }
+        assert!(
+            info.reward_terms[2] < 0.0,
+            "the action-rate term sees the filtered change"
+        );
+    }
+
+    #[test]
+    fn a_zero_posture_head_action_is_the_ik_controller_and_a_correction_moves_the_ik_command() {
+        let mut joint = residual_env();
+        let mut head = env_with(&[
+            ("residual", Value::Bool(true)),
+            ("action_head", Value::Str("posture".into())),
+        ]);
+        assert_eq!(head.action_dim(), 16);
+        let (mut ji, mut hi) = (StepInfo::default(), StepInfo::default());
+        for _ in 0..50 {
+            joint.step(&[0.0; 12], &mut ji).unwrap();
+            head.step(&[0.0; 16], &mut hi).unwrap();
+            assert_eq!(ji.joint_targets, hi.joint_targets);
+        }
+        let mut a = [0.0; 16];
+        a[3] = -1.0; // 3 cm lower
+        let c = head.command();
+        let lower = Command::new(head.kinematics(), [c[0], c[1], c[2], c[3] - 0.03]);
+        head.step(&a, &mut hi).unwrap();
+        assert_eq!(hi.joint_targets, lower.ik.map(|q| q.clamp(-10.0, 10.0)));
+        assert!(
+            head.step(&[0.0; 12], &mut hi).is_err(),
+            "the posture head takes 16 actions"
+        );
+        let mut obs = vec![0.0f32; OBS_DIM];
+        head.write_observation(&mut obs);
+        assert_eq!(obs[obs_offset("prev_posture_action")..][..4], [0.0f32; 4]);
+        let bad = TaskConfig::from_pairs(&[("action_head".into(), Value::Str("posture".into()))]);
+        assert!(bad.unwrap_err().to_string().contains("residual"));
+    }
+
+    #[test]
+    fn the_command_rate_observation_is_the_filter_rate() {
+        let mut env = env_with(&[
+            ("residual", Value::Bool(true)),
+            ("commands", Value::Str("live".into())),
+        ]);
+        let c = env.command();
+        env.set_command([0.3, c[1], c[2], c[3]]).unwrap();
+        let mut info = StepInfo::default();
+        let mut obs = vec![0.0f32; OBS_DIM];
+        let rate = obs_offset("command_rate");
+        for _ in 0..10 {
+            env.step(&[0.0; 12], &mut info).unwrap();
+            env.write_observation(&mut obs);
+            assert_eq!(obs[rate] as f64, env.filter.v[0] as f32 as f64);
+        }
+        assert!(obs[rate] > 0.0);
+        let mut raw = env_with(&[
+            ("command_filter", Value::Str("none".into())),
+            ("commands", Value::Str("live".into())),
+        ]);
+        raw.set_command([0.3, c[1], c[2], c[3]]).unwrap();
+        raw.step(&[0.0; 12], &mut info).unwrap();
+        raw.write_observation(&mut obs);
+        assert_eq!(obs[rate..rate + 4], [0.0f32; 4]);
+    }
+
+    #[test]
+    fn random_starts_and_hold_durations_follow_their_settings() {
+        let kin = Kinematics::a1();
+        let nominal = kin.nominal_posture().to_array();
+        let mut away = 0;
+        for seed in 0..20 {
+            let rng = ChaCha8Rng::seed_from_u64(seed);
+            let mut g = RandomCommands::with_options(&kin, rng, 0.02, StartMode::Random, Range::fixed(2.0));
+            let first = g.next(&kin);
+            let (p, clamped) = kin.project(&Posture::from_array(first));
+            assert!(!clamped, "{first:?} is feasible");
+            assert_eq!(p.to_array(), first);
+            away += usize::from(first != nominal);
+            // After the opening hold every target is held exactly 2 s (100 steps).
+            let cmds: Vec<[f64; 4]> = (0..3000).map(|_| g.next(&kin)).collect();
+            let mut runs = vec![1usize];
+            for w in cmds.windows(2) {
+                if w[0] == w[1] {
+                    *runs.last_mut().unwrap() += 1;
+                } else {
+                    runs.push(1);
+                }
+            }
+            let holds: Vec<usize> = runs[1..runs.len() - 1]
+                .iter()
+                .copied()
+                .filter(|&r| r > 1)
+                .collect();
+            assert!(holds.iter().all(|&r| r == 100 || r == 101), "{holds:?}");
+        }
+        assert!(away >= 18, "{away} of 20 random starts left the nominal posture");
+        // The default generator is the one the settings' defaults give.
+        let a = random_schedule(&kin, ChaCha8Rng::seed_from_u64(5), 400, 0.02);
+        let mut g = RandomCommands::with_options(
+            &kin,
+            ChaCha8Rng::seed_from_u64(5),
+            0.02,
+            StartMode::Nominal,
+            TaskConfig::default().command_hold,
+        );
+        let b: Vec<[f64; 4]> = (0..400).map(|_| g.next(&kin)).collect();
+        assert_eq!(a, b);
     }
 }

@@ -67,11 +67,11 @@ fn camera(
     Ok(c)
 }
 
-fn action_rows(name: &str, a: &PyReadonlyArrayDyn<'_, f64>, rows: usize) -> PyResult<Vec<f64>> {
+fn action_rows(name: &str, a: &PyReadonlyArrayDyn<'_, f64>, rows: usize, dim: usize) -> PyResult<Vec<f64>> {
     let shape = a.shape().to_vec();
-    if shape != [rows, 12] {
+    if shape != [rows, dim] {
         return Err(PyValueError::new_err(format!(
-            "{name}: expected shape ({rows}, 12), got {shape:?}"
+            "{name}: expected shape ({rows}, {dim}), got {shape:?}"
         )));
     }
     Ok(a.as_array().iter().copied().collect())
@@ -123,7 +123,13 @@ impl NativeEnv {
         })
     }
 
-    /// Applies a (12,) float64 action; returns (obs, reward, terminated, truncated, info).
+    /// Length of the action vector: 12, or 16 with the posture head.
+    #[getter]
+    fn action_dim(&self) -> usize {
+        self.batch.action_dim()
+    }
+
+    /// Applies an (action_dim,) float64 action; returns (obs, reward, terminated, truncated, info).
     #[allow(clippy::type_complexity)]
     fn step<'py>(
         &mut self,
@@ -132,9 +138,10 @@ impl NativeEnv {
     ) -> PyResult<(Bound<'py, PyArray1<f32>>, f64, bool, bool, Bound<'py, PyDict>)> {
         guarded(|| {
             let a: Vec<f64> = action.as_array().iter().copied().collect();
-            if a.len() != 12 {
+            let dim = self.batch.action_dim();
+            if a.len() != dim {
                 return Err(PyValueError::new_err(format!(
-                    "action: expected shape (12,), got ({},)",
+                    "action: expected shape ({dim},), got ({},)",
                     a.len()
                 )));
             }
@@ -335,7 +342,13 @@ impl NativeVecEnv {
         })
     }
 
-    /// Steps every env with actions (N, 12) float64. With `autoreset`, envs that ended are reset
+    /// Length of each env's action vector: 12, or 16 with the posture head.
+    #[getter]
+    fn action_dim(&self) -> usize {
+        self.batch.action_dim()
+    }
+
+    /// Steps every env with actions (N, action_dim) float64. With `autoreset`, envs that ended are reset
     /// in the same call and their last observations are returned as `final_obs`.
     /// Returns (obs, rewards, terminated, truncated, info, final_obs or None).
     #[allow(clippy::type_complexity)]
@@ -356,7 +369,7 @@ impl NativeVecEnv {
     )> {
         guarded(|| {
             let n = self.batch.len();
-            let a = action_rows("actions", &actions, n)?;
+            let a = action_rows("actions", &actions, n, self.batch.action_dim())?;
             let batch = &mut self.batch;
             let final_obs = &mut self.final_obs;
             let active: Option<Vec<bool>> = active.map(|m| m.as_array().to_vec());
