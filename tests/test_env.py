@@ -198,3 +198,31 @@ def test_info_has_posture_command_and_every_reward_term():
     for term in a1posture.spec.REWARD:
         assert "reward_" + term.name in info
     assert info["posture"].shape == (4,) and info["foot_contact"].dtype == bool
+
+
+def test_absolute_ik_baseline_equals_the_zero_residual_on_every_evaluation_episode():
+    """The absolute action map reaches every IK solution: on each episode of the evaluation
+    set the IK controller as absolute actions sends the joint targets of the residual env's
+    zero action, to within the float32 rounding of the action."""
+    schedules = a1posture.evaluation.evaluation_set()
+    names = list(schedules)
+    envs = {}
+    for mode, kwargs in (("residual", {"residual": True}), ("absolute", {})):
+        env = a1posture.A1PostureVectorEnv(num_envs=len(names), **kwargs)
+        obs, _ = env.reset(seed=12345)
+        for i, name in enumerate(names):
+            if schedules[name] is None:
+                obs[i] = env.reset_one(i, seed=a1posture.evaluation._episode_seed(name, 0))
+            else:
+                obs[i] = env.set_command_schedule(i, schedules[name], 12345 + i)
+        envs[mode] = (env, obs)
+    policy = IKBaseline()
+    worst = 0.0
+    for _ in range(500):
+        _, _, _, _, ir = envs["residual"][0].step(np.zeros((len(names), 12), np.float32))
+        a, _ = policy.predict(envs["absolute"][1])
+        obs, _, _, _, ia = envs["absolute"][0].step(a)
+        envs["absolute"] = (envs["absolute"][0], obs)
+        worst = max(worst, float(np.max(np.abs(ia["joint_targets"] - ir["joint_targets"]))))
+    # float32 actions: a relative rounding of 6e-8 on a range of at most 3.2 rad
+    assert worst < 5e-7, worst

@@ -9,6 +9,7 @@ import pytest
 pytest.importorskip("stable_baselines3")
 
 import a1posture  # noqa: E402,F401
+from a1posture import _native  # noqa: E402
 from a1posture.sb3 import A1PostureSB3VecEnv, make_vec_env  # noqa: E402
 from stable_baselines3 import PPO  # noqa: E402
 from stable_baselines3.common.evaluation import evaluate_policy  # noqa: E402
@@ -21,14 +22,14 @@ def test_is_an_sb3_vecenv_with_the_env_spaces():
     venv = make_vec_env(3, num_threads=1, seed=0, residual=True)
     assert isinstance(venv, VecEnv) and isinstance(venv, A1PostureSB3VecEnv)
     assert venv.num_envs == 3
-    assert venv.observation_space.shape == (48,) and venv.observation_space.dtype == np.float32
+    assert venv.observation_space.shape == (_native.OBS_DIM,) and venv.observation_space.dtype == np.float32
     assert venv.action_space.shape == (12,)
     assert venv.get_attr("config")[0]["action_scale"] == pytest.approx(0.1)  # residual default
     assert make_vec_env(1, 1).get_attr("config")[0]["action_scale"] == pytest.approx(1.0)
     obs = venv.reset()
-    assert obs.shape == (3, 48) and obs.dtype == np.float32
+    assert obs.shape == (3, _native.OBS_DIM) and obs.dtype == np.float32
     obs, rew, done, infos = venv.step(np.zeros((3, 12), np.float32))
-    assert obs.shape == (3, 48) and rew.shape == (3,) and rew.dtype == np.float32
+    assert obs.shape == (3, _native.OBS_DIM) and rew.shape == (3,) and rew.dtype == np.float32
     assert done.dtype == np.bool_ and len(infos) == 3
     for key in ("reward_orientation", "reward_height", "posture", "command", "foot_slip"):
         assert key in infos[0]
@@ -79,7 +80,7 @@ def test_terminated_is_not_time_limit_truncated():
     assert done.all()
     for info in infos:
         assert info["TimeLimit.truncated"] is False
-        assert info["terminal_observation"].shape == (48,)
+        assert info["terminal_observation"].shape == (_native.OBS_DIM,)
 
 
 def test_seed_reset_and_per_env_access():
@@ -148,7 +149,7 @@ def test_vecnormalize_round_trip(tmp_path):
     raw = venv.get_original_obs()
     np.testing.assert_array_equal(loaded.normalize_obs(raw), venv.normalize_obs(raw))
     obs = loaded.reset()
-    assert obs.shape == (4, 48) and np.all(np.abs(obs) <= loaded.clip_obs)
+    assert obs.shape == (4, _native.OBS_DIM) and np.all(np.abs(obs) <= loaded.clip_obs)
 
 
 def test_ppo_trains_through_vecnormalize_and_evaluate_policy_sees_whole_episodes():

@@ -134,21 +134,24 @@ def test_train_smoke_then_evaluate(tmp_path):
     rows = (out / "learning_curve.csv").read_text().strip().splitlines()
     assert rows[0].startswith("timesteps,") and len(rows) >= 4  # header, step 0, 1024, 2048, final
 
-    # step 0 of the residual policy is exactly the IK controller (zero-initialised mean)
+    # step 0 of the residual policy is exactly the IK controller (zero-initialised mean): the
+    # zero action in the training env
     from a1posture.policies import load_policy
 
+    train = _train_module()
+    cfg = train.load_config(ROOT / "training/configs/residual_ppo.yaml")
     first = dict(zip(rows[0].split(","), rows[1].split(",")))
-    base = evaluation.summarize(evaluation.evaluate(None, {"residual": True},
+    base = evaluation.summarize(evaluation.evaluate(None, evaluation.deployment_kwargs(train.env_kwargs_of(cfg)),
                                                     evaluation.evaluation_set(1, 777), seed=777)[0])
     assert float(first["rms_height_mm"]) == pytest.approx(base["rms_height_mm"], rel=1e-9)
     policy = load_policy(out)
-    train = _train_module()
-    cfg = train.load_config(ROOT / "training/configs/residual_ppo.yaml")
     assert policy.env_kwargs == train.env_kwargs_of(cfg)
     assert policy.env_kwargs["residual"] is True
     env = gym.make("A1Posture-v0", **policy.env_kwargs)
     o, _ = env.reset(seed=0)
-    assert policy.predict(o)[0].shape == (12,)
+    assert policy.predict(o)[0].shape == env.action_space.shape
+    info = json.loads((out / "train_info.json").read_text())
+    assert set(info["breakdown_seconds"]) >= {"env_step_core", "env_step_python", "rollout_other", "updates"}
 
     j, png = tmp_path / "eval.json", tmp_path / "eval.png"
     r = subprocess.run([sys.executable, str(EVALUATE), "--policy", "baseline", "--policy", str(out),
@@ -187,24 +190,14 @@ def test_config_overrides_are_checked():
         assert set(c["env"]) <= set(a1posture.ENV_KWARGS)
 
 
-def test_posture_head_maps_a_posture_correction_through_the_ik():
-    from a1posture.kinematics import posture_ik
-    from a1posture.policies import posture_head_actions
-
-    obs = np.zeros((2, 48), np.float32)
-    obs[:, :4] = [[0.0, 0.0, 0.0, 0.28], [0.1, -0.05, 0.2, 0.25]]
-    zero = posture_head_actions(obs, np.zeros((2, 16)), [0.1, 0.1, 0.3, 0.03], 0.3)
-    np.testing.assert_array_equal(zero, np.zeros((2, 12), np.float32))  # zero action = IK controller
-    raw = np.zeros((2, 16))
-    raw[:, 2] = 0.5  # yaw + 0.15 rad
-    raw[:, 4] = 0.25  # plus a joint residual on FR hip
-    a = posture_head_actions(obs, raw, [0.1, 0.1, 0.3, 0.03], 0.3)
-    cmd = obs[:, :4].astype(np.float64)
-    q0, _ = posture_ik(*cmd.T)
-    q1, _ = posture_ik(cmd[:, 0], cmd[:, 1], cmd[:, 2] + 0.15, cmd[:, 3])
-    expected = np.clip((q1 - q0) / 0.3 + np.eye(12)[0] * 0.25, -1, 1)
-    np.testing.assert_allclose(a, expected, atol=1e-6)
-    assert np.all(np.abs(a) <= 1.0)
+def test_a_wall_clock_budget_stops_learning(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    pytest.importorskip("yaml")
+    _smoke_train(tmp_path, 5, 10_000_000, "policy.net_arch=[16,16]", "eval.every=100000000",
+                 "checkpoint_every=0", "budget_seconds=5")
+    info = json.loads((tmp_path / "ck" / "train_info.json").read_text())
+    assert info["stopped_by_budget"] is True and info["timesteps"] < 10_000_000
+    assert (tmp_path / "ck" / "policy.npz").is_file()
 
 
 def test_select_best_ships_the_best_quick_evaluation(tmp_path):

@@ -3,6 +3,7 @@
 import gymnasium as gym
 import numpy as np
 import pytest
+import a1posture
 from a1posture import A1PostureVectorEnv
 from gymnasium.vector import AutoresetMode
 
@@ -13,9 +14,9 @@ def test_make_vec_returns_the_native_vector_env():
     assert isinstance(base, A1PostureVectorEnv)
     assert not isinstance(base, (gym.vector.SyncVectorEnv, gym.vector.AsyncVectorEnv))
     assert envs.num_envs == 4
-    assert envs.single_observation_space.shape == (48,)
+    assert envs.single_observation_space.shape == (a1posture._native.OBS_DIM,)
     assert envs.single_action_space.shape == (12,)
-    assert envs.observation_space.shape == (4, 48) and envs.action_space.shape == (4, 12)
+    assert envs.observation_space.shape == (4, a1posture._native.OBS_DIM) and envs.action_space.shape == (4, 12)
     assert base.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
     obs, info = envs.reset(seed=0)
     assert obs.dtype == np.float32 and obs.shape == (4, 48)

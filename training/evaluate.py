@@ -5,7 +5,9 @@
 
 `baseline` is the analytic IK controller (the zero action of the residual env). Any other
 value is a checkpoint (its directory, policy.json or model.zip) loaded with
-`a1posture.policies.load_policy`, run in the env it was trained in. Prints a table (one row
+`a1posture.policies.load_policy`, run in the env it was trained in less what only shaped its
+training (`a1posture.evaluation.deployment_kwargs`: reward weights, randomisation, training
+episode starts), so every policy meets the same robot under each condition. Prints a table (one row
 per policy, pooled over the set), writes JSON with the per-episode metrics and a PNG of
 command against measured posture for one episode per policy. `--video out.mp4` (or `.gif`) also records that episode of each policy, replayed in a
 rendering env (needs the render extra: imageio, imageio-ffmpeg):
@@ -75,7 +77,7 @@ def load(spec: str):
     from a1posture.policies import load_policy
 
     policy = load_policy(spec)
-    return Path(spec).stem, policy, dict(policy.env_kwargs)
+    return Path(spec).stem, policy, evaluation.deployment_kwargs(policy.env_kwargs)
 
 
 def table(rows: list[tuple[str, dict]]) -> str:

@@ -269,11 +269,12 @@ CURVE_FIELDS = [
 
 
 def quick_eval(policy, env_kwargs: dict[str, Any], ecfg: dict[str, Any]) -> dict[str, float]:
-    """`a1posture.evaluation.evaluate` on the named scenarios + a few random episodes."""
+    """`a1posture.evaluation.evaluate` on the named scenarios + a few random episodes, in the
+    nominal deployment env (`evaluation.deployment_kwargs`)."""
     from a1posture import evaluation
 
     schedules = evaluation.evaluation_set(int(ecfg["random_episodes"]), int(ecfg["seed"]))
-    metrics, _ = evaluation.evaluate(policy, env_kwargs, schedules, seed=int(ecfg["seed"]),
+    metrics, _ = evaluation.evaluate(policy, evaluation.deployment_kwargs(env_kwargs), schedules, seed=int(ecfg["seed"]),
                                      num_threads=ecfg.get("num_threads"))
     return evaluation.summarize(metrics)
 

@@ -58,7 +58,7 @@ class A1PostureEnv(gym.Env):
     - the random generator (`commands="random"`, the default): an opening hold at the
       nominal posture, then targets (half moving one axis, like one slider, half moving all
       four) reached by steps, cosine sweeps over 0.5-2 s or fast drags over 0.15-0.4 s and
-      held 1-3 s, produced as the episode runs;
+      held `command_hold` seconds (1-3 s), produced as the episode runs;
     - a fixed schedule, `reset(options={"command_schedule": S})` with S a float array
       (T, 4) of (roll, pitch, yaw, height) rows, one per control step; that episode
       truncates after T steps;
@@ -73,11 +73,22 @@ class A1PostureEnv(gym.Env):
     it); they never produce NaN joint targets.
 
     ## Action Space
-    `Box(-1, 1, (12,), float32)`, joints ordered FR, FL, RR, RL x (hip, thigh, calf). With
-    `residual=False` the joint targets are `standing_pose + action_scale * a` (standing pose
-    (0, 0.83, -1.66) rad per leg); with `residual=True` they are `ik(command) + action_scale * a`,
-    so a zero action is exactly the IK baseline. Actions are clipped to [-1, 1] and targets
-    to the joint limits.
+    `Box(-1, 1, (12,), float32)`, joints ordered FR, FL, RR, RL x (hip, thigh, calf), or
+    `(16,)` with `action_head="posture"`. Actions are clipped to [-1, 1], then passed through
+    the action filter (`action_filter=α`: the applied action is α times the previous applied
+    action plus 1 - α times the new one; 0, the default, applies it as it is), and targets
+    are clipped to the joint limits.
+    - `residual=False`: absolute joint actions around the standing pose (0, 0.83, -1.66) rad
+      per leg. Per joint and side, `a * action_scale` is the fraction of the range from the
+      standing pose to the limit on that side: with the default `action_scale=1.0`, 0 stands
+      and ±1 reach the joint limits, so every posture the IK can solve is reachable
+      (`a1posture.policies.absolute_action` inverts the map).
+    - `residual=True`: targets `ik(command) + action_scale * a`, so a zero action is exactly
+      the IK controller.
+    - `action_head="posture"` (residual only): the first four actions are a posture
+      correction, `(roll, pitch, yaw, height) * posture_scale_*`, added to the command before
+      the IK (the feet stay where the IK puts them); the other twelve are joint residuals.
+      A zero action is again the IK controller.
 
     ## Observation Space
     `Box(-inf, inf, ({obs_dim},), float32)`, segments in order (`observation_structure`
@@ -123,7 +134,11 @@ class A1PostureEnv(gym.Env):
     ## Starting State
     The trunk at the first command's posture with the joints at its IK solution (feet just
     touching the ground), at rest, plus uniform joint noise of +-`reset_noise_scale` rad.
-    The same seed gives bit-identical episodes.
+    Random episodes start at the nominal posture, or with `command_start="random"` at a
+    feasible posture drawn as the generator draws its targets; the generator holds each
+    target for `command_hold` seconds (drawn per target, 1-3 s by default). The action
+    filter starts at the action that holds the starting pose. The same seed gives
+    bit-identical episodes.
 
     ## Episode End
     Terminated when the trunk touches the ground, tilts more than `max_tilt` from upright,

@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from .kinematics import nominal_posture, project
-from .spec import ENV_KWARGS
+from .spec import ENV_KWARGS, setting
 from .vector import A1PostureVectorEnv
 
 __all__ = [
@@ -36,6 +36,7 @@ __all__ = [
     "INTERVAL_KEYS",
     "EpisodeMetrics",
     "bootstrap_intervals",
+    "deployment_kwargs",
     "episode_metrics",
     "evaluate",
     "evaluation_set",
@@ -56,6 +57,23 @@ CONDITIONS: dict[str, dict[str, Any]] = {
     "pushes": {"push_velocity": 0.5, "push_interval": (3.0, 6.0)},
     "robust": {"randomize": "robust"},
 }
+
+
+#: Task settings that only shape the episodes a policy is trained on.
+TRAINING_ONLY = ("command_start", "command_hold")
+
+
+def deployment_kwargs(env_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The env kwargs a policy is evaluated with: those it was trained with, less what only
+    shaped its training (reward weights, randomisation, how training episodes start and how
+    long their targets are held). What stays defines its actions and observations (residual,
+    action head and scale, filters, control rate, physics); an evaluation condition then sets
+    the robot and the floor."""
+    return {
+        k: v
+        for k, v in env_kwargs.items()
+        if k not in TRAINING_ONLY and setting(k).group not in ("reward", "randomization")
+    }
 
 
 def _hold(p, seconds: float, dt: float) -> np.ndarray:

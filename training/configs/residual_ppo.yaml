@@ -18,7 +18,7 @@ out: training/checkpoints/residual_ppo
 env:
   residual: true
   action_head: posture
-  action_scale: 0.3
+  action_scale: 0.1
   action_filter: 0.5         # applied action = 0.5 previous + 0.5 new: no dither above ~5 Hz
   randomize: robust
   command_start: random
@@ -29,7 +29,7 @@ env:
   w_yaw: 1.0
   yaw_sigma: 0.3
   w_action_rate: 0.3
-  w_foot_slip: 200.0         # per m of foot travel in contact: sliding costs more than it gains
+  w_foot_slip: 1000.0        # per m of foot travel in contact: sliding costs more than tracking gains
   w_fall: 50.0
 normalize:
   obs: true

@@ -1,6 +1,6 @@
 # Residual SAC on top of the IK controller (the off-policy option; not the shipped policy).
 #   python training/train.py --config training/configs/residual_sac.yaml
-# Same env and posture head as residual_ppo. SAC's updates dominate the cost on 2 cores:
+# The env's posture head, as residual_ppo. SAC's updates dominate the cost on 2 cores:
 # fewer envs, 2 gradient steps per batch step (train_freq 1 = one step of all 16 envs).
 name: residual_sac
 algo: sac
@@ -12,15 +12,13 @@ torch_threads: 2
 out: runs/train/residual_sac
 env:
   residual: true
+  action_head: posture     # 16 actions: a posture correction fed to the IK, then joint residuals
   action_scale: 0.3
   w_action_rate: 0.3
   height_sigma: 0.015
   w_foot_slip: 10.0        # per m of foot travel while in contact
   w_yaw: 1.0               # wide yaw kernel: a gradient for the 10-20 deg offsets feet slip leaves
   yaw_sigma: 0.3
-action_head:
-  type: posture
-  posture_scale: [0.1, 0.1, 0.3, 0.03]
 normalize:
   obs: true
   reward: false

@@ -1,36 +1,47 @@
-# PPO from scratch (no IK controller): the comparison for residual_ppo, same budget and
-# hyperparameters; only residual: false, the env's default action_scale for it (1.0 rad) and
-# plain joint actions differ.
+# PPO from scratch (no IK controller): the comparison for residual_ppo, at its wall-clock
+# budget (and at 4x it with --set budget_seconds=2160 --set total_timesteps=10000000).
 #   python training/train.py --config training/configs/scratch_ppo.yaml
+#
+# Absolute actions over each joint's full range (zero = standing, +-1 = the joint limits), the
+# same task (robust randomisation, random starts, long holds) and the same action filter as
+# the residual. The reward teaches from a standing start: wide kernels and linear terms give
+# a gradient however far the posture is from the command. Its own exploration: a larger
+# initial std (exp(-1) = 0.37 of the range) and a policy mean that starts small, not zero.
 name: scratch_ppo
 algo: ppo
 seed: 0
-total_timesteps: 5000000
+total_timesteps: 2500000
+budget_seconds: 540
 num_envs: 64
 num_threads: 2
 torch_threads: 1
 out: training/checkpoints/scratch_ppo
 env:
   residual: false
-  action_scale: 1.0        # rad per joint around the standing pose (the env default for residual=false)
-  w_action_rate: 0.3       # x30 the default: without it the policy chatters and the feet slide
-  height_sigma: 0.015
-  w_foot_slip: 10.0        # per m of foot travel while in contact
-  w_yaw: 1.0               # wide yaw kernel: a gradient for the 10-20 deg offsets feet slip leaves
+  action_scale: 1.0          # +-1 reaches the joint limits
+  action_filter: 0.5
+  randomize: robust
+  command_start: random
+  command_hold: [1.0, 6.0]
+  orientation_sigma: 0.5     # wide: a gradient far from the command
+  w_orientation_abs: 10.0
+  height_sigma: 0.05
+  w_height_abs: 20.0
+  w_yaw: 1.0
   yaw_sigma: 0.3
-action_head:
-  type: joint              # the posture head needs the IK, which scratch does without
-  posture_scale: [0.1, 0.1, 0.3, 0.03]   # rad, rad, rad, m
+  w_action_rate: 0.3
+  w_foot_slip: 1000.0
+  w_fall: 50.0
 normalize:
   obs: true
   reward: true
 policy:
   net_arch: [128, 128]
   activation: tanh
-  log_std_init: -2.0
-  last_layer_scale: 0.0
+  log_std_init: -1.0
+  last_layer_scale: 0.01
 ppo:
-  n_steps: 64              # x 64 envs = 4096 samples per update
+  n_steps: 64
   batch_size: 1024
   n_epochs: 10
   learning_rate: 5.0e-4
@@ -38,9 +49,10 @@ ppo:
   gamma: 0.99
   gae_lambda: 0.95
   clip_range: 0.2
+  ent_coef: 0.0
 eval:
   every: 250000
   random_episodes: 4
   seed: 777
-  select: best             # ship the best quick evaluation (a validation set, not the final one)
-checkpoint_every: 1000000
+  select: best
+checkpoint_every: 0
