@@ -6,12 +6,13 @@ VPY     := $(VENV)/bin/python
 STAMP   := $(VENV)/.installed
 TSTAMP  := $(VENV)/.installed-training
 BSTAMP  := $(VENV)/.installed-bench
+OSTAMP  := $(VENV)/.installed-onnx
 POLICY  ?= training/checkpoints/residual_ppo
 EXTRAS  ?= test,render,dev
 CARGO_TEST ?= cargo test --release --workspace --exclude a1posture-python
 REQS    := $(VPY) tools/requirements.py
 
-.PHONY: help run test test-rust test-python vendor-check build xvfb lint lint-rust lint-python stubtest bench reference train clean
+.PHONY: help run test test-rust test-python vendor-check build xvfb lint lint-rust lint-python stubtest bench reference train onnx clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-12s %s\n", $$1, $$2}'
@@ -46,7 +47,7 @@ test-rust:  ## Rust unit and property tests of the core
 vendor-check:  ## vendor/rapier3d = the crates.io release + vendor/*.patch (fetches it with cargo)
 	$(PY) tools/vendor_check.py
 
-test-python: build xvfb $(TSTAMP)  ## pytest suites (the training smoke tests need the training extra)
+test-python: build xvfb $(TSTAMP) $(OSTAMP)  ## pytest suites (the training smoke tests need the training extra, the ONNX tests the onnx extra)
 	$(VPY) -m pytest -q tests
 
 xvfb:  # the demo's window test runs under Xvfb; without it (and without root) that test skips
@@ -74,6 +75,9 @@ reference: build $(BSTAMP)  ## regenerate the MuJoCo reference trajectories in t
 
 train: build $(TSTAMP)  ## train the shipped residual policy
 	$(VPY) training/train.py --config training/configs/residual_ppo.yaml --ship
+
+onnx: build $(OSTAMP)  ## export the shipped policy as ONNX with its deployment metadata ($(POLICY)/policy.onnx)
+	$(VPY) training/export_onnx.py $(POLICY)
 
 clean:  ## remove build products and the venv
 	cargo clean

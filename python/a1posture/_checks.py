@@ -36,6 +36,7 @@ def float_array(name: str, value: Any, shape: tuple[int, ...] | None = None) -> 
 EXTRAS: dict[str, tuple[str, ...]] = {
     "render": ("imageio>=2.30", "imageio-ffmpeg>=0.4", "matplotlib>=3.7"),
     "training": ("stable-baselines3>=2.3", "torch", "tensorboard", "tqdm", "rich", "pyyaml", "matplotlib>=3.7"),
+    "onnx": ("onnx>=1.14", "onnxruntime>=1.16"),
 }
 
 

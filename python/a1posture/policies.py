@@ -149,6 +149,13 @@ class TrainedPolicy:
             x = _ACTIVATIONS[act](x @ w.T + b).astype(np.float32, copy=False)
         return np.clip(np.tanh(x) if self.squash else x, -1.0, 1.0).astype(np.float32)
 
+    def to_onnx(self, path: str | Path) -> Path:
+        """Writes this actor as an ONNX model with its deployment metadata
+        (`a1posture.onnx_export.export_onnx`; needs the `onnx` extra)."""
+        from .onnx_export import export_onnx
+
+        return export_onnx(self, path)
+
     def save(self, path: str | Path, model: Any = None) -> Path:
         """Writes policy.json + policy.npz (and model.zip when an SB3 `model` is given) into `path`."""
         out = Path(path)
