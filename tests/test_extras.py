@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import gymnasium as gym
+import numpy as np
 import pytest
 import tomllib
 from a1posture._checks import EXTRAS, missing_extra, require
@@ -82,3 +83,18 @@ def test_evaluate_checks_matplotlib_before_printing_its_table(monkeypatch, capsy
     with pytest.raises(ImportError, match=MESSAGE.format(dist="matplotlib", extra="render")):
         evaluate.main(["--episodes", "0", "--json", str(tmp_path / "e.json"), "--plot", str(tmp_path / "e.png")])
     assert capsys.readouterr().out == ""
+
+
+def test_onnx_export_without_onnx(monkeypatch, tmp_path):
+    from a1posture.policies import TrainedPolicy
+
+    block(monkeypatch, "onnx")
+    layers = [(np.zeros((12, 56)), np.zeros(12), "Identity")]
+    with pytest.raises(ImportError, match="ONNX export " + MESSAGE.format(dist="onnx", extra="onnx")):
+        TrainedPolicy(layers, {"residual": True}).to_onnx(tmp_path / "p.onnx")
+    TrainedPolicy(layers, {"residual": True}).save(tmp_path / "ckpt")
+    spec = importlib.util.spec_from_file_location("export_onnx_script", ROOT / "training" / "export_onnx.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    with pytest.raises(SystemExit, match="export_onnx.py: ONNX export " + MESSAGE.format(dist="onnx", extra="onnx")):
+        script.main([str(tmp_path / "ckpt")])

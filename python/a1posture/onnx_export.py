@@ -6,7 +6,7 @@
 
 The graph is built from the numpy weights of a `TrainedPolicy` with the `onnx` helper API
 (no torch): input `observation` float32 (N, OBS_DIM), the observation normalisation of
-training (Sub, Div by sqrt(var + epsilon), Clip), one Gemm and activation per layer, the
+training (Sub of the mean, Div by sqrt(var + epsilon), Clip), one Gemm and activation per layer, the
 tanh squash of SAC policies, and a Clip to [-1, 1]; output `action` float32 (N, action_dim),
 the same action as `TrainedPolicy.predict`. Everything that turns that action into joint
 targets, and the observation into what the network expects, is in the model's
@@ -101,11 +101,14 @@ def _action_map(kw: dict[str, Any]) -> dict[str, str]:
             f"joint_upper - standing_pose, standing_pose - joint_lower), clipped to "
             "[joint_lower, joint_upper]",
         }
-    ik = "ik(command + posture_scale * a[0:4])" if kw["action_head"] == "posture" else "ik(command)"
+    posture = kw["action_head"] == "posture"
+    ik = "ik(project(command + posture_scale * a[0:4]))" if posture else "ik(command)"
     return {
         "kind": "residual",
         "description": "residual on the IK targets: added to the analytic posture IK's joint "
-        "targets for the command (a1posture.kinematics.posture_ik; observation[0:4])",
+        "targets (a1posture.kinematics.posture_ik) for the observed command, observation[0:4]"
+        + (", corrected by the posture head and projected onto the feasible set "
+           "(a1posture.kinematics.project)" if posture else ""),
         "joint_targets": f"{ik} + action_scale * {joints}, clipped to [joint_lower, joint_upper]",
     }
 
@@ -153,9 +156,12 @@ def deployment_metadata(policy: Any) -> dict[str, Any]:
         else None,
         "action_filter": {
             "alpha": alpha,
-            "formula": "applied[t] = alpha * applied[t-1] + (1 - alpha) * clip(action[t], -1, 1), "
-            "applied[-1] = 0 at each episode start; the joint targets and the prev_action and "
-            "prev_posture_action observations use the applied action",
+            "formula": "applied[t] = alpha * applied[t-1] + (1 - alpha) * clip(action[t], -1, 1); "
+            "the joint targets and the next observation's prev_action and prev_posture_action "
+            "segments are the applied action",
+            "start": "applied[-1] at an episode's start is what its first observation's "
+            "prev_posture_action and prev_action segments hold: zero with the residual map, "
+            "with the absolute map the action that holds the starting pose",
         },
         "control_dt": float(kw["control_dt"]),
         "control_rate_hz": 1.0 / float(kw["control_dt"]),
@@ -208,9 +214,13 @@ def build_model(policy: Any) -> Any:
 
     x = "observation"
     if policy.obs_mean is not None:
-        std = np.sqrt(policy.obs_var + policy.epsilon)
-        x = node("Sub", [x, const("obs_mean", policy.obs_mean)], "obs_centred")
-        x = node("Div", [x, const("obs_std", std)], "obs_scaled")
+        # The mean as two float32 parts (hi + lo): a tight observation statistic divides by a
+        # small std, and centring on hi then lo keeps float64's accuracy there.
+        hi = policy.obs_mean.astype(np.float32)
+        lo = policy.obs_mean - hi.astype(np.float64)
+        x = node("Sub", [x, const("obs_mean", hi)], "obs_centred_hi")
+        x = node("Sub", [x, const("obs_mean_residual", lo)], "obs_centred")
+        x = node("Div", [x, const("obs_std", np.sqrt(policy.obs_var + policy.epsilon))], "obs_scaled")
         c = policy.clip_obs
         x = node("Clip", [x, const("obs_clip_min", -c), const("obs_clip_max", c)], "obs_normalized")
     for k, (w, b, act) in enumerate(policy.layers):
