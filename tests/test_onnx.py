@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -228,3 +229,16 @@ def test_shipped_onnx_matches_the_checkpoint():
     assert meta == onnx_export.deployment_metadata(policy)
     obs = onnx_export.check_observations(policy, steps=1000, random=3000, seed=2)
     assert onnx_export.max_difference(SHIPPED / "policy.onnx", policy, obs) <= TOLERANCE
+
+
+@pytest.mark.parametrize("name", ["sac_relu_posture_head", "silu_tanh_output_absolute", "ppo_tanh_joint_residual"])
+def test_deployment_doc_runs(exported, name, tmp_path, monkeypatch):
+    """docs/deployment.md's Python blocks, run in order on an export at the shipped path."""
+    text = (ROOT / "docs" / "deployment.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert len(blocks) == 2
+    target = tmp_path / "training" / "checkpoints" / "residual_ppo" / "policy.onnx"
+    target.parent.mkdir(parents=True)
+    target.write_bytes(exported[name][1].read_bytes())
+    monkeypatch.chdir(tmp_path)
+    exec(compile("\n".join(blocks), "docs/deployment.md", "exec"), {"__name__": "deployment_doc"})
