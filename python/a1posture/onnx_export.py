@@ -6,9 +6,9 @@
 
 The graph is built from the numpy weights of a `TrainedPolicy` with the `onnx` helper API
 (no torch): input `observation` float32 (N, OBS_DIM), the observation normalisation of
-training (Sub of the mean, Div by sqrt(var + epsilon), Clip), one Gemm and activation per layer, the
-tanh squash of SAC policies, and a Clip to [-1, 1]; output `action` float32 (N, action_dim),
-the same action as `TrainedPolicy.predict`. Everything that turns that action into joint
+training (Sub of the mean, Div by sqrt(var + epsilon), Clip), one Gemm and activation per
+layer, the tanh squash of SAC policies, and a Clip to [-1, 1]; output `action` float32
+(N, action_dim), the same action as `TrainedPolicy.predict`. Everything that turns that action into joint
 targets, and the observation into what the network expects, is in the model's
 `metadata_props`, one JSON value per key (`METADATA_KEYS`); docs/deployment.md describes them.
 
@@ -85,16 +85,21 @@ def resolved_env_kwargs(env_kwargs: dict[str, Any]) -> dict[str, Any]:
     """Every setting of the env a policy was trained in: the spec's defaults (with the
     residual default of `action_scale`), then the `randomize` preset, then `env_kwargs`."""
     out = spec.env_defaults(bool(env_kwargs.get("residual", False)))
-    out.update(_native.PRESETS[env_kwargs.get("randomize", out["randomize"])])
+    preset = env_kwargs.get("randomize", out["randomize"])
+    if preset not in _native.PRESETS:
+        raise ValueError(f"env_kwargs: randomize: expected one of {sorted(_native.PRESETS)}, got {preset!r}")
+    out.update(_native.PRESETS[preset])
     out.update(env_kwargs)
     return out
 
 
 def _action_map(kw: dict[str, Any]) -> dict[str, str]:
     joints = "a[4:16]" if kw["action_head"] == "posture" else "a"
+    applied = "the applied action: the network's, clipped to [-1, 1], then action_filter"
     if not kw["residual"]:
         return {
             "kind": "absolute",
+            "a": applied,
             "description": "absolute on the joint limits: per joint and side, an action of ±1 "
             "reaches action_scale of the range from the standing pose to that limit",
             "joint_targets": f"standing_pose + action_scale * {joints} * where({joints} >= 0, "
@@ -105,6 +110,7 @@ def _action_map(kw: dict[str, Any]) -> dict[str, str]:
     ik = "ik(project(command + posture_scale * a[0:4]))" if posture else "ik(command)"
     return {
         "kind": "residual",
+        "a": applied,
         "description": "residual on the IK targets: added to the analytic posture IK's joint "
         "targets (a1posture.kinematics.posture_ik) for the observed command, observation[0:4]"
         + (", corrected by the posture head and projected onto the feasible set "
