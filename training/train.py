@@ -390,33 +390,38 @@ def _find_vecnormalize(venv):
 
 # ------------------------------------------------------------------------------- plots
 def plot_curves(csvs: list[Path], out: Path, labels: list[str] | None = None, baseline: dict | None = None) -> None:
-    """Learning curves (RMS orientation, RMS height, fall rate, return) of one or more runs."""
+    """Learning curves of one or more runs: RMS orientation and height error, foot slip and
+    fall rate of the quick evaluation, against timesteps (top row) and wall clock (bottom)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(2, 2, figsize=(10, 7))
     panels = [("rms_orientation_deg", "RMS orientation error (deg)"), ("rms_height_mm", "RMS height error (mm)"),
-              ("fall_rate", "fall rate"), ("train_ep_return", "training episode return")]
+              ("foot_slip_mm", "foot slip per episode (mm)"), ("fall_rate", "fall rate")]
+    fig, axes = plt.subplots(2, len(panels), figsize=(4.2 * len(panels), 7), squeeze=False)
     for j, path in enumerate(csvs):
         with Path(path).open() as f:
             rows = list(csv.DictReader(f))
-        label = labels[j] if labels else Path(path).stem.replace("learning_curve_", "")
-        t = np.array([float(r["timesteps"]) for r in rows]) / 1e6
-        for ax, (key, _) in zip(axes.flat, panels):
-            ax.plot(t, [float(r[key]) for r in rows], marker=".", label=label)
-    for ax, (key, title) in zip(axes.flat, panels):
-        if baseline and key in baseline:
-            ax.axhline(baseline[key], color="k", ls="--", lw=1, label="IK baseline")
-        ax.set_title(title, fontsize=10)
-        ax.set_xlabel("timesteps (M)")
-        ax.grid(alpha=0.3)
+        label = labels[j] if labels else Path(path).parent.name
+        x = {"timesteps (M)": np.array([float(r["timesteps"]) for r in rows]) / 1e6,
+             "wall clock (min)": np.array([float(r["wall_seconds"]) for r in rows]) / 60}
+        for i, xs in enumerate(x.values()):
+            for ax, (key, _) in zip(axes[i], panels):
+                ax.plot(xs, [float(r[key]) for r in rows], marker=".", label=label, color=f"C{j}")
+    for i, xlabel in enumerate(("timesteps (M)", "wall clock (min)")):
+        for ax, (key, title) in zip(axes[i], panels):
+            if baseline and key in baseline:
+                ax.axhline(baseline[key], color="k", ls="--", lw=1, label="IK baseline")
+            ax.set_title(title, fontsize=10)
+            ax.set_xlabel(xlabel)
+            ax.grid(alpha=0.3)
     axes[0, 0].legend(fontsize=8)
-    fig.suptitle("A1Posture-v0: quick evaluation during training (named scenarios + random episodes)", fontsize=10)
+    fig.suptitle("A1Posture-v0: quick evaluation during training (named scenarios + random episodes, nominal)",
+                 fontsize=10)
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
+    fig.savefig(out, dpi=100)
     plt.close(fig)
 
 

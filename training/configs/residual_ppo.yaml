@@ -19,7 +19,11 @@ env:
   residual: true
   action_head: posture
   action_scale: 0.1
-  action_filter: 0.5         # applied action = 0.5 previous + 0.5 new: no dither above ~5 Hz
+  action_filter: 0.5         # applied action = 0.5 previous + 0.5 new
+  posture_scale_roll: 0.06   # rad per unit: fine corrections (a bias of 0.1 is 0.34 deg)
+  posture_scale_pitch: 0.06
+  posture_scale_yaw: 0.15
+  posture_scale_height: 0.03 # m
   randomize: robust
   command_start: random
   command_hold: [1.0, 6.0]
@@ -29,7 +33,7 @@ env:
   w_yaw: 1.0
   yaw_sigma: 0.3
   w_action_rate: 0.3
-  w_foot_slip: 1000.0        # per m of foot travel in contact: sliding costs more than tracking gains
+  w_foot_slip: 1500.0        # per m of foot travel in contact: sliding costs more than tracking gains
   w_fall: 50.0
 normalize:
   obs: true
@@ -37,7 +41,7 @@ normalize:
 policy:
   net_arch: [128, 128]
   activation: tanh
-  log_std_init: -2.0
+  log_std_init: -2.5
   last_layer_scale: 0.0
 ppo:
   n_steps: 64                # x 64 envs = 4096 samples per update
@@ -49,7 +53,7 @@ ppo:
   gae_lambda: 0.95
   clip_range: 0.2
 eval:
-  every: 250000
+  every: 150000
   random_episodes: 4
   seed: 777
   select: best

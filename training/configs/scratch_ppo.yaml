@@ -51,7 +51,7 @@ ppo:
   clip_range: 0.2
   ent_coef: 0.0
 eval:
-  every: 250000
+  every: 150000
   random_episodes: 4
   seed: 777
   select: best

@@ -93,25 +93,25 @@ crate::settings! {
     pub struct RewardConfig [Group::Reward] {
         nested {}
         /// Weight of the orientation term.
-        w_orientation: f64 = 1.0, float(-1000.0, 1000.0), "";
+        w_orientation: f64 = 1.0, float(-10_000.0, 10_000.0), "";
         /// Weight of the height term.
-        w_height: f64 = 1.0, float(-1000.0, 1000.0), "";
+        w_height: f64 = 1.0, float(-10_000.0, 10_000.0), "";
         /// Weight of the action-rate term.
-        w_action_rate: f64 = 0.01, float(-1000.0, 1000.0), "";
+        w_action_rate: f64 = 0.01, float(-10_000.0, 10_000.0), "";
         /// Weight of the torque term.
-        w_torque: f64 = 1e-4, float(-1000.0, 1000.0), "";
+        w_torque: f64 = 1e-4, float(-10_000.0, 10_000.0), "";
         /// Weight of the joint-limit term.
-        w_joint_limit: f64 = 0.1, float(-1000.0, 1000.0), "";
+        w_joint_limit: f64 = 0.1, float(-10_000.0, 10_000.0), "";
         /// Weight of the foot-slip term.
-        w_foot_slip: f64 = 0.0, float(-1000.0, 1000.0), "1/m";
+        w_foot_slip: f64 = 0.0, float(-10_000.0, 10_000.0), "1/m";
         /// Weight of the wide yaw term.
-        w_yaw: f64 = 0.0, float(-1000.0, 1000.0), "";
+        w_yaw: f64 = 0.0, float(-10_000.0, 10_000.0), "";
         /// Weight of the fall term.
-        w_fall: f64 = 0.0, float(-1000.0, 1000.0), "";
+        w_fall: f64 = 0.0, float(-10_000.0, 10_000.0), "";
         /// Weight of the linear orientation term.
-        w_orientation_abs: f64 = 0.0, float(-1000.0, 1000.0), "1/rad";
+        w_orientation_abs: f64 = 0.0, float(-10_000.0, 10_000.0), "1/rad";
         /// Weight of the linear height term.
-        w_height_abs: f64 = 0.0, float(-1000.0, 1000.0), "1/m";
+        w_height_abs: f64 = 0.0, float(-10_000.0, 10_000.0), "1/m";
         /// Width σ of the orientation kernel.
         orientation_sigma: f64 = 0.1, float(1e-3, 10.0), "rad";
         /// Width σ of the height kernel.
