@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -192,35 +191,8 @@ def test_stills_and_bench(tmp_path):
     assert r["follow"]["frames"] == 3 and r["follow"]["median_ms"] > 0
 
 
-@pytest.fixture
-def xvfb():
-    """A private X server (Xvfb) for the window test; yields its DISPLAY."""
-    exe = shutil.which("Xvfb")
-    if exe is None:
-        pytest.skip("Xvfb is not installed (apt-get install xvfb); the window test needs an X server")
-    try:
-        import tkinter  # noqa: F401
-    except ImportError:
-        pytest.skip("tkinter is missing (apt-get install python3-tk); matplotlib's TkAgg needs it")
-    read, write = os.pipe()
-    proc = subprocess.Popen([exe, "-displayfd", str(write), "-screen", "0", "1280x800x24", "-nolisten", "tcp"],
-                            pass_fds=(write,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    os.close(write)
-    try:
-        with os.fdopen(read) as f:
-            number = f.readline().strip()
-        if not number:
-            pytest.skip("Xvfb did not start")
-        yield f":{number}"
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-
-
 def test_window_under_xvfb_shows_robot_and_sliders(xvfb, tmp_path):
+    pytest.importorskip("tkinter", reason="matplotlib's TkAgg needs Tk (apt-get install python3-tk)")
     shot = tmp_path / "window.png"
     env = {**os.environ, "DISPLAY": xvfb, "MPLBACKEND": "TkAgg"}
     r = subprocess.run(

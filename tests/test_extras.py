@@ -33,17 +33,17 @@ def test_message_names_the_extra_and_pip_commands():
     msg = str(missing_extra("imageio_ffmpeg", "render", "writing .mp4"))
     assert msg.startswith("writing .mp4 needs imageio-ffmpeg")
     assert "pip install 'imageio-ffmpeg>=0.4'" in msg
-    assert "pip install 'imageio>=2.30' 'imageio-ffmpeg>=0.4' 'matplotlib>=3.7'" in msg
+    assert "pip install 'imageio>=2.30' 'imageio-ffmpeg>=0.4' 'matplotlib>=3.7' 'pygame>=2.1.3'" in msg
     with pytest.raises(ImportError, match=MESSAGE.format(dist="no-such-module", extra="render")):
         require("no_such_module", "render", "x")
 
 
-def test_human_render_without_matplotlib(monkeypatch):
-    block(monkeypatch, "matplotlib")
+def test_human_render_without_pygame(monkeypatch):
+    block(monkeypatch, "pygame")
     monkeypatch.setenv("DISPLAY", ":99")
     env = gym.make("A1Posture-v0", render_mode="human", render_width=32, render_height=24)
     env.reset(seed=0)
-    with pytest.raises(ImportError, match=r"render_mode='human' " + MESSAGE.format(dist="matplotlib", extra="render")):
+    with pytest.raises(ImportError, match=r"render_mode='human' " + MESSAGE.format(dist="pygame", extra="render")):
         env.render()
 
 

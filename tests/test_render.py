@@ -208,6 +208,40 @@ def test_write_gif_reads_back(tmp_path, imageio):
     assert np.abs(back[..., :3].astype(int) - np.stack(frames)).mean() < 8  # 64-colour palette
 
 
+def gif_timing(path) -> tuple[int, int]:
+    """(frames, total duration in ms) of a GIF, read back with Pillow."""
+    from PIL import Image, ImageSequence
+
+    with Image.open(path) as im:
+        durations = [f.info["duration"] for f in ImageSequence.Iterator(im)]
+    return len(durations), sum(durations)
+
+
+def test_gif_durations_add_up_to_the_clip_length():
+    from a1posture.video import gif_durations
+
+    assert gif_durations(5, 1 / 0.06) == [60] * 5  # 16.67 fps: 6 cs each, not truncated to 5
+    assert gif_durations(6, 30.0) == [30, 40, 30, 30, 40, 30]  # 1/30 s: 3, 3, 4 cs spread evenly
+    assert gif_durations(4, 50.0) == [20] * 4
+    for fps in (7.0, 12.5, 1 / 0.06, 24.0, 30.0, 33.3):
+        d = gif_durations(301, fps)
+        assert all(v % 10 == 0 and v > 0 for v in d)
+        assert sum(d) == 10 * round(301 * 100 / fps)
+
+
+@pytest.mark.parametrize("fps, frame_ms", [(1 / 0.06, [60] * 9), (30.0, [30, 40, 30] * 3)])
+def test_gif_reads_back_with_exact_frame_durations(tmp_path, fps, frame_ms):
+    from a1posture.video import write_video
+
+    frames = _frames(n=9, size=(48, 32))
+    path = write_video(tmp_path / "clip.gif", frames, fps=fps)
+    from PIL import Image, ImageSequence
+
+    with Image.open(path) as im:
+        assert [f.info["duration"] for f in ImageSequence.Iterator(im)] == frame_ms
+    assert gif_timing(path) == (9, round(9 * 1000 / fps, -1))
+
+
 def test_write_mp4_reads_back(tmp_path, imageio):
     pytest.importorskip("imageio_ffmpeg", reason="MP4 needs imageio-ffmpeg")
     from a1posture.video import write_video
@@ -221,11 +255,29 @@ def test_write_mp4_reads_back(tmp_path, imageio):
     assert np.abs(back[-1][:63, :97].astype(int) - frames[-1]).mean() < 10
 
 
+@pytest.mark.parametrize("suffix", [".mp4", ".mkv", ".mov", ".avi"])
+def test_ffmpeg_containers_read_back_with_their_length(tmp_path, imageio, suffix):
+    pytest.importorskip("imageio_ffmpeg", reason="these containers need imageio-ffmpeg")
+    from a1posture.video import write_video
+
+    frames = _frames(n=15, size=(64, 48))
+    path = write_video(tmp_path / f"clip{suffix}", frames, fps=1 / 0.06)
+    reader = imageio.v2.get_reader(path)
+    meta = reader.get_meta_data()
+    back = [f for f in reader]
+    reader.close()
+    assert len(back) == 15 and back[0].shape == (48, 64, 3)
+    assert meta["fps"] == pytest.approx(1 / 0.06, rel=1e-3)
+    assert len(back) / meta["fps"] == pytest.approx(0.9, abs=1e-3)
+
+
 def test_video_writer_rejects_bad_input(tmp_path):
     from a1posture.video import VideoWriter
 
     with pytest.raises(ValueError, match="path"):
         VideoWriter(tmp_path / "clip.png")
+    with pytest.raises(ValueError, match=r"expected a file ending in one of .*'\.mp4'.*got '.*clip\.webm'"):
+        VideoWriter(tmp_path / "clip.webm")  # no VP9 encoder is bundled; H.264 cannot go into WebM
     with VideoWriter(tmp_path / "clip.gif") as w:
         w.append(np.zeros((8, 8, 3), np.uint8))
         with pytest.raises(ValueError, match="shape"):
@@ -262,6 +314,14 @@ def test_evaluate_video(tmp_path, evaluate_main, suffix, capsys, imageio):
     steps = len(named_scenarios()["steps"])
     assert len(frames) == 1 + steps // 5  # the reset frame, then every 5th step
     assert frames[0].shape[:2] == (120, 160)
+    if suffix == ".gif":  # 5 steps of 20 ms a frame: 100 ms each, played in real time
+        assert gif_timing(out) == (len(frames), 100 * len(frames))
+
+
+def test_evaluate_rejects_webm(tmp_path, evaluate_main, capsys):
+    with pytest.raises(SystemExit):
+        evaluate_main(["--policy", "baseline", "--episodes", "0", "--video", str(tmp_path / "e.webm")])
+    assert "--video: expected a path ending in one of .mp4, .mkv, .mov, .avi, .gif" in capsys.readouterr().err
 
 
 def test_record_episode_replays_the_evaluated_episode_with_a_policy(tmp_path, imageio):
@@ -278,3 +338,45 @@ def test_record_episode_replays_the_evaluated_episode_with_a_policy(tmp_path, im
     np.testing.assert_allclose(rec["posture"], trace["posture"], atol=1e-9)
     np.testing.assert_allclose(rec["command"], trace["command"], atol=1e-12)
     assert len(imageio.v3.imread(tmp_path / "drag.gif", index=None)) == 1 + 120 // 4
+
+
+def _human_env(monkeypatch, display=None, driver=None):
+    for var in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER"):
+        monkeypatch.delenv(var, raising=False)
+    if display:
+        monkeypatch.setenv("DISPLAY", display)
+    if driver:
+        monkeypatch.setenv("SDL_VIDEODRIVER", driver)
+    return gym.make("A1Posture-v0", residual=True, render_mode="human", render_width=160, render_height=120)
+
+
+def _shows_the_frames(env):
+    env.reset(seed=0)
+    for _ in range(3):
+        env.step(np.zeros(env.action_space.shape, np.float32))
+        assert env.render() is None
+        window = env.unwrapped._window
+        np.testing.assert_array_equal(window.pixels(), env.unwrapped.frame())
+    assert window.fps == env.metadata["render_fps"] == 50  # the window plays in real time
+    env.close()
+    assert env.unwrapped._window is None
+
+
+def test_human_render_needs_a_display(monkeypatch):
+    pytest.importorskip("pygame")
+    if not sys.platform.startswith("linux"):
+        pytest.skip("the display check is for Linux")
+    env = _human_env(monkeypatch)
+    env.reset(seed=0)
+    with pytest.raises(RuntimeError, match=r"render_mode='human' needs a display: expected DISPLAY or WAYLAND_DISPLAY"):
+        env.render()
+
+
+def test_human_render_shows_frames_in_a_pygame_window(monkeypatch):
+    pytest.importorskip("pygame")
+    _shows_the_frames(_human_env(monkeypatch, driver="dummy"))  # SDL's window-less driver
+
+
+def test_human_render_under_xvfb(monkeypatch, xvfb):
+    pytest.importorskip("pygame")
+    _shows_the_frames(_human_env(monkeypatch, display=xvfb))

@@ -216,7 +216,8 @@ def main(argv: list[str] | None = None) -> int:
         from a1posture.video import FFMPEG_SUFFIXES, GIF_SUFFIXES
 
         if args.video.suffix.lower() not in FFMPEG_SUFFIXES + GIF_SUFFIXES:
-            ap.error(f"--video: expected a path ending in .mp4 or .gif, got {str(args.video)!r}")
+            ap.error(f"--video: expected a path ending in one of {', '.join(FFMPEG_SUFFIXES + GIF_SUFFIXES)}, "
+                     f"got {str(args.video)!r}")
         size = (args.video_size or "640x480").lower().split("x")
         if len(size) != 2 or not all(v.isdigit() and 16 <= int(v) <= 4096 for v in size):
             ap.error(f"--video-size: expected WxH within 16-4096, e.g. 320x240, got {args.video_size!r}")

@@ -34,7 +34,7 @@ def float_array(name: str, value: Any, shape: tuple[int, ...] | None = None) -> 
 #: equal). Error messages give the pip command for them, which works for a wheel and a checkout
 #: alike, since the project is not on a package index.
 EXTRAS: dict[str, tuple[str, ...]] = {
-    "render": ("imageio>=2.30", "imageio-ffmpeg>=0.4", "matplotlib>=3.7"),
+    "render": ("imageio>=2.30", "imageio-ffmpeg>=0.4", "matplotlib>=3.7", "pygame>=2.1.3", "moviepy>=1.0"),
     "training": ("stable-baselines3>=2.3", "torch", "tensorboard", "tqdm", "rich", "pyyaml", "matplotlib>=3.7"),
 }
 

@@ -229,7 +229,8 @@ class A1PostureEnv(gym.Env):
 
     def render(self):
         """`rgb_array`: an (H, W, 3) uint8 frame from the CPU renderer (no GPU, no display).
-        `human`: shows that frame in a matplotlib window."""
+        `human`: shows that frame in a pygame window, at most `render_fps` frames a second (so
+        a loop of `step` and `render` plays in real time); needs a display."""
         if self.render_mode is None:
             gym.logger.warn("render() called without render_mode; pass render_mode='rgb_array' to gym.make")
             return None
@@ -239,7 +240,7 @@ class A1PostureEnv(gym.Env):
         from ._viewer import Window
 
         if self._window is None:
-            self._window = Window("A1Posture-v0")
+            self._window = Window("A1Posture-v0", self.metadata["render_fps"])
         self._window.show(frame)
         return None
 

@@ -3,9 +3,10 @@
     from a1posture.video import record_episode
     record_episode("out.mp4", policy=None, env_kwargs={"residual": True}, schedule=S)
 
-MP4 (also .mkv, .mov, .webm, .avi) goes through imageio's ffmpeg plugin (the `imageio-ffmpeg`
-package ships the ffmpeg binary), GIF through Pillow with one shared palette. Both are in the
-`render` extra; a missing one raises ImportError with the pip command that installs it.
+MP4 (also .mkv, .mov, .avi: H.264 in each) goes through imageio's ffmpeg plugin (the
+`imageio-ffmpeg` package ships the ffmpeg binary), GIF through Pillow with one shared palette.
+Both are in the `render` extra; a missing one raises ImportError with the pip command that
+installs it.
 """
 
 from __future__ import annotations
@@ -19,9 +20,10 @@ import numpy as np
 
 from ._checks import require
 
-__all__ = ["VideoWriter", "overlay", "record_episode", "write_video"]
+__all__ = ["VideoWriter", "gif_durations", "overlay", "record_episode", "write_video"]
 
-FFMPEG_SUFFIXES = (".mp4", ".mkv", ".mov", ".webm", ".avi")
+#: Containers written with H.264 (WebM is left out: it takes only VP8/VP9/AV1).
+FFMPEG_SUFFIXES = (".mp4", ".mkv", ".mov", ".avi")
 GIF_SUFFIXES = (".gif",)
 
 
@@ -34,8 +36,10 @@ class VideoWriter:
 
     MP4 frames are streamed to ffmpeg (H.264 at imageio's `quality` 0-10, yuv420p, odd sizes
     padded to even). GIF frames are kept and written on `close` with one palette of `colors`
-    colours for the whole clip, without dithering, which keeps the file small (GIF stores
-    delays in 1/100 s, so fps above 50 plays slower in most viewers).
+    colours for the whole clip, without dithering, which keeps the file small. GIF stores
+    delays in whole 1/100 s, so the frames get whole centiseconds that add up to the clip's
+    exact length (`gif_durations`: 30 fps plays as 3, 3, 4 cs); above 50 fps some delays
+    fall under 2 cs, which most viewers slow down.
     """
 
     def __init__(self, path: str | Path, fps: float = 50.0, quality: float = 7.0, colors: int = 64):
@@ -112,9 +116,17 @@ def _write_gif(path: Path, frames: list[np.ndarray], fps: float, colors: int) ->
     palette = sample.quantize(colors=colors, method=Image.Quantize.MEDIANCUT)
     images = [Image.fromarray(f).quantize(palette=palette, dither=Image.Dither.NONE) for f in frames]
     images[0].save(
-        path, format="GIF", save_all=True, append_images=images[1:], duration=1000.0 / fps, loop=0,
-        optimize=True,
+        path, format="GIF", save_all=True, append_images=images[1:], duration=gif_durations(len(frames), fps),
+        loop=0, optimize=True,
     )
+
+
+def gif_durations(frames: int, fps: float) -> list[int]:
+    """Per-frame GIF delays in ms, each a whole number of centiseconds (what GIF stores),
+    such that the first k frames last round(100 k / fps) cs: the rounding never accumulates,
+    so `frames` frames last frames / fps s to the nearest centisecond."""
+    ends = np.round(np.arange(1, frames + 1) * 100.0 / fps).astype(np.int64)
+    return (10 * np.diff(ends, prepend=0)).tolist()
 
 
 def write_video(path: str | Path, frames: Iterable[np.ndarray], fps: float = 50.0) -> Path:
@@ -221,10 +233,10 @@ def record_episode(
             done = False
             while not done:
                 if policy is None:
-                    action = np.zeros(12, np.float32)
+                    action = np.zeros(env.action_space.shape, np.float32)
                 else:
                     action, _ = policy.predict(obs, deterministic=True)
-                obs, _, term, trunc, info = env.step(np.asarray(action, dtype=np.float32).reshape(12))
+                obs, _, term, trunc, info = env.step(np.asarray(action, dtype=np.float32).reshape(env.action_space.shape))
                 step += 1
                 postures.append(info["posture"])
                 commands.append(info["command"])
