@@ -82,3 +82,13 @@ def test_evaluate_checks_matplotlib_before_printing_its_table(monkeypatch, capsy
     with pytest.raises(ImportError, match=MESSAGE.format(dist="matplotlib", extra="render")):
         evaluate.main(["--episodes", "0", "--json", str(tmp_path / "e.json"), "--plot", str(tmp_path / "e.png")])
     assert capsys.readouterr().out == ""
+
+
+def test_plain_sb3_zip_without_stable_baselines3(monkeypatch, tmp_path):
+    from a1posture.policies import load_policy
+
+    (tmp_path / "model.zip").write_bytes(b"PK\x05\x06" + bytes(18))  # an empty zip, no policy.json beside
+    block(monkeypatch, "stable_baselines3")
+    with pytest.raises(ImportError, match="reading a stable-baselines3 zip " + MESSAGE.format(
+            dist="stable-baselines3", extra="training")):
+        load_policy(tmp_path / "model.zip")

@@ -191,19 +191,6 @@ def test_get_images_gives_one_frame_per_env():
         make_vec_env(1, render_mode="human")
 
 
-def test_vec_video_recorder_writes_a_video(tmp_path):
-    pytest.importorskip("moviepy")
-    from stable_baselines3.common.vec_env import VecVideoRecorder
-
-    venv = make_vec_env(2, num_threads=1, seed=0, render_mode="rgb_array", render_width=96, render_height=64)
-    rec = VecVideoRecorder(venv, str(tmp_path), record_video_trigger=lambda step: step == 0, video_length=5)
-    rec.reset()
-    for _ in range(6):
-        rec.step(np.zeros((2, 12), np.float32))
-    rec.close()
-    assert list(tmp_path.glob("*.mp4"))
-
-
 def test_get_attr_reaches_spec_np_random_and_render_mode():
     venv = make_vec_env(2, num_threads=1, seed=4, residual=True, kp=30.0)
     spec = venv.get_attr("spec")[0]

@@ -11,7 +11,7 @@ import numpy as np
 from . import _native
 from .kinematics import posture_ik
 
-__all__ = ["IKBaseline", "TrainedPolicy", "load_policy", "posture_head_actions"]
+__all__ = ["IKBaseline", "TrainedPolicy", "load_policy", "load_sb3_zip", "posture_head_actions"]
 
 _STAND = np.array(_native.STANDING_POSE)
 
@@ -283,15 +283,24 @@ def _policy_json(path: Path) -> Path:
     return p
 
 
-def load_policy(path: str | Path) -> TrainedPolicy:
-    """Loads a checkpoint written by `training/train.py` (`TrainedPolicy.save`).
+def load_policy(path: str | Path, env_kwargs: dict[str, Any] | None = None) -> TrainedPolicy:
+    """Loads a checkpoint written by `training/train.py` (`TrainedPolicy.save`), or a plain
+    stable-baselines3 zip (`load_sb3_zip`).
 
-    `path` is the checkpoint directory, its policy.json, or its model.zip. The returned
+    `path` is the checkpoint directory, its policy.json, or its model.zip; a .zip with no
+    policy.json beside it is read as a plain SB3 model, with `env_kwargs` the settings of the
+    env it was trained in (for a checkpoint they come from its policy.json). The returned
     object has SB3's `predict(obs, state=None, episode_start=None, deterministic=True)` for
-    one observation (48,) or a batch (N, 48), the observation normalisation of training
-    built in, and `env_kwargs`, the settings of the env it was trained in. Inference is
-    numpy only: neither torch nor stable-baselines3 is needed.
+    one observation (OBS_DIM,) or a batch (N, OBS_DIM), the observation normalisation of
+    training built in, and `env_kwargs`. Inference is numpy only: a checkpoint needs neither
+    torch nor stable-baselines3 (reading a plain zip needs both, once).
     """
+    if _is_plain_zip(Path(path)):
+        return load_sb3_zip(path, env_kwargs)
+    if env_kwargs is not None:
+        raise ValueError(
+            f"env_kwargs: expected None for a checkpoint (its policy.json holds its env_kwargs), got {env_kwargs!r}"
+        )
     meta_path = _policy_json(Path(path))
     meta = json.loads(meta_path.read_text())
     if meta.get("format") != POLICY_FORMAT:
@@ -306,3 +315,65 @@ def load_policy(path: str | Path) -> TrainedPolicy:
                   clip_obs=norm["clip_obs"], epsilon=norm["epsilon"])
     return TrainedPolicy(layers, meta["env_kwargs"], squash=meta.get("squash", False),
                          metadata=meta.get("metadata", {}), posture_scale=meta.get("posture_scale"), **kw)
+
+
+#: The file beside a plain SB3 zip holding its VecNormalize statistics (RL Zoo's name).
+VECNORMALIZE_FILE = "vecnormalize.pkl"
+
+
+def _is_plain_zip(path: Path) -> bool:
+    """A .zip file with no policy.json of a checkpoint beside it."""
+    return (
+        path.suffix == ".zip" and path.is_file()
+        and not path.with_suffix(".json").is_file() and not (path.parent / "policy.json").is_file()
+    )
+
+
+def _sb3_algorithm(path: Path, sb3: Any) -> Any:
+    """The SB3 algorithm class that saved the zip: from its policy class (SAC, TD3) or, for
+    the actor-critic policy PPO and A2C share, from PPO's clip range."""
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    data, _, _ = load_from_zip_file(path, device="cpu", load_data=True)
+    module = getattr(data.get("policy_class"), "__module__", "") if data else ""
+    if module.startswith("stable_baselines3.sac"):
+        return sb3.SAC
+    if module.startswith("stable_baselines3.td3"):
+        return sb3.TD3
+    if module.startswith("stable_baselines3.common.policies"):
+        return sb3.PPO if "clip_range" in data else sb3.A2C
+    raise ValueError(
+        f"{path}: expected a stable-baselines3 PPO, A2C, SAC or TD3 model, got policy class "
+        f"{getattr(data.get('policy_class'), '__qualname__', None) if data else None!r} from module {module!r}"
+    )
+
+
+def load_sb3_zip(path: str | Path, env_kwargs: dict[str, Any] | None = None) -> TrainedPolicy:
+    """The deterministic actor of a plain stable-baselines3 zip (PPO, A2C, SAC or TD3 with
+    MlpPolicy) as a numpy `TrainedPolicy`, with the observation statistics of the
+    `vecnormalize.pkl` beside it when there is one. `env_kwargs` are the settings of the env
+    it was trained in (None: the defaults); the zip does not hold them. Needs
+    stable-baselines3 (the `training` extra) to read the zip."""
+    from ._checks import require
+
+    sb3 = require("stable_baselines3", "training", "reading a stable-baselines3 zip")
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"policy: expected a stable-baselines3 .zip file, got {str(path)!r}")
+    model = _sb3_algorithm(path, sb3).load(path, device="cpu")
+    obs_shape, act_shape = model.observation_space.shape, model.action_space.shape
+    if obs_shape != (_native.OBS_DIM,) or act_shape != (_native.ACT_DIM,):
+        raise ValueError(
+            f"{path}: expected a model of A1Posture-v0's spaces, observation ({_native.OBS_DIM},) and action "
+            f"({_native.ACT_DIM},), got observation {obs_shape} and action {act_shape}"
+        )
+    vec_normalize = None
+    stats = path.parent / VECNORMALIZE_FILE
+    if stats.is_file():
+        import pickle
+
+        with open(stats, "rb") as f:  # as VecNormalize.load reads it, without an env to attach
+            vec_normalize = pickle.load(f)
+    metadata = {"algorithm": type(model).__name__, "source": str(path),
+                "vecnormalize": str(stats) if vec_normalize is not None else None}
+    return TrainedPolicy.from_sb3(model, dict(env_kwargs or {}), vec_normalize, metadata)
