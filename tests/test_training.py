@@ -248,7 +248,8 @@ def test_shipped_policy_beats_the_ik_controller_on_the_named_scenarios():
     # It was trained on unfiltered commands: compared there.
     kwargs = {**policy.env_kwargs, "command_filter": "none"}
     base = evaluation.summarize(evaluation.evaluate(None, kwargs, schedules, seed=12345)[0])
-    ours = evaluation.summarize(evaluation.evaluate(policy, kwargs, schedules, seed=12345)[0])
+    ours = evaluation.summarize(evaluation.evaluate(policy, kwargs, schedules, seed=12345,
+                                                    overrides={"command_filter": "none"})[0])
     assert ours["rms_orientation_deg"] < 0.5 * base["rms_orientation_deg"]
     assert ours["rms_height_mm"] < 0.5 * base["rms_height_mm"]
     assert ours["fall_rate"] <= base["fall_rate"]

@@ -21,11 +21,18 @@ same against the goal command (`info["command_goal"]`, before the filter) and 95
 intervals over episodes. The JSON is report[condition][policy]:
 
     python training/evaluate.py --policy baseline --policy baseline-nofilter --conditions all
+
+Each policy runs in the env of its env kwargs. `--env KEY=VALUE` changes a setting for every
+policy (`--env friction=0.4`): each difference from a policy's own env kwargs is warned
+about, and one that changes what an action or observation means (`residual`, `action_scale`,
+the action settings) is refused unless `--allow-env-mismatch`. Under each table, the
+settings each row ran under (those that differ from the defaults).
 """
 
 from __future__ import annotations
 
 import argparse
+import ast
 import json
 import sys
 import time
@@ -76,6 +83,52 @@ def load(spec: str):
 
     policy = load_policy(spec)
     return Path(spec).stem, policy, dict(policy.env_kwargs)
+
+
+def env_setting(text: str) -> tuple[str, object]:
+    """A --env KEY=VALUE: VALUE a Python literal (0.4, True, (0, 3)) or else a string."""
+    key, sep, value = text.partition("=")
+    if not sep or not key.strip():
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, e.g. friction=0.4, got {text!r}")
+    try:
+        parsed = ast.literal_eval(value.strip())
+    except (ValueError, SyntaxError):
+        parsed = {"true": True, "false": False}.get(value.strip().lower(), value.strip())
+    return key.strip(), parsed
+
+
+def check_env_settings(label: str, policy_kwargs: dict, env_args: dict, allow: bool) -> str | None:
+    """Warns for each setting --env changes from a policy's env kwargs; returns an error
+    message when one changes what an action or observation means and `allow` is off."""
+    import warnings
+
+    mismatch = evaluation.env_mismatch(policy_kwargs, {**policy_kwargs, **env_args})
+    interface = {k: v for k, v in mismatch.items() if k in evaluation.interface_settings()}
+    if interface and not allow:
+        shown = "; ".join(f"{k}: expected {a!r} (the policy's), got {b!r}" for k, (a, b) in interface.items())
+        return (f"--env changes what {label}'s actions or observations mean ({shown}); "
+                "pass --allow-env-mismatch to run it anyway")
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        evaluation.warn_env_mismatch(policy_kwargs, {**policy_kwargs, **env_args}, who=label)
+    return None
+
+
+def settings_lines(rows: list[tuple[str, dict]]) -> str:
+    """What each row ran under: its settings that differ from the defaults."""
+    width = max(len(label) for label, _ in rows)
+    lines = ["settings of each row (those other than the defaults; reward weights and render settings aside):"]
+    for label, env_kwargs in rows:
+        shown = ", ".join(f"{k}={v!r}" for k, v in evaluation.non_default_settings(env_kwargs).items())
+        lines.append(f"  {label.ljust(width)}  {shown or 'the defaults'}")
+    return "\n".join(lines)
+
+
+def env_difference(base: dict, other: dict) -> str:
+    """The settings two rows ran under differently, beyond the action and observation
+    interface of their policies, as words ('' if none)."""
+    diff = {k: v for k, v in evaluation.env_mismatch(base, other).items() if k not in evaluation.interface_settings()}
+    return "; ".join(f"{k} {a!r} vs {b!r}" for k, (a, b) in diff.items())
 
 
 def table(rows: list[tuple[str, dict]]) -> str:
@@ -204,6 +257,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--video-size", default=None, help="WxH (default 640x480 for MP4, 320x240 for GIF)")
     ap.add_argument("--video-every", type=int, default=None,
                     help="keep every n-th control step as a frame (default 1 for MP4, 3 for GIF)")
+    ap.add_argument("--env", type=env_setting, action="append", default=[], metavar="KEY=VALUE",
+                    help="an env setting for every policy, on top of its env kwargs (repeat for more)")
+    ap.add_argument("--allow-env-mismatch", action="store_true",
+                    help="run policies even when --env changes what their actions or observations mean")
     args = ap.parse_args(argv)
     specs = args.policy or ["baseline"]
     conditions = list(evaluation.CONDITIONS) if "all" in args.conditions else list(dict.fromkeys(args.conditions))
@@ -212,6 +269,10 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--conditions: expected names from {list(evaluation.CONDITIONS)} or 'all', got {unknown}")
     if args.episodes < 0:
         ap.error(f"--episodes: expected >= 0, got {args.episodes}")
+    env_args = dict(args.env)
+    unknown = sorted(set(env_args) - set(a1posture.ENV_KWARGS))
+    if unknown:
+        ap.error(f"--env: expected settings of a1posture.ENV_KWARGS, got {unknown}")
     if args.video is not None:
         from a1posture.video import FFMPEG_SUFFIXES, GIF_SUFFIXES
 
@@ -236,19 +297,25 @@ def main(argv: list[str] | None = None) -> int:
     if args.episode not in schedules:
         ap.error(f"--episode: expected one of {sorted(schedules)}, got {args.episode!r}")
     loaded = [(spec, *load(spec)) for spec in specs]
+    for _, label, _, policy_kwargs in loaded:
+        error = check_env_settings(label, policy_kwargs, env_args, args.allow_env_mismatch)
+        if error:
+            ap.error(error)
     several = len(conditions) > 1
     traces: dict[str, dict[str, dict[str, np.ndarray]]] = {}
     report: dict[str, dict[str, dict]] = {}
     tables: list[tuple[str, list, list]] = []
     for condition in conditions:
         overrides = evaluation.CONDITIONS[condition]
-        rows, ci_rows = [], []
+        rows, ci_rows, settings = [], [], []
         traces[condition], report[condition] = {}, {}
         for spec, label, policy, policy_kwargs in loaded:
-            env_kwargs = {**policy_kwargs, **overrides}
+            env_kwargs = {**policy_kwargs, **env_args, **overrides}
+            settings.append((label, env_kwargs))
             t0 = time.perf_counter()
             metrics, trace = evaluation.evaluate(
-                policy, env_kwargs, schedules, seed=args.seed, num_threads=args.threads, record=args.episode
+                policy, env_kwargs, schedules, seed=args.seed, num_threads=args.threads, record=args.episode,
+                overrides={**env_args, **overrides},
             )
             wall = time.perf_counter() - t0
             summary = evaluation.summarize(metrics)
@@ -257,7 +324,8 @@ def main(argv: list[str] | None = None) -> int:
             ci_rows.append((label, summary, ci))
             traces[condition][label] = trace
             report[condition][label] = {
-                "spec": spec, "condition": overrides, "env_kwargs": env_kwargs, "summary": summary,
+                "spec": spec, "condition": overrides, "env_kwargs": env_kwargs,
+                "settings": evaluation.non_default_settings(env_kwargs), "summary": summary,
                 "intervals_95": {k: list(v) for k, v in ci.items()},
                 "episodes": evaluation.to_json(metrics), "wall_seconds": wall,
             }
@@ -269,26 +337,30 @@ def main(argv: list[str] | None = None) -> int:
             if args.video is not None:
                 vlabel = f"{label} [{condition}]" if several else label
                 record_video(args, schedules, vlabel, policy, env_kwargs, trace, len(specs) * len(conditions))
-        tables.append((condition, rows, ci_rows))
+        tables.append((condition, rows, ci_rows, settings))
 
     print(f"A1Posture-v0 evaluation set: {len(schedules)} episodes ({', '.join(evaluation.named_scenarios())}"
           f" + {args.episodes} random, seed {args.seed})")
     print("Errors against the tracked command (info['command'], filtered when the command filter is on); "
           "'goal' columns: against the goal command (info['command_goal'], before the filter).")
-    for condition, rows, ci_rows in tables:
+    for condition, rows, ci_rows, settings in tables:
         overrides = evaluation.CONDITIONS[condition]
         shown = ", ".join(f"{k}={v!r}" for k, v in overrides.items()) or "the policy's env kwargs"
+        if env_args:
+            shown += "; --env " + ", ".join(f"{k}={v!r}" for k, v in env_args.items())
         print()
         print(f"== condition {condition}: {shown}")
         print(table(rows))
         print(interval_table(ci_rows))
+        print(settings_lines(settings))
         if len(rows) > 1:
             base = rows[0][1]
-            for label, s in rows[1:]:
+            for (label, s), (_, kwargs) in zip(rows[1:], settings[1:]):
                 d_o = 1 - s["rms_orientation_deg"] / max(base["rms_orientation_deg"], 1e-12)
                 d_h = 1 - s["rms_height_mm"] / max(base["rms_height_mm"], 1e-12)
+                differ = env_difference(settings[0][1], kwargs)
                 print(f"{label} vs {rows[0][0]}: RMS orientation error {_change(d_o)}, "
-                      f"RMS height error {_change(d_h)}")
+                      f"RMS height error {_change(d_h)}" + (f" (in another env: {differ})" if differ else ""))
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(report, indent=2))
     dt = float(loaded[-1][3].get("control_dt", a1posture.ENV_KWARGS["control_dt"]))

@@ -16,7 +16,8 @@ same errors against `info["command_goal"]` (the command as given, projected, bef
 filter) are the `goal_*` fields, so runs with and without the filter compare on one
 reference. `CONDITIONS` names env-kwarg overrides to evaluate under (payload, low friction,
 latency, pushes, the `robust` randomisation preset); `bootstrap_intervals` gives 95 %
-intervals over episodes.
+intervals over episodes. `evaluate` warns when a policy runs in an env other than the one
+of its `env_kwargs` (`env_mismatch`), except for the overrides it is told are intended.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from . import spec
 from .kinematics import nominal_posture, project
 from .spec import ENV_KWARGS
 from .vector import A1PostureVectorEnv
@@ -36,12 +38,15 @@ __all__ = [
     "INTERVAL_KEYS",
     "EpisodeMetrics",
     "bootstrap_intervals",
+    "env_mismatch",
     "episode_metrics",
     "evaluate",
     "evaluation_set",
     "mean_interval",
     "named_scenarios",
+    "non_default_settings",
     "summarize",
+    "warn_env_mismatch",
 ]
 
 #: The control step the scenarios are laid out at by default: the env's declared default.
@@ -242,13 +247,20 @@ def evaluate(
     seed: int = 12345,
     num_threads: int | None = None,
     record: str | None = None,
+    overrides: dict[str, Any] | None = None,
 ) -> tuple[list[EpisodeMetrics], dict[str, np.ndarray]]:
     """Runs `policy` (an object with SB3's `predict`, or None for the zero action) on every
     schedule at once. A schedule of None is a random episode, seeded with s when it is named
     `random_<s>` (else `seed + its index`). Returns the metrics per episode and, for the
     episode named `record`, its per-step `posture`, `command` and `command_goal` arrays (for
     plots). Each episode's drawn values (payload, friction, latency, ...) are in its
-    metrics' `parameters`."""
+    metrics' `parameters`.
+
+    When `policy` has `env_kwargs` (the env it was made for) and `env_kwargs` differ from
+    them in a setting not in `overrides` (the settings meant to differ, such as an
+    evaluation condition's), a UserWarning names each such setting with both values."""
+    if policy is not None and getattr(policy, "env_kwargs", None) is not None:
+        warn_env_mismatch(policy.env_kwargs, env_kwargs, overrides, stacklevel=3)
     kwargs = dict(env_kwargs or {})
     dt = float(kwargs.get("control_dt", DT))
     schedules = evaluation_set(seed=seed, dt=dt) if schedules is None else schedules
@@ -269,7 +281,7 @@ def evaluate(
     fell = np.zeros(len(names), dtype=bool)
     while live.any():
         if policy is None:
-            actions = np.zeros((len(names), 12), np.float32)
+            actions = np.zeros(env.action_space.shape, np.float32)
         else:
             actions, _ = policy.predict(obs, deterministic=True)
         obs, _, term, trunc, info = env.step(np.asarray(actions, dtype=np.float32))
@@ -399,3 +411,77 @@ def bootstrap_intervals(
 def to_json(metrics: list[EpisodeMetrics]) -> list[dict[str, Any]]:
     """Episode metrics as plain dicts."""
     return [asdict(m) for m in metrics]
+
+
+# ------------------------------------------------------------------------------ env settings
+#: Settings groups that change neither what a policy sees nor how the robot moves: left out
+#: of the comparisons below.
+_UNCOMPARED_GROUPS = ("render", "reward")
+
+
+def interface_settings() -> tuple[str, ...]:
+    """The settings that change what an action or an observation means (the joint-target
+    map, the action and observation settings): a policy run under other values of these
+    acts on another interface than the one it learnt."""
+    return tuple(
+        s.name for s in spec.SETTINGS
+        if s.name in ("residual", "action_scale") or s.group in ("action", "observation")
+        or s.name.startswith(("action_", "obs_", "observation_"))
+    )
+
+
+def _resolved(env_kwargs: dict[str, Any] | None) -> dict[str, Any]:
+    """Every compared setting of an env built with `env_kwargs`, defaults filled in."""
+    kwargs = dict(env_kwargs or {})
+    out = spec.env_defaults(bool(kwargs.get("residual", ENV_KWARGS["residual"])))
+    out.update(kwargs)
+    skip = {s.name for s in spec.SETTINGS if s.group in _UNCOMPARED_GROUPS}
+    return {k: v for k, v in out.items() if k not in skip}
+
+
+def _plain(v: Any) -> Any:
+    """A value comparable across JSON and Python: tuples and arrays as lists, numpy scalars unboxed."""
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return [_plain(x) for x in v]
+    return v.item() if isinstance(v, np.generic) else v
+
+
+def env_mismatch(expected: dict[str, Any] | None, actual: dict[str, Any] | None) -> dict[str, tuple[Any, Any]]:
+    """The settings in which an env built with `actual` differs from one built with
+    `expected` (defaults filled in; reward weights and render settings left out, since the
+    evaluation depends on neither): name -> (expected value, actual value)."""
+    a, b = _resolved(expected), _resolved(actual)
+    return {k: (a.get(k), b.get(k)) for k in sorted(set(a) | set(b)) if _plain(a.get(k)) != _plain(b.get(k))}
+
+
+def warn_env_mismatch(
+    expected: dict[str, Any] | None,
+    actual: dict[str, Any] | None,
+    intended: dict[str, Any] | None = None,
+    stacklevel: int = 2,
+    who: str = "the policy",
+) -> dict[str, tuple[Any, Any]]:
+    """Warns (UserWarning) for each setting in which `actual` differs from a policy's
+    `expected` env kwargs, except those in `intended`; returns them."""
+    diff = {k: v for k, v in env_mismatch(expected, actual).items() if k not in (intended or {})}
+    if diff:
+        import warnings
+
+        warnings.warn(
+            f"{who} runs in an env other than the one of its env_kwargs: "
+            + "; ".join(f"{k}: expected {a!r} (the policy's), got {b!r}" for k, (a, b) in diff.items()),
+            UserWarning, stacklevel=stacklevel + 1,
+        )
+    return diff
+
+
+def non_default_settings(env_kwargs: dict[str, Any] | None) -> dict[str, Any]:
+    """The settings of an env built with `env_kwargs` that differ from the defaults (with
+    `action_scale`'s default that of its `residual`), reward weights and render settings
+    left out: what a table row ran under."""
+    resolved = _resolved(env_kwargs)
+    defaults = _resolved({"residual": resolved["residual"]})
+    out = {k: v for k, v in resolved.items() if _plain(v) != _plain(defaults[k])}
+    if resolved["residual"] != ENV_KWARGS["residual"]:
+        out = {"residual": resolved["residual"], **out}
+    return out
