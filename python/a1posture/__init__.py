@@ -4,7 +4,13 @@
 
     import gymnasium as gym
     env = gym.make("A1Posture-v0", residual=True)
-    envs = gym.make_vec("A1Posture-v0", num_envs=64)
+    envs = gym.make_vec("A1Posture-v0", num_envs=64, autoreset_mode="same_step")
+    envs = gym.make_vec("A1Posture-v0", num_envs=4, vectorization_mode="sync",
+                        vector_kwargs={"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP})
+
+In worker processes that are spawned (torchrl's `GymEnv(..., num_envs=N)`, multiprocessing's
+"spawn" start method) name the module too, `"a1posture:A1Posture-v0"`, so that each worker
+imports the package and finds the env.
 """
 
 from __future__ import annotations
@@ -33,9 +39,12 @@ __all__ = [
 __version__ = "0.1.0"
 
 
-def _make_vec(num_envs: int = 1, **kwargs):
-    kwargs.pop("vector_kwargs", None)
-    return A1PostureVectorEnv(num_envs=num_envs, **kwargs)
+def _make_vec(num_envs: int = 1, vector_kwargs: dict | None = None, **kwargs):
+    """The vector entry point of `gym.make_vec("A1Posture-v0", num_envs=N, **kwargs)`: the
+    native batch. Its own arguments (`autoreset_mode`, `num_threads`) go beside the env
+    settings, as Gymnasium passes arguments to a vector entry point; `vector_kwargs`, when
+    given, are applied too (Gymnasium sends them only to its Sync/AsyncVectorEnv)."""
+    return A1PostureVectorEnv(num_envs=num_envs, **kwargs, **dict(vector_kwargs or {}))
 
 
 if "A1Posture-v0" not in gym.registry:
