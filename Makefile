@@ -5,6 +5,7 @@ VENV    ?= .venv
 VPY     := $(VENV)/bin/python
 STAMP   := $(VENV)/.installed
 TSTAMP  := $(VENV)/.installed-training
+RSTAMP  := $(VENV)/.installed-rl
 BSTAMP  := $(VENV)/.installed-bench
 POLICY  ?= training/checkpoints/residual_ppo
 EXTRAS  ?= test,render,dev
@@ -46,7 +47,7 @@ test-rust:  ## Rust unit and property tests of the core
 vendor-check:  ## vendor/rapier3d = the crates.io release + vendor/*.patch (fetches it with cargo)
 	$(PY) tools/vendor_check.py
 
-test-python: build xvfb $(TSTAMP)  ## pytest suites (the training smoke tests need the training extra)
+test-python: build xvfb $(TSTAMP) $(RSTAMP)  ## pytest suites (with the training extra and the rl extra's torchrl and skrl)
 	$(VPY) -m pytest -q tests
 
 xvfb:  # the demo's window test runs under Xvfb; without it (and without root) that test skips

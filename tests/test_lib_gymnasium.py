@@ -133,3 +133,32 @@ def test_record_video_writes_each_episode_in_real_time(tmp_path):
     # The reset frame and 10 steps; moviepy's float time grid may drop the last one.
     assert len(frames) in (10, 11) and frames[0].shape == (64, 96, 3)
     assert meta["fps"] == env.metadata["render_fps"] == 50
+
+
+def test_reset_and_step_infos_share_their_keys():
+    # Vectorising wrappers (Gymnasium's, torchrl's) merge reset and step infos key by key.
+    env = gym.make("A1Posture-v0", friction_scale=(0.5, 1.5))
+    _, reset_info = env.reset(seed=0)
+    _, _, _, _, step_info = env.step(np.zeros(env.action_space.shape, np.float32))
+    assert set(reset_info) <= set(step_info) and step_info["friction"] == reset_info["friction"]
+    envs = gym.make_vec("A1Posture-v0", num_envs=2, friction_scale=(0.5, 1.5))
+    _, reset_info = envs.reset(seed=0)
+    _, _, _, _, step_info = envs.step(np.zeros(envs.action_space.shape, np.float32))
+    assert set(reset_info) <= set(step_info)
+    np.testing.assert_array_equal(step_info["friction"], reset_info["friction"])
+
+
+@pytest.mark.parametrize("mode", ["vector_entry_point", "sync"])
+def test_same_step_final_info_holds_the_ended_episodes_values(mode):
+    kwargs = dict(num_envs=2, friction_scale=(0.5, 1.5), max_episode_steps=STEPS)
+    if mode == "sync":
+        envs = gym.make_vec("A1Posture-v0", vectorization_mode="sync",
+                            vector_kwargs={"autoreset_mode": AutoresetMode.SAME_STEP}, **kwargs)
+    else:
+        envs = gym.make_vec("A1Posture-v0", autoreset_mode="same_step", **kwargs)
+    _, first = envs.reset(seed=3)
+    for _ in range(STEPS):
+        _, _, _, trunc, info = envs.step(np.zeros(envs.action_space.shape, np.float32))
+    assert trunc.all()
+    np.testing.assert_array_equal(info["final_info"]["friction"], first["friction"])
+    assert not np.array_equal(info["friction"], first["friction"])  # the new episodes' draws

@@ -91,7 +91,8 @@ def test_info_keys_are_the_declared_ones_in_every_front():
     env = gym.make("A1Posture-v0")
     env.reset(seed=0)
     _, _, _, _, info = env.step(np.zeros(12, np.float32))
-    assert set(info) == set(declared)
+    episode = {k.name for k in spec.EPISODE_INFO}  # the episode's drawn values, as in the reset info
+    assert set(info) == set(declared) | episode
     for name, k in declared.items():
         v = np.asarray(info[name])
         assert v.shape == (() if k.size == 1 else (k.size,)), name
@@ -99,7 +100,7 @@ def test_info_keys_are_the_declared_ones_in_every_front():
     venv = A1PostureVectorEnv(3)
     venv.reset(seed=0)
     _, _, _, _, vinfo = venv.step(np.zeros((3, 12)))
-    assert {k for k in vinfo if not k.startswith("_")} == set(declared)
+    assert {k for k in vinfo if not k.startswith("_")} == set(declared) | episode
     for name, k in declared.items():
         assert vinfo[name].shape == ((3,) if k.size == 1 else (3, k.size)), name
     sb3 = pytest.importorskip("a1posture.sb3")

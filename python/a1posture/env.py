@@ -103,7 +103,8 @@ class A1PostureEnv(gym.Env):
 
 {preset_table}
 
-    The values drawn are in the reset info and in `episode_parameters()`:
+    The values drawn are in the reset info, in every step's info (the reset and step infos
+    share their keys, as vectorising wrappers expect) and in `episode_parameters()`:
 
 {episode_info_table}
 
@@ -221,6 +222,7 @@ class A1PostureEnv(gym.Env):
     def step(self, action):
         a = _check_action(action, (12,))
         obs, reward, terminated, truncated, info = self._native.step(a)
+        info.update(self._native.episode_parameters())
         return obs, float(reward), bool(terminated), bool(truncated), info
 
     def ik_targets(self) -> np.ndarray:

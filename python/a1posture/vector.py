@@ -27,7 +27,9 @@ class A1PostureVectorEnv(gym.vector.VectorEnv):
     with s_i (None entries continue their env's generator); the first reset without a seed
     draws fresh entropy, as Gymnasium's envs do, so two unseeded batches differ.
     `reset(options={"reset_mask": m})` resets only the envs where m is True. Infos are dicts
-    of arrays with `_key` masks; the reset info holds each reset env's first `command` (N, 4).
+    of arrays with `_key` masks; the reset info holds each reset env's first `command` (N, 4)
+    and the values drawn for its episode (`A1PostureEnv.episode_parameters`), which every
+    step's info holds too.
 
     Autoreset: `autoreset_mode="next_step"` (default, Gymnasium's NEXT_STEP) resets an env on
     the step after it ended, ignoring that step's action; `"same_step"` resets it within the
@@ -138,19 +140,17 @@ class A1PostureVectorEnv(gym.vector.VectorEnv):
         a = np.ascontiguousarray(a, dtype=np.float64)
         native = self._live()
         if self.autoreset_mode == AutoresetMode.SAME_STEP:
-            obs, rew, term, trunc, info, final_obs = native.step(a, True)
+            ended = native.episode_parameters()  # of the episodes this step may end
+            obs, rew, term, trunc, step_info, final_obs = native.step(a, True)
             done = term | trunc
-            info = _with_masks(info, self._all)
+            info = _with_masks({**step_info, **native.episode_parameters()}, self._all)
             if done.any():
                 objs = np.empty(self.num_envs, dtype=object)
                 for i in np.flatnonzero(done):
                     objs[i] = final_obs[i].copy()
                 info["final_obs"] = objs
                 info["_final_obs"] = done.copy()
-                info["final_info"] = {k: v for k, v in info.items() if not k.startswith("final")}
-                info["final_info"] = _with_masks(
-                    {k: v for k, v in info["final_info"].items() if not k.startswith("_")}, done
-                )
+                info["final_info"] = _with_masks({**step_info, **ended}, done)
                 info["_final_info"] = done.copy()
             return obs, rew, term, trunc, info
 
@@ -167,7 +167,7 @@ class A1PostureVectorEnv(gym.vector.VectorEnv):
         else:
             active = self._all
             obs, rew, term, trunc, info, _ = native.step(a, False)
-        info = _with_masks(info, active)
+        info = _with_masks({**info, **native.episode_parameters()}, active)
         self._needs_reset = term | trunc
         return obs, rew, term, trunc, info
 
