@@ -105,3 +105,16 @@ def test_table_says_under_which_settings_each_row_ran(evaluate_script, tmp_path,
     assert "  IK baseline  residual=True, payload_mass=3.0\n" in out
     assert "edited vs IK baseline: RMS orientation error" in out
     assert out.count("(in another env: friction 1.0 vs 0.4)") == 2  # one comparison per condition
+
+
+def test_evaluate_script_runs_a_plain_sb3_zip_in_the_env_of_env(evaluate_script, tmp_path, capsys):
+    sb3 = pytest.importorskip("stable_baselines3")
+    from a1posture.sb3 import make_vec_env
+
+    model = sb3.PPO("MlpPolicy", make_vec_env(1, residual=True), n_steps=16, device="cpu",
+                    policy_kwargs=dict(net_arch=[8]))
+    model.save(tmp_path / "ppo.zip")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # --env is the zip's own env: no mismatch
+        assert run(evaluate_script, tmp_path, "--policy", str(tmp_path / "ppo.zip"), "--env", "residual=True") == 0
+    assert "  ppo  residual=True\n" in capsys.readouterr().out

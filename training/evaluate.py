@@ -5,7 +5,9 @@
 
 `baseline` is the analytic IK controller (the zero action of the residual env). Any other
 value is a checkpoint (its directory, policy.json or model.zip) loaded with
-`a1posture.policies.load_policy`, run in the env it was trained in. Prints a table (one row
+`a1posture.policies.load_policy`, run in the env it was trained in, or a plain
+stable-baselines3 zip (PPO, A2C, SAC, TD3), run in the env `--env` describes (its zip does
+not record one): `--policy ppo.zip --env residual=True`. Prints a table (one row
 per policy, pooled over the set), writes JSON with the per-episode metrics and a PNG of
 command against measured posture for one episode per policy. `--video out.mp4` (or `.gif`) also records that episode of each policy, replayed in a
 rendering env (needs the render extra: imageio, imageio-ffmpeg):
@@ -74,14 +76,15 @@ BASELINES = {
 }
 
 
-def load(spec: str):
-    """(label, policy or None, env kwargs) for a --policy value."""
+def load(spec: str, env_args: dict | None = None):
+    """(label, policy or None, env kwargs) for a --policy value; a plain SB3 zip records no
+    env settings, so its env is that of `env_args` (--env)."""
     if spec in BASELINES:
         label, kwargs = BASELINES[spec]
         return label, None, dict(kwargs)
-    from a1posture.policies import load_policy
+    from a1posture.policies import is_plain_sb3_zip, load_policy
 
-    policy = load_policy(spec)
+    policy = load_policy(spec, env_kwargs=dict(env_args or {})) if is_plain_sb3_zip(spec) else load_policy(spec)
     return Path(spec).stem, policy, dict(policy.env_kwargs)
 
 
@@ -296,7 +299,7 @@ def main(argv: list[str] | None = None) -> int:
     schedules = evaluation.evaluation_set(args.episodes, args.seed)
     if args.episode not in schedules:
         ap.error(f"--episode: expected one of {sorted(schedules)}, got {args.episode!r}")
-    loaded = [(spec, *load(spec)) for spec in specs]
+    loaded = [(spec, *load(spec, env_args)) for spec in specs]
     for _, label, _, policy_kwargs in loaded:
         error = check_env_settings(label, policy_kwargs, env_args, args.allow_env_mismatch)
         if error:

@@ -11,7 +11,9 @@ import numpy as np
 from . import _native
 from .kinematics import posture_ik
 
-__all__ = ["IKBaseline", "TrainedPolicy", "load_policy", "load_sb3_zip", "posture_head_actions"]
+__all__ = [
+    "IKBaseline", "TrainedPolicy", "is_plain_sb3_zip", "load_policy", "load_sb3_zip", "posture_head_actions",
+]
 
 _STAND = np.array(_native.STANDING_POSE)
 
@@ -295,7 +297,7 @@ def load_policy(path: str | Path, env_kwargs: dict[str, Any] | None = None) -> T
     training built in, and `env_kwargs`. Inference is numpy only: a checkpoint needs neither
     torch nor stable-baselines3 (reading a plain zip needs both, once).
     """
-    if _is_plain_zip(Path(path)):
+    if is_plain_sb3_zip(Path(path)):
         return load_sb3_zip(path, env_kwargs)
     if env_kwargs is not None:
         raise ValueError(
@@ -321,8 +323,10 @@ def load_policy(path: str | Path, env_kwargs: dict[str, Any] | None = None) -> T
 VECNORMALIZE_FILE = "vecnormalize.pkl"
 
 
-def _is_plain_zip(path: Path) -> bool:
-    """A .zip file with no policy.json of a checkpoint beside it."""
+def is_plain_sb3_zip(path: str | Path) -> bool:
+    """A .zip file with no policy.json of a checkpoint beside it: a plain SB3 model, whose
+    env settings are not recorded."""
+    path = Path(path)
     return (
         path.suffix == ".zip" and path.is_file()
         and not path.with_suffix(".json").is_file() and not (path.parent / "policy.json").is_file()
