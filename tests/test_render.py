@@ -372,6 +372,17 @@ def test_human_render_needs_a_display(monkeypatch):
         env.render()
 
 
+def test_human_render_with_a_display_that_does_not_answer(monkeypatch, tmp_path):
+    pytest.importorskip("pygame")
+    if not sys.platform.startswith("linux"):
+        pytest.skip("X11 displays are for Linux")
+    monkeypatch.setenv("XDG_RUNTIME_DIR", str(tmp_path))  # no Wayland compositor there either
+    env = _human_env(monkeypatch, display=":4097")
+    env.reset(seed=0)
+    with pytest.raises(RuntimeError, match=r"render_mode='human' could not open a window"):
+        env.render()
+
+
 def test_human_render_shows_frames_in_a_pygame_window(monkeypatch):
     pytest.importorskip("pygame")
     _shows_the_frames(_human_env(monkeypatch, driver="dummy"))  # SDL's window-less driver

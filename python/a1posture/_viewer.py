@@ -36,6 +36,15 @@ class Window:
             pygame.display.init()
         except pygame.error as e:
             raise RuntimeError(f"render_mode='human' could not open a window ({e}); use render_mode='rgb_array'") from e
+        driver = pygame.display.get_driver()
+        if driver in ("offscreen", "dummy") and not os.environ.get("SDL_VIDEODRIVER"):
+            # SDL falls back to a window-less driver when the display does not answer.
+            pygame.display.quit()
+            raise RuntimeError(
+                f"render_mode='human' could not open a window: expected a display at "
+                f"DISPLAY={os.environ.get('DISPLAY')!r} / WAYLAND_DISPLAY={os.environ.get('WAYLAND_DISPLAY')!r}, "
+                f"got SDL's window-less {driver!r} driver; use render_mode='rgb_array'"
+            )
         self._pygame = pygame
         self._title = title
         self.fps = float(fps)
