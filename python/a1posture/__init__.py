@@ -8,9 +8,10 @@
     envs = gym.make_vec("A1Posture-v0", num_envs=4, vectorization_mode="sync",
                         vector_kwargs={"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP})
 
-In worker processes that are spawned (torchrl's `GymEnv(..., num_envs=N)`, multiprocessing's
-"spawn" start method) name the module too, `"a1posture:A1Posture-v0"`, so that each worker
-imports the package and finds the env.
+Spawned worker processes (torchrl's `GymEnv(..., num_envs=N)`, multiprocessing's "spawn"
+start method) import the main script, not what it imported since; where that script does not
+import a1posture itself (a notebook, pytest), the id `"a1posture:A1Posture-v0"` makes each
+worker import the package.
 """
 
 from __future__ import annotations
