@@ -4,9 +4,9 @@
     python benchmarks/human_render.py --xvfb          # on a private Xvfb server
 
 The window is capped at the env's `render_fps` (50 with the default control_dt), so a loop
-faster than that plays in real time. Prints one table row per size and JSON with the
-frames, wall time, fps (frames over the loop's wall time, after 10 warm-up frames) and the
-median ms of the render call alone (step excluded) without the cap.
+faster than that plays in real time. Prints a row per size, capped and uncapped, and JSON
+with the frames, wall time, fps (frames over the loop's wall time, after 10 warm-up frames)
+and the median ms of the render call (step excluded; capped, it includes the wait).
 """
 
 from __future__ import annotations
