@@ -111,7 +111,7 @@ def test_evaluate_script_runs_a_plain_sb3_zip_in_the_env_of_env(evaluate_script,
     sb3 = pytest.importorskip("stable_baselines3")
     from a1posture.sb3 import make_vec_env
 
-    model = sb3.PPO("MlpPolicy", make_vec_env(1, residual=True), n_steps=16, device="cpu",
+    model = sb3.PPO("MlpPolicy", make_vec_env(1, residual=True), n_steps=16, batch_size=16, device="cpu",
                     policy_kwargs=dict(net_arch=[8]))
     model.save(tmp_path / "ppo.zip")
     with warnings.catch_warnings():

@@ -419,14 +419,18 @@ def to_json(metrics: list[EpisodeMetrics]) -> list[dict[str, Any]]:
 _UNCOMPARED_GROUPS = ("render", "reward")
 
 
+#: Words in the name of a setting that changes what an action or an observation means.
+_INTERFACE_WORDS = ("residual", "action", "obs", "head")
+
+
 def interface_settings() -> tuple[str, ...]:
-    """The settings that change what an action or an observation means (the joint-target
-    map, the action and observation settings): a policy run under other values of these
-    acts on another interface than the one it learnt."""
+    """The settings that change what an action or an observation means (`residual`, the
+    action and observation settings, an action head): a policy run under other values of
+    these acts on another interface than the one it learnt."""
     return tuple(
         s.name for s in spec.SETTINGS
-        if s.name in ("residual", "action_scale") or s.group in ("action", "observation")
-        or s.name.startswith(("action_", "obs_", "observation_"))
+        if s.group not in _UNCOMPARED_GROUPS
+        and (s.group in ("action", "observation") or any(w in s.name for w in _INTERFACE_WORDS))
     )
 
 

@@ -365,11 +365,16 @@ def load_sb3_zip(path: str | Path, env_kwargs: dict[str, Any] | None = None) -> 
     if not path.is_file():
         raise FileNotFoundError(f"policy: expected a stable-baselines3 .zip file, got {str(path)!r}")
     model = _sb3_algorithm(path, sb3).load(path, device="cpu")
-    obs_shape, act_shape = model.observation_space.shape, model.action_space.shape
-    if obs_shape != (_native.OBS_DIM,) or act_shape != (_native.ACT_DIM,):
+    from .env import A1PostureEnv
+
+    env = A1PostureEnv(**dict(env_kwargs or {}))  # the spaces of the env it is to run in
+    want = (env.observation_space.shape, env.action_space.shape)
+    got = (model.observation_space.shape, model.action_space.shape)
+    env.close()
+    if got != want:
         raise ValueError(
-            f"{path}: expected a model of A1Posture-v0's spaces, observation ({_native.OBS_DIM},) and action "
-            f"({_native.ACT_DIM},), got observation {obs_shape} and action {act_shape}"
+            f"{path}: expected a model of A1Posture-v0's spaces, observation {want[0]} and action {want[1]}, "
+            f"got observation {got[0]} and action {got[1]}"
         )
     vec_normalize = None
     stats = path.parent / VECNORMALIZE_FILE
