@@ -16,7 +16,7 @@ from a1posture import _native  # noqa: E402
 from a1posture.policies import load_policy  # noqa: E402
 from a1posture.sb3 import make_vec_env  # noqa: E402
 from stable_baselines3.common.evaluation import evaluate_policy  # noqa: E402
-from stable_baselines3.common.vec_env import VecNormalize, VecVideoRecorder  # noqa: E402
+from stable_baselines3.common.vec_env import VecMonitor, VecNormalize, VecVideoRecorder  # noqa: E402
 
 SHORT = dict(residual=True, max_episode_steps=20)
 NET = dict(net_arch=[16, 16])  # copied per model: SB3 adds its own keys to the dict it gets
@@ -43,7 +43,7 @@ def test_ppo_zip_saved_loads_with_ppo_load_and_runs_evaluate_policy(tmp_path):
     model.learn(256)
     model.save(tmp_path / "ppo.zip")
     loaded = sb3.PPO.load(tmp_path / "ppo.zip", device="cpu")
-    eval_env = make_vec_env(2, num_threads=1, seed=1, **SHORT)
+    eval_env = VecMonitor(make_vec_env(2, num_threads=1, seed=1, **SHORT))
     rewards, lengths = evaluate_policy(loaded, eval_env, n_eval_episodes=4, deterministic=True,
                                        return_episode_rewards=True)
     assert len(rewards) == 4 and all(n == 20 for n in lengths) and np.all(np.isfinite(rewards))
@@ -64,7 +64,8 @@ def observations(venv, steps=30) -> np.ndarray:
 def test_load_policy_reads_a_plain_sb3_zip_and_acts_as_its_predict(tmp_path, algo):
     venv = make_vec_env(2, num_threads=1, seed=0, **SHORT)
     cls = getattr(sb3, algo)
-    extra = dict(learning_starts=0, buffer_size=1000) if algo in ("SAC", "TD3") else dict(n_steps=16)
+    extra = {"SAC": dict(learning_starts=0, buffer_size=1000), "TD3": dict(learning_starts=0, buffer_size=1000),
+             "PPO": dict(n_steps=16, batch_size=32), "A2C": dict(n_steps=16)}[algo]
     model = cls("MlpPolicy", venv, seed=0, device="cpu", policy_kwargs=dict(NET), **extra)
     model.learn(32)
     model.save(tmp_path / f"{algo}.zip")
@@ -102,7 +103,8 @@ def test_load_policy_errors_for_plain_zips(tmp_path):
     from stable_baselines3.common.env_util import make_vec_env as sb3_make_vec_env
 
     other = sb3_make_vec_env("Pendulum-v1", n_envs=1)
-    sb3.PPO("MlpPolicy", other, n_steps=16, device="cpu", policy_kwargs=dict(NET)).save(tmp_path / "pendulum.zip")
+    sb3.PPO("MlpPolicy", other, n_steps=16, batch_size=16, device="cpu", policy_kwargs=dict(NET)).save(
+        tmp_path / "pendulum.zip")
     assert isinstance(other.observation_space, spaces.Box)
     with pytest.raises(ValueError, match=r"expected a model of A1Posture-v0's spaces, observation \(\d+,\) .* got "
                                          r"observation \(3,\) and action \(1,\)"):
