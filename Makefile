@@ -5,6 +5,7 @@ VENV    ?= .venv
 VPY     := $(VENV)/bin/python
 STAMP   := $(VENV)/.installed
 TSTAMP  := $(VENV)/.installed-training
+RSTAMP  := $(VENV)/.installed-rl
 BSTAMP  := $(VENV)/.installed-bench
 OSTAMP  := $(VENV)/.installed-onnx
 POLICY  ?= training/checkpoints/residual_ppo
@@ -47,7 +48,7 @@ test-rust:  ## Rust unit and property tests of the core
 vendor-check:  ## vendor/rapier3d = the crates.io release + vendor/*.patch (fetches it with cargo)
 	$(PY) tools/vendor_check.py
 
-test-python: build xvfb $(TSTAMP) $(OSTAMP)  ## pytest suites (the training smoke tests need the training extra, the ONNX tests the onnx extra)
+test-python: build xvfb $(TSTAMP) $(RSTAMP) $(OSTAMP)  ## pytest suites (with the training extra, the rl extra's torchrl and skrl, and the onnx extra)
 	$(VPY) -m pytest -q tests
 
 xvfb:  # the demo's window test runs under Xvfb; without it (and without root) that test skips

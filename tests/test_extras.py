@@ -34,17 +34,17 @@ def test_message_names_the_extra_and_pip_commands():
     msg = str(missing_extra("imageio_ffmpeg", "render", "writing .mp4"))
     assert msg.startswith("writing .mp4 needs imageio-ffmpeg")
     assert "pip install 'imageio-ffmpeg>=0.4'" in msg
-    assert "pip install 'imageio>=2.30' 'imageio-ffmpeg>=0.4' 'matplotlib>=3.7'" in msg
+    assert "pip install 'imageio>=2.30' 'imageio-ffmpeg>=0.4' 'matplotlib>=3.7' 'pygame>=2.1.3'" in msg
     with pytest.raises(ImportError, match=MESSAGE.format(dist="no-such-module", extra="render")):
         require("no_such_module", "render", "x")
 
 
-def test_human_render_without_matplotlib(monkeypatch):
-    block(monkeypatch, "matplotlib")
+def test_human_render_without_pygame(monkeypatch):
+    block(monkeypatch, "pygame")
     monkeypatch.setenv("DISPLAY", ":99")
     env = gym.make("A1Posture-v0", render_mode="human", render_width=32, render_height=24)
     env.reset(seed=0)
-    with pytest.raises(ImportError, match=r"render_mode='human' " + MESSAGE.format(dist="matplotlib", extra="render")):
+    with pytest.raises(ImportError, match=r"render_mode='human' " + MESSAGE.format(dist="pygame", extra="render")):
         env.render()
 
 
@@ -98,3 +98,13 @@ def test_onnx_export_without_onnx(monkeypatch, tmp_path):
     spec.loader.exec_module(script)
     with pytest.raises(SystemExit, match="export_onnx.py: ONNX export " + MESSAGE.format(dist="onnx", extra="onnx")):
         script.main([str(tmp_path / "ckpt")])
+
+
+def test_plain_sb3_zip_without_stable_baselines3(monkeypatch, tmp_path):
+    from a1posture.policies import load_policy
+
+    (tmp_path / "model.zip").write_bytes(b"PK\x05\x06" + bytes(18))  # an empty zip, no policy.json beside
+    block(monkeypatch, "stable_baselines3")
+    with pytest.raises(ImportError, match="reading a stable-baselines3 zip " + MESSAGE.format(
+            dist="stable-baselines3", extra="training")):
+        load_policy(tmp_path / "model.zip")

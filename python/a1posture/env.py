@@ -114,7 +114,8 @@ class A1PostureEnv(gym.Env):
 
 {preset_table}
 
-    The values drawn are in the reset info and in `episode_parameters()`:
+    The values drawn are in the reset info, in every step's info (the reset and step infos
+    share their keys, as vectorising wrappers expect) and in `episode_parameters()`:
 
 {episode_info_table}
 
@@ -236,6 +237,7 @@ class A1PostureEnv(gym.Env):
     def step(self, action):
         a = _check_action(action, self.action_space.shape)
         obs, reward, terminated, truncated, info = self._native.step(a)
+        info.update(self._native.episode_parameters())
         return obs, float(reward), bool(terminated), bool(truncated), info
 
     def ik_targets(self) -> np.ndarray:
@@ -244,7 +246,8 @@ class A1PostureEnv(gym.Env):
 
     def render(self):
         """`rgb_array`: an (H, W, 3) uint8 frame from the CPU renderer (no GPU, no display).
-        `human`: shows that frame in a matplotlib window."""
+        `human`: shows that frame in a pygame window, at most `render_fps` frames a second (so
+        a loop of `step` and `render` plays in real time); needs a display."""
         if self.render_mode is None:
             gym.logger.warn("render() called without render_mode; pass render_mode='rgb_array' to gym.make")
             return None
@@ -254,7 +257,7 @@ class A1PostureEnv(gym.Env):
         from ._viewer import Window
 
         if self._window is None:
-            self._window = Window("A1Posture-v0")
+            self._window = Window("A1Posture-v0", self.metadata["render_fps"])
         self._window.show(frame)
         return None
 
