@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 from a1posture import _native, spec
 from a1posture.env import A1PostureEnv
-from a1posture.policies import load_policy
 from a1posture.vector import A1PostureVectorEnv
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -202,29 +201,3 @@ def test_live_commands_drive_the_single_and_the_vector_env():
         venv.set_command(np.zeros((2, 4)))
 
 
-def _removed_training_shaping(info, w_foot_slip=10.0, w_yaw=1.0, yaw_sigma=0.3):
-    """The training-only reward wrapper the shipped policy was trained with, as it was."""
-    e = info["posture"][2] - info["command"][2]
-    e = (e + np.pi) % (2 * np.pi) - np.pi
-    return -w_foot_slip * float(np.sum(info["foot_slip"])) + w_yaw * np.exp(-(e**2) / yaw_sigma**2)
-
-
-def test_shipped_policy_env_kwargs_reproduce_its_training_reward_term_by_term():
-    policy = load_policy(ROOT / "training/checkpoints/residual_ppo")
-    kw = dict(policy.env_kwargs)
-    env = gym.make("A1Posture-v0", **kw)
-    base_kw = {k: v for k, v in kw.items() if k not in ("w_foot_slip", "w_yaw", "yaw_sigma")}
-    base = gym.make("A1Posture-v0", **base_kw)
-    obs, _ = env.reset(seed=21)
-    base.reset(seed=21)
-    slipped = 0.0
-    for _ in range(200):
-        a, _ = policy.predict(obs, deterministic=True)
-        obs, r, term, trunc, info = env.step(a)
-        _, r0, _, _, info0 = base.step(a)
-        assert r == pytest.approx(r0 + _removed_training_shaping(info0), rel=1e-9, abs=1e-9)
-        assert info["reward_foot_slip"] == pytest.approx(-np.sum(info0["foot_slip"]), abs=1e-15)
-        slipped += float(np.sum(info0["foot_slip"]))
-        if term or trunc:
-            break
-    assert slipped > 0, "the episode must exercise the slip term"

@@ -279,6 +279,13 @@ def quick_eval(policy, env_kwargs: dict[str, Any], ecfg: dict[str, Any]) -> dict
     return evaluation.summarize(metrics)
 
 
+def read_curve(path: Path) -> list[dict[str, float]]:
+    """The rows of a learning_curve.csv, as floats (NaN where empty)."""
+    with Path(path).open() as f:
+        return [{k: float(v) if v not in ("", None) else float("nan") for k, v in row.items()}
+                for row in csv.DictReader(f)]
+
+
 def validation_score(row: dict[str, Any], start: dict[str, Any]) -> float:
     """Lower is better: RMS orientation and RMS height error, each relative to the step-0
     policy's (the IK controller for a residual run), plus 10 per unit of extra fall rate."""
@@ -401,8 +408,7 @@ def plot_curves(csvs: list[Path], out: Path, labels: list[str] | None = None, ba
               ("foot_slip_mm", "foot slip per episode (mm)"), ("fall_rate", "fall rate")]
     fig, axes = plt.subplots(2, len(panels), figsize=(4.2 * len(panels), 7), squeeze=False)
     for j, path in enumerate(csvs):
-        with Path(path).open() as f:
-            rows = list(csv.DictReader(f))
+        rows = read_curve(path)
         label = labels[j] if labels else Path(path).parent.name
         x = {"timesteps (M)": np.array([float(r["timesteps"]) for r in rows]) / 1e6,
              "wall clock (min)": np.array([float(r["wall_seconds"]) for r in rows]) / 60}

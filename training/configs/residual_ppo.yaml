@@ -9,11 +9,11 @@
 name: residual_ppo
 algo: ppo
 seed: 0
-total_timesteps: 2500000
+total_timesteps: 1200000    # the learning rate anneals to zero over these
 budget_seconds: 540          # learning stops after 9 min of wall clock; evaluation and saving follow
 num_envs: 64
 num_threads: 2
-torch_threads: 1
+torch_threads: 2
 out: training/checkpoints/residual_ppo
 env:
   residual: true
@@ -27,13 +27,13 @@ env:
   randomize: robust
   command_start: random
   command_hold: [1.0, 6.0]
-  w_orientation_abs: 10.0    # linear: a gradient however small the error
+  w_orientation_abs: 15.0    # linear: a gradient however small the error
   w_height_abs: 20.0
   height_sigma: 0.015
   w_yaw: 1.0
   yaw_sigma: 0.3
   w_action_rate: 0.3
-  w_foot_slip: 1500.0        # per m of foot travel in contact: sliding costs more than tracking gains
+  w_foot_slip: 2000.0        # per m of foot travel in contact: sliding costs more than tracking gains
   w_fall: 50.0
 normalize:
   obs: true

@@ -1,5 +1,5 @@
 # PPO from scratch (no IK controller): the comparison for residual_ppo, at its wall-clock
-# budget (and at 4x it with --set budget_seconds=2160 --set total_timesteps=10000000).
+# budget (and at 4x it with --set budget_seconds=2160 --set total_timesteps=4800000).
 #   python training/train.py --config training/configs/scratch_ppo.yaml
 #
 # Absolute actions over each joint's full range (zero = standing, +-1 = the joint limits), the
@@ -10,11 +10,11 @@
 name: scratch_ppo
 algo: ppo
 seed: 0
-total_timesteps: 2500000
+total_timesteps: 1200000
 budget_seconds: 540
 num_envs: 64
 num_threads: 2
-torch_threads: 1
+torch_threads: 2
 out: training/checkpoints/scratch_ppo
 env:
   residual: false
@@ -24,13 +24,13 @@ env:
   command_start: random
   command_hold: [1.0, 6.0]
   orientation_sigma: 0.5     # wide: a gradient far from the command
-  w_orientation_abs: 10.0
+  w_orientation_abs: 15.0
   height_sigma: 0.05
   w_height_abs: 20.0
   w_yaw: 1.0
   yaw_sigma: 0.3
   w_action_rate: 0.3
-  w_foot_slip: 1000.0
+  w_foot_slip: 2000.0
   w_fall: 50.0
 normalize:
   obs: true
