@@ -11,6 +11,7 @@
 
 use crate::model::{Geometry, Model};
 use nalgebra::{Isometry3, Matrix3, SMatrix, SVector, Translation3, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
 
 /// Velocity coordinates: base linear (3), base angular (3), joints (12).
 const NV: usize = 18;
@@ -21,7 +22,7 @@ type MatN = SMatrix<f64, NV, NV>;
 const CONTACT_MARGIN: f64 = 0.005;
 
 /// A collision primitive of one link, in the link frame.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 struct Primitive {
     link: usize,
     pose: Isometry3<f64>,
@@ -29,7 +30,7 @@ struct Primitive {
 }
 
 /// One constraint row: Jacobian, `M̃⁻¹ Jᵀ`, accumulated impulse.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 struct Row {
     j: VecN,
     y: VecN,
@@ -37,7 +38,7 @@ struct Row {
 }
 
 /// A contact point (three rows: normal, two tangents) or a joint limit (one row).
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 enum Block {
     /// Rows `first..first + 3`; the normal velocity must reach `target`; `foot` is the foot
     /// index (FR, FL, RR, RL) or `None` for any other primitive; `trunk` marks the trunk's.
@@ -76,6 +77,7 @@ pub struct Params {
 }
 
 /// The robot in reduced coordinates.
+#[derive(Clone, Serialize, Deserialize)]
 pub struct Articulated {
     /// Per joint: parent link, child link, origin in the parent frame, axis (child frame).
     joints: [(usize, usize, Vector3<f64>, Vector3<f64>); 12],

@@ -18,6 +18,7 @@
 #![warn(missing_docs)]
 
 use nalgebra::{Matrix3, Rotation3, Vector2, Vector3};
+use serde::{Deserialize, Serialize};
 use std::f64::consts::{PI, TAU};
 
 /// Standing joint pose `(hip, thigh, calf)` used by the project on every leg.
@@ -95,7 +96,7 @@ impl Leg {
 /// Only the hip positions differ per leg; the abduction offset is mirrored
 /// (negative y for right legs). Calf limits must lie within `[-π, 0]`: only
 /// the knee-backwards IK branch is solved.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LegGeometry {
     /// Hip (abduction) joint positions in the trunk frame, indexed by [`Leg::index`].
     pub hip_positions: [Vector3<f64>; 4],
@@ -163,7 +164,7 @@ impl LegGeometry {
 }
 
 /// Trunk posture: orientation (ZYX Euler, see [`rotation`]) and centre height above the ground.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Posture {
     /// Rotation about the body x axis (rad), applied first.
     pub roll: f64,
@@ -269,7 +270,7 @@ impl PostureAxis {
 /// Every single-axis command in the box is feasible; combinations need not
 /// be (about 30 % of uniform box samples are feasible, most failures at low
 /// height with large angles), which is what [`Kinematics::project`] handles.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PostureBox {
     /// Lower corner.
     pub lower: Posture,
@@ -352,7 +353,7 @@ struct ReachLimits {
 }
 
 /// Mass and centre of mass of one link.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LinkMass {
     /// Mass, kg.
     pub mass: f64,
@@ -367,7 +368,7 @@ pub struct LinkMass {
 /// Translation(origin) * Rotation(axis * q)` as in the simulator. The joint
 /// axes are those [`LegGeometry`] assumes; [`crate::model::Model::mass_model`]
 /// reads the rest from the model file.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MassModel {
     /// The trunk link (frame at the trunk centre).
     pub trunk: LinkMass,
@@ -435,7 +436,7 @@ impl MassModel {
 pub const KNEE_RADIUS: f64 = 0.02;
 
 /// Static stability requirement: mass model, support polygon and the margin asked for.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 struct Stability {
     masses: MassModel,
     /// Required margin, m (`-inf`: the mass model is attached but does not constrain).
@@ -508,7 +509,7 @@ impl Stability {
 }
 
 /// Kinematic model: leg geometry, the stance the feet keep, and the command box.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Kinematics {
     /// Leg geometry and joint limits.
     pub geometry: LegGeometry,

@@ -12,6 +12,7 @@ pub mod model;
 pub mod randomize;
 pub mod render;
 pub mod sim;
+pub mod snapshot;
 pub mod spec;
 pub mod task;
 

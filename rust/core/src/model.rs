@@ -12,6 +12,7 @@
 use crate::error::{Error, Result};
 use crate::kinematics::{Leg, LegGeometry, LinkMass, MassModel};
 use nalgebra::{Matrix3, Rotation3, Vector3};
+use serde::{Deserialize, Serialize};
 
 /// The model file, compiled in so the core needs no file system (the Python package exposes
 /// it as `_native.MODEL_URDF`).
@@ -34,7 +35,7 @@ pub const JOINT_NAMES: [&str; 12] = [
 ];
 
 /// A collision primitive in its link's frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum Geometry {
     /// Box with full side lengths.
     Box { size: Vector3<f64> },
@@ -45,7 +46,7 @@ pub enum Geometry {
 }
 
 /// One collision primitive: geometry and its pose in the link frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Collision {
     /// Offset of the primitive's centre from the link origin.
     pub xyz: Vector3<f64>,
@@ -56,7 +57,7 @@ pub struct Collision {
 }
 
 /// Mass properties of a link, in the link frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Inertial {
     /// Mass in kg.
     pub mass: f64,
@@ -67,7 +68,7 @@ pub struct Inertial {
 }
 
 /// A rigid link.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Link {
     /// URDF link name.
     pub name: String,
@@ -78,7 +79,7 @@ pub struct Link {
 }
 
 /// A revolute joint between two links.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Joint {
     /// URDF joint name.
     pub name: String,
@@ -101,7 +102,7 @@ pub struct Joint {
 }
 
 /// The robot: links (the trunk first) and the 12 joints in [`JOINT_NAMES`] order.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Model {
     /// Robot name from the URDF.
     pub name: String,

@@ -10,9 +10,10 @@ use crate::model::Model;
 use crate::spec::{float, range, Group, InfoField, Kind, Range, Read, Value};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
 
 /// A named set of randomisation settings.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub enum Preset {
     /// Nothing randomised: the nominal robot on the nominal floor, exact sensors, no delay.
     #[default]
@@ -28,7 +29,7 @@ crate::choice_setting!(Preset {
 });
 
 /// How observation noise is drawn.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub enum NoiseDistribution {
     /// Uniform in ±scale (legged_gym's choice).
     #[default]
@@ -143,7 +144,7 @@ impl Preset {
 pub const NUM_LINKS: usize = 13;
 
 /// The values drawn for one episode.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeParams {
     /// Friction coefficient of ground and robot.
     pub friction: f64,

@@ -20,6 +20,7 @@
 //! camera is below the floor (the `Bottom` view) the floor is instead blended
 //! over the finished image as translucent glass so the feet stay visible.
 
+use serde::{Deserialize, Serialize};
 use std::f32::consts::PI;
 use std::fmt;
 
@@ -133,7 +134,7 @@ pub struct Primitive {
 ///
 /// Every view is fixed in the world frame (it does not turn with the robot);
 /// the camera is [`Camera::distance`] metres from the target.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
 pub enum View {
     /// Three-quarter chase view from behind (-x), to the left (+y) and
     /// above (about 22 degrees elevation).

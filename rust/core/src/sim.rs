@@ -18,6 +18,7 @@ use crate::model::{Geometry, Model};
 use crate::spec::{self, float, float_above, int, short, Kind, SettingValue, Settings, Value};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
+use serde::{Deserialize, Serialize};
 
 /// Standing joint pose (hip, thigh, calf) of the W1 workload.
 pub const STANDING_LEG: [f64; 3] = [0.0, 0.83, -1.66];
@@ -28,7 +29,7 @@ pub fn standing_pose() -> [f64; 12] {
 }
 
 /// How the twelve joints are simulated.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub enum JointModel {
     /// Reduced coordinates: one rapier multibody, the joints exact by construction.
     Multibody,
@@ -161,7 +162,7 @@ impl SimConfig {
 }
 
 /// The measured state of one robot, world frame.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct RobotState {
     /// Trunk origin position, m.
     pub base_pos: [f64; 3],
@@ -235,7 +236,7 @@ fn pose_to_iso(pose: &Pose) -> Isometry3<f64> {
 }
 
 /// Per-joint actuator parameters of one robot (the nominal ones come from [`SimConfig`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Actuators {
     /// PD stiffness per joint, N·m/rad.
     pub kp: [f64; 12],
@@ -277,15 +278,64 @@ pub fn check_joint_friction(joint_model: JointModel, max_friction: f64) -> Resul
 const JOINT_FRICTION_DAMPING: f32 = 1000.0;
 
 /// The joint handles of either joint model.
+#[derive(Clone, Serialize, Deserialize)]
 enum Joints {
     Multibody([MultibodyJointHandle; 12]),
     Impulse([ImpulseJointHandle; 12]),
     Articulated(Box<Articulated>),
 }
 
+/// A robot's rapier world: everything that carries over from one step to the next.
+///
+/// A clone or a deserialised copy gets fresh pipelines: rapier keeps only per-step workspace
+/// in them (its own serialisation skips them too), and a robot restored this way steps on
+/// bit for bit as the original does (`rust/core/src/snapshot.rs` tests it for every joint
+/// model).
+#[derive(Serialize, Deserialize)]
+#[serde(transparent)]
+struct World(PhysicsWorld);
+
+impl Clone for World {
+    fn clone(&self) -> Self {
+        let w = &self.0;
+        World(PhysicsWorld {
+            gravity: w.gravity,
+            integration_parameters: w.integration_parameters,
+            physics_pipeline: PhysicsPipeline::new(),
+            collision_pipeline: CollisionPipeline::new(),
+            islands: w.islands.clone(),
+            broad_phase: w.broad_phase.clone(),
+            narrow_phase: w.narrow_phase.clone(),
+            bodies: w.bodies.clone(),
+            colliders: w.colliders.clone(),
+            impulse_joints: w.impulse_joints.clone(),
+            multibody_joints: w.multibody_joints.clone(),
+            soft_bodies: w.soft_bodies.clone(),
+            ccd_solver: w.ccd_solver.clone(),
+        })
+    }
+}
+
+impl std::ops::Deref for World {
+    type Target = PhysicsWorld;
+    fn deref(&self) -> &PhysicsWorld {
+        &self.0
+    }
+}
+
+impl std::ops::DerefMut for World {
+    fn deref_mut(&mut self) -> &mut PhysicsWorld {
+        &mut self.0
+    }
+}
+
 /// One robot on flat ground in its own rapier world.
+///
+/// Cloning and serialising copy the whole state (see [`World`]): the copy steps on bit for
+/// bit as the original does.
+#[derive(Clone, Serialize, Deserialize)]
 pub struct Robot {
-    world: PhysicsWorld,
+    world: World,
     links: Vec<RigidBodyHandle>,
     joints: Joints,
     /// Parent and child link of each joint, and its axis (the same in both link frames).
@@ -596,7 +646,7 @@ impl Robot {
         });
 
         let mut robot = Robot {
-            world,
+            world: World(world),
             links,
             joints,
             joint_links,
@@ -646,14 +696,11 @@ impl Robot {
             let link = mb.link(link_id).expect("link exists");
             disp[link.assembly_id()] = q[i] as f32 - link.joint().coords()[3];
         }
-        let (mb, _) = self
-            .world
-            .multibody_joints
-            .get_mut(joints[0])
-            .expect("joint exists");
+        let world = &mut self.world.0;
+        let (mb, _) = world.multibody_joints.get_mut(joints[0]).expect("joint exists");
         mb.apply_displacements(&disp);
-        mb.forward_kinematics(&self.world.bodies, true);
-        mb.update_rigid_bodies(&mut self.world.bodies, true);
+        mb.forward_kinematics(&world.bodies, true);
+        mb.update_rigid_bodies(&mut world.bodies, true);
     }
 
     /// Reads the joint angles and velocities out of the world into the cache.
@@ -828,17 +875,14 @@ impl Robot {
             Joints::Multibody(handles) => {
                 // The root's free joint: its first three velocity coordinates are the trunk's
                 // linear velocity.
-                let (mb, _) = self
-                    .world
-                    .multibody_joints
-                    .get_mut(handles[0])
-                    .expect("joint exists");
+                let world = &mut self.world.0;
+                let (mb, _) = world.multibody_joints.get_mut(handles[0]).expect("joint exists");
                 let mut v = mb.generalized_velocity_mut();
                 for k in 0..3 {
                     v[k] += d[k];
                 }
-                mb.forward_kinematics(&self.world.bodies, true);
-                mb.update_rigid_bodies(&mut self.world.bodies, true);
+                mb.forward_kinematics(&world.bodies, true);
+                mb.update_rigid_bodies(&mut world.bodies, true);
             }
         }
     }

@@ -12,6 +12,7 @@
 //! [`TaskConfig`]: crate::task::TaskConfig
 
 use crate::error::{Error, Result};
+use serde::{Deserialize, Serialize};
 
 /// What a setting is about; Python groups the docs and the Simulator's arguments by it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -138,7 +139,8 @@ pub enum Value {
 }
 
 impl Value {
-    fn describe(&self) -> String {
+    /// The value as settings print it: floats short, strings quoted.
+    pub fn describe(&self) -> String {
         match self {
             Value::Range(lo, hi) => format!("({}, {})", short(*lo), short(*hi)),
             Value::Float(v) => short(*v),
@@ -238,7 +240,7 @@ impl SettingValue for bool {
 }
 
 /// A range setting's value: drawn uniformly from `[lo, hi]` once per episode.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Range {
     pub lo: f64,
     pub hi: f64,
@@ -354,7 +356,7 @@ macro_rules! settings {
         }
     ) => {
         $(#[$meta])*
-        #[derive(Debug, Clone, Copy, PartialEq)]
+        #[derive(Debug, Clone, Copy, PartialEq, ::serde::Serialize, ::serde::Deserialize)]
         pub struct $name {
             $($(#[$nmeta])* pub $nested: $nty,)*
             $($(#[doc = $doc])+ pub $field: $ty,)*

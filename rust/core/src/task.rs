@@ -18,13 +18,14 @@ use crate::spec::{
 use nalgebra::{Quaternion, Rotation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
 /// Length of the action vector.
 pub const ACT_DIM: usize = 12;
 
 /// Where an episode's commands come from when `reset` is given no schedule.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub enum CommandMode {
     /// Drawn per episode by [`RandomCommands`].
     #[default]
@@ -39,7 +40,7 @@ crate::choice_setting!(CommandMode {
 });
 
 /// What happens between the command given (or drawn) and the command tracked.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub enum FilterMode {
     /// The projected command is tracked as it is, jumps included.
     None,
@@ -579,7 +580,7 @@ pub fn measured_posture(state: &RobotState) -> [f64; 4] {
 /// target is feasible. Sweeps follow a cosine ramp over 0.5–2 s, fast drags over 0.15–0.4 s.
 /// Commands are produced a segment at a time, so an episode of any length costs the same
 /// memory.
-#[derive(Clone)]
+#[derive(Clone, Serialize, Deserialize)]
 pub struct RandomCommands {
     rng: ChaCha8Rng,
     dt: f64,
@@ -661,7 +662,7 @@ fn sample_target(kin: &Kinematics, rng: &mut ChaCha8Rng) -> Posture {
 }
 
 /// Where this episode's commands come from.
-#[derive(Clone)]
+#[derive(Clone, Serialize, Deserialize)]
 enum Source {
     /// One row per control step; the episode truncates after the last.
     Schedule(Vec<[f64; 4]>),
@@ -671,7 +672,7 @@ enum Source {
 }
 
 /// The command of the current step, projected, with its IK solution.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 struct Command {
     raw: [f64; 4],
     projected: [f64; 4],
@@ -692,7 +693,7 @@ impl Command {
 }
 
 /// The command filter's state: per axis (roll, pitch, yaw, height) a position and a rate.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CommandFilter {
     /// The filtered command.
     pub x: [f64; 4],
@@ -742,6 +743,11 @@ const NOISE_STREAM: u64 = 2;
 const PUSH_STREAM: u64 = 3;
 
 /// One posture-tracking environment.
+///
+/// Cloning and serialising copy the whole state, world and task: the copy steps on bit for
+/// bit as the original does ([`crate::snapshot`]). A field's type must be `Clone`, `Serialize`
+/// and `Deserialize`; an array longer than 32 needs `#[serde(with = "serde_arrays")]`.
+#[derive(Clone, Serialize, Deserialize)]
 pub struct Env {
     model: Model,
     /// The kinematics of this episode's robot (the stability check uses its masses).
@@ -761,10 +767,13 @@ pub struct Env {
     /// This episode's randomised values.
     params: EpisodeParams,
     /// Noise (and encoder bias) added to the observation of the current step.
+    #[serde(with = "serde_arrays")]
     obs_noise: [f32; OBS_DIM],
     /// This episode's encoder bias in observation slots (zero outside the joint angles).
+    #[serde(with = "serde_arrays")]
     obs_bias: [f64; OBS_DIM],
     /// Noise scale of each observation slot.
+    #[serde(with = "serde_arrays")]
     noise_scale: [f64; OBS_DIM],
     noise_rng: ChaCha8Rng,
     push_rng: ChaCha8Rng,
@@ -844,6 +853,11 @@ impl Env {
     /// The settings.
     pub fn config(&self) -> &TaskConfig {
         &self.config
+    }
+
+    /// The nominal robot model.
+    pub fn model(&self) -> &Model {
+        &self.model
     }
 
     /// The kinematics the task and its IK controller use.
