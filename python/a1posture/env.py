@@ -120,6 +120,13 @@ class A1PostureEnv(gym.Env):
     `info["command_goal"]` is the command before the filter, `info["command"]` the one
     tracked. `"none"` tracks every jump as it comes.
 
+    ## State Snapshots
+    `env.unwrapped.get_state()` returns the whole simulation and task state as a plain
+    picklable object, and `set_state(s)` restores it: the rollout that follows is
+    bit-identical to the one that followed the snapshot (tree search, MPC, checkpointed
+    rollouts). `copy.deepcopy(env)` and `pickle` go through them. A state only fits an env
+    built with the same settings and model (ValueError otherwise).
+
     ## Starting State
     The trunk at the first command's posture with the joints at its IK solution (feet just
     touching the ground), at rest, plus uniform joint noise of +-`reset_noise_scale` rad.
@@ -155,6 +162,10 @@ class A1PostureEnv(gym.Env):
         **kwargs: Any,
     ):
         check_kwargs(kwargs)
+        # What a copy or an unpickled env is built from before its state is restored.
+        self._init_kwargs = dict(
+            kwargs, render_mode=render_mode, model_path=model_path, max_episode_steps=max_episode_steps
+        )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode: expected one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self._window = None
@@ -226,6 +237,42 @@ class A1PostureEnv(gym.Env):
     def ik_targets(self) -> np.ndarray:
         """The analytic IK controller's joint targets for the current command, (12,)."""
         return self._native.ik_targets()
+
+    def get_state(self) -> _native.EnvState:
+        """A snapshot of the whole simulation and task state: the rapier world, the actuator
+        delay line, the command source and filter, the generators, the noise and push
+        schedule, the episode's randomised values and step count.
+
+        `set_state` returns this env, or another one built with the same arguments, to it:
+        the steps that follow are bit-identical to those that followed the snapshot. The
+        snapshot is independent of the env (stepping on does not change it) and pickles as
+        bytes.
+        """
+        return self._native.get_state()
+
+    def set_state(self, state: _native.EnvState) -> None:
+        """Restores a snapshot of `get_state`; `observation()` is then the observation at the
+        snapshot. A snapshot of an env with other settings or another model raises
+        ValueError and changes nothing."""
+        self._native.set_state(state)
+
+    def __getstate__(self) -> dict[str, Any]:
+        # Pickling and copy.deepcopy rebuild the env from its arguments, then restore its state.
+        return {
+            "kwargs": self._init_kwargs,
+            "state": self._native.get_state(),
+            "seeded": hasattr(self, "_seeded"),
+            "np_random": self._np_random,
+            "np_random_seed": self._np_random_seed,
+        }
+
+    def __setstate__(self, d: dict[str, Any]) -> None:
+        self.__init__(**d["kwargs"])
+        self._native.set_state(d["state"])
+        if d["seeded"]:
+            self._seeded = True
+        self._np_random = d["np_random"]
+        self._np_random_seed = d["np_random_seed"]
 
     def render(self):
         """`rgb_array`: an (H, W, 3) uint8 frame from the CPU renderer (no GPU, no display).

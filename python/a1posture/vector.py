@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
@@ -14,7 +15,17 @@ from ._checks import float_array
 from ._model import model_text
 from .env import check_kwargs, render_fps
 
-__all__ = ["A1PostureVectorEnv"]
+__all__ = ["A1PostureVectorEnv", "VectorState"]
+
+
+@dataclass(frozen=True)
+class VectorState:
+    """A snapshot of every env of an `A1PostureVectorEnv` (`get_state()` with no index)."""
+
+    #: One state per env, in order.
+    envs: tuple[_native.EnvState, ...]
+    #: The envs whose next step resets them first (next-step autoreset), (N,) bool.
+    needs_reset: np.ndarray
 
 
 class A1PostureVectorEnv(gym.vector.VectorEnv):
@@ -201,6 +212,44 @@ class A1PostureVectorEnv(gym.vector.VectorEnv):
         obs = self._live().reset_one(int(index), s, _check_seed(seed, "seed"))
         self._needs_reset[index] = False
         return obs
+
+    def get_state(self, index: int | None = None) -> VectorState | _native.EnvState:
+        """A snapshot of env `index` (an `EnvState`, the same an `A1PostureEnv` gives), or of
+        every env and the pending autoresets (a `VectorState`); both pickle.
+
+        `set_state` restores it: the steps that follow are bit-identical to those that
+        followed the snapshot."""
+        native = self._live()
+        if index is None:
+            return VectorState(
+                tuple(native.get_state(i) for i in range(self.num_envs)), self._needs_reset.copy()
+            )
+        return native.get_state(index)
+
+    def set_state(self, state: VectorState | _native.EnvState, index: int | None = None) -> None:
+        """Restores `get_state()` (a `VectorState`, index None) or one env's state into env
+        `index` (an `EnvState` from this batch, another one or an `A1PostureEnv` with the
+        same settings; that env then has no autoreset pending). A state of an env with other
+        settings raises ValueError and changes nothing."""
+        native = self._live()
+        if index is None:
+            if not isinstance(state, VectorState) or len(state.envs) != self.num_envs:
+                raise ValueError(
+                    f"state: expected a VectorState of {self.num_envs} envs (or pass index=), got {state!r:.80}"
+                )
+            before = self.get_state()
+            try:
+                for i, s in enumerate(state.envs):
+                    native.set_state(i, s)
+            except BaseException:
+                # A refused state changes nothing.
+                for i, s in enumerate(before.envs):
+                    native.set_state(i, s)
+                raise
+            self._needs_reset = np.array(state.needs_reset, dtype=bool)
+            return
+        native.set_state(index, state)
+        self._needs_reset[index] = False
 
     def render(self):
         """With render_mode 'rgb_array': a tuple of one (H, W, 3) uint8 frame per env."""

@@ -5,12 +5,13 @@ use crate::spec::{config_dict, episode_dict, info_dict, task_config};
 use crate::{guarded, index_arg, int_arg, seed_arg, threads_arg, to_py};
 use a1posture_core::batch::EnvBatch;
 use a1posture_core::model::Model;
+use a1posture_core::snapshot::EnvSnapshot;
 use a1posture_core::spec::RenderConfig;
 use a1posture_core::task::OBS_DIM;
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBytes, PyDict, PyType};
 
 fn schedule_rows(schedule: Option<PyReadonlyArrayDyn<'_, f64>>) -> PyResult<Option<Vec<[f64; 4]>>> {
     let Some(s) = schedule else { return Ok(None) };
@@ -75,6 +76,59 @@ fn action_rows(name: &str, a: &PyReadonlyArrayDyn<'_, f64>, rows: usize) -> PyRe
         )));
     }
     Ok(a.as_array().iter().copied().collect())
+}
+
+/// A snapshot of one env's whole state, world and task (`get_state`/`set_state`).
+///
+/// Copies in memory; pickles as bytes (`to_bytes`, read back by `EnvState(data)` in the same
+/// version of a1posture).
+#[pyclass(module = "a1posture._native")]
+pub struct EnvState {
+    snapshot: EnvSnapshot,
+}
+
+#[pymethods]
+impl EnvState {
+    /// Reads the bytes of `to_bytes` back.
+    #[new]
+    fn new(py: Python<'_>, data: &[u8]) -> PyResult<Self> {
+        guarded(|| {
+            let snapshot = py.detach(|| EnvSnapshot::from_bytes(data)).map_err(to_py)?;
+            Ok(Self { snapshot })
+        })
+    }
+
+    /// The state as bytes.
+    fn to_bytes<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
+        let bytes = py.detach(|| self.snapshot.to_bytes());
+        PyBytes::new(py, &bytes)
+    }
+
+    /// Settings of the env the state was taken from, as env kwargs.
+    fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        config_dict(py, self.snapshot.config())
+    }
+
+    /// Control steps taken in the episode when the state was taken.
+    #[getter]
+    fn elapsed_steps(&self) -> usize {
+        self.snapshot.env().elapsed_steps()
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyType>, (Bound<'py, PyBytes>,))> {
+        let py = slf.py();
+        Ok((py.get_type::<Self>(), (slf.borrow().to_bytes(py),)))
+    }
+
+    fn __copy__(&self) -> Self {
+        Self {
+            snapshot: self.snapshot.clone(),
+        }
+    }
+
+    fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> Self {
+        self.__copy__()
+    }
 }
 
 /// One posture-tracking env (the native half of `A1PostureEnv`).
@@ -154,6 +208,25 @@ impl NativeEnv {
     /// The IK controller's joint targets for the current command, (12,).
     fn ik_targets<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         PyArray1::from_slice(py, &self.batch.envs()[0].ik_targets())
+    }
+
+    /// A snapshot of the whole state, world and task.
+    fn get_state(&self) -> EnvState {
+        let env = &self.batch.envs()[0];
+        EnvState {
+            snapshot: env.snapshot(),
+        }
+    }
+
+    /// Restores a snapshot of `get_state`; one of an env with other settings is refused
+    /// (ValueError) and changes nothing.
+    fn set_state(&mut self, state: PyRef<'_, EnvState>) -> PyResult<()> {
+        guarded(|| {
+            let env = self.batch.env_mut(0);
+            env.restore(&state.snapshot).map_err(to_py)?;
+            self.batch.refresh_observation(0);
+            Ok(())
+        })
     }
 
     /// Tracks `command` (roll, pitch, yaw, height) from the next step on; returns it
@@ -461,6 +534,26 @@ impl NativeVecEnv {
     /// Steps after which each env's episode truncates (None: never).
     fn episode_steps(&self) -> Vec<Option<usize>> {
         self.batch.envs().iter().map(|e| e.episode_steps()).collect()
+    }
+
+    /// A snapshot of env `index`'s whole state, world and task.
+    fn get_state(&self, index: &Bound<'_, PyAny>) -> PyResult<EnvState> {
+        let env = &self.batch.envs()[index_arg("index", index, self.batch.len())?];
+        Ok(EnvState {
+            snapshot: env.snapshot(),
+        })
+    }
+
+    /// Restores a snapshot of `get_state` (of this batch or a single env with the same
+    /// settings) into env `index`; one of an env with other settings is refused (ValueError).
+    fn set_state(&mut self, index: &Bound<'_, PyAny>, state: PyRef<'_, EnvState>) -> PyResult<()> {
+        guarded(|| {
+            let index = index_arg("index", index, self.batch.len())?;
+            let env = self.batch.env_mut(index);
+            env.restore(&state.snapshot).map_err(to_py)?;
+            self.batch.refresh_observation(index);
+            Ok(())
+        })
     }
 
     /// Sets the command schedule of env `index` and resets it; returns its first observation.

@@ -144,6 +144,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<sim::Simulator>()?;
     m.add_class::<env::NativeEnv>()?;
     m.add_class::<env::NativeVecEnv>()?;
+    m.add_class::<env::EnvState>()?;
     kinematics::register(m)?;
     Ok(())
 }
