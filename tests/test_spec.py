@@ -64,7 +64,8 @@ def test_stub_declares_every_public_name_and_method_of_the_native_module():
         if isinstance(obj, type):
             methods = {m for m in vars(obj) if not m.startswith("_")}
             assert methods <= stub[name], f"{name} methods missing from the stub: {sorted(methods - stub[name])}"
-            assert stub[name] - {"__init__", "__new__"} <= methods, f"{name}: stub has {sorted(stub[name] - methods)}"
+            extra = stub[name] - {"__init__", "__new__"} - set(vars(obj))
+            assert not extra, f"{name}: stub has {sorted(extra)}"
 
 
 def test_observation_structure_follows_the_declared_segments():
