@@ -47,6 +47,9 @@ class A1PostureVectorEnv(gym.vector.VectorEnv):
     by itself: the caller resets ended envs with `reset(options={"reset_mask": m})`, and
     stepping an env that ended without a reset raises RuntimeError.
 
+    Snapshots: `get_state(i)` / `set_state(state, i)` for env i, `get_state()` / `set_state(state)`
+    for all of them with their pending autoresets; each replays the batch bit for bit.
+
     Keyword arguments are those of `A1PostureEnv` (see `a1posture.ENV_KWARGS`); episodes
     with random or live commands truncate after `max_episode_steps` (0: never).
     """

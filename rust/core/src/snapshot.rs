@@ -264,6 +264,8 @@ mod tests {
     #[test]
     fn a_branch_replays_bit_for_bit_from_a_snapshot() {
         check_replay(&[], 40, 80);
+        // Right after a reset, before the first contacts exist.
+        check_replay(&[], 0, 40);
     }
 
     #[test]
