@@ -13,7 +13,7 @@ total_timesteps: 1200000    # the learning rate anneals to zero over these
 budget_seconds: 540          # learning stops after 9 min of wall clock; evaluation and saving follow
 num_envs: 64
 num_threads: 2
-torch_threads: 2
+torch_threads: 1
 out: training/checkpoints/residual_ppo
 env:
   residual: true

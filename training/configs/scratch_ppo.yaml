@@ -14,7 +14,7 @@ total_timesteps: 1200000
 budget_seconds: 540
 num_envs: 64
 num_threads: 2
-torch_threads: 2
+torch_threads: 1
 out: training/checkpoints/scratch_ppo
 env:
   residual: false
