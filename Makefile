@@ -13,7 +13,7 @@ EXTRAS  ?= test,render,dev
 CARGO_TEST ?= cargo test --release --workspace --exclude a1posture-python
 REQS    := $(VPY) tools/requirements.py
 
-.PHONY: help run test test-rust test-python vendor-check build xvfb lint lint-rust lint-python stubtest bench reference train onnx clean
+.PHONY: help run test test-rust test-python vendor-check build xvfb lint lint-rust lint-python stubtest bench reference train train-seeds onnx clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-12s %s\n", $$1, $$2}'
@@ -37,8 +37,9 @@ $(VENV)/.installed-%: pyproject.toml tools/requirements.py | $(STAMP)
 build: $(STAMP)  ## build the extension in release mode into the venv
 	VIRTUAL_ENV=$(abspath $(VENV)) PATH=$(abspath $(VENV))/bin:$$PATH $(VENV)/bin/maturin develop --release --quiet
 
-run: build  ## build, then evaluate the IK controller (filter on and off) and the shipped residual, nominal and robust
-	$(VPY) training/evaluate.py --policy baseline --policy baseline-nofilter --policy $(POLICY) --conditions nominal robust $(RUN_ARGS)
+run: build  ## build, then evaluate the IK controller (filter on and off) and the shipped residuals, nominal and robust
+	$(VPY) training/evaluate.py --policy baseline --policy baseline-nofilter --policy $(POLICY) \
+	    --policy training/checkpoints/residual_ppo_nominal --conditions nominal robust $(RUN_ARGS)
 
 test: vendor-check test-rust test-python  ## every test: the vendor check, cargo tests, then pytest
 
@@ -74,8 +75,13 @@ bench: build $(BSTAMP)  ## throughput, scaling, overhead and memory against MuJo
 reference: build $(BSTAMP)  ## regenerate the MuJoCo reference trajectories in tests/data
 	$(VPY) benchmarks/mujoco_reference.py
 
-train: build $(TSTAMP)  ## train the shipped residual policy
+train: build $(TSTAMP) $(OSTAMP)  ## train the shipped residual policy (9 min of learning), then export it as ONNX
 	$(VPY) training/train.py --config training/configs/residual_ppo.yaml --ship
+	$(VPY) training/export_onnx.py training/checkpoints/residual_ppo
+
+train-seeds: build $(TSTAMP) $(OSTAMP)  ## train seeds 0 1 2 of the residual, compare them, ship the median one
+	$(VPY) training/seeds.py --config training/configs/residual_ppo.yaml --seeds 0 1 2 --ship
+	$(VPY) training/export_onnx.py training/checkpoints/residual_ppo
 
 onnx: build $(OSTAMP)  ## export the shipped policy as ONNX with its deployment metadata ($(POLICY)/policy.onnx)
 	$(VPY) training/export_onnx.py $(POLICY)

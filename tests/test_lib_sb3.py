@@ -109,3 +109,25 @@ def test_load_policy_errors_for_plain_zips(tmp_path):
     with pytest.raises(ValueError, match=r"expected a model of A1Posture-v0's spaces, observation \(\d+,\) .* got "
                                          r"observation \(3,\) and action \(1,\)"):
         load_policy(tmp_path / "pendulum.zip")
+
+
+def test_shipped_zip_loads_with_ppo_load_and_runs_evaluate_policy():
+    """The shipped checkpoint's model.zip is a plain SB3 PPO: the posture head is part of the
+    env, so PPO.load, the env its env_kwargs describe, its VecNormalize statistics and SB3's
+    own evaluate_policy run it, and they act as the numpy policy does."""
+    from a1posture import evaluation
+    from stable_baselines3 import PPO
+
+    shipped = Path(__file__).parents[1] / "training" / "checkpoints" / "residual_ppo"
+    numpy_policy = load_policy(shipped)
+    model = PPO.load(shipped / "model.zip", device="cpu")
+    kwargs = evaluation.deployment_kwargs(numpy_policy.env_kwargs)
+    venv = VecNormalize.load(str(shipped / "vecnormalize.pkl"), VecMonitor(make_vec_env(4, seed=5, **kwargs)))
+    venv.training, venv.norm_reward = False, False
+    assert model.action_space.shape == venv.action_space.shape == (16,)
+    obs = venv.reset()
+    sb3_action, _ = model.predict(obs, deterministic=True)
+    ours, _ = numpy_policy.predict(venv.get_original_obs())
+    np.testing.assert_allclose(np.clip(sb3_action, -1, 1), ours, atol=1e-5)
+    mean, std = evaluate_policy(model, venv, n_eval_episodes=4, deterministic=True)
+    assert np.isfinite(mean) and np.isfinite(std)

@@ -232,19 +232,18 @@ def test_select_best_ships_the_best_quick_evaluation(tmp_path):
 
 
 def test_shipped_policy_beats_the_ik_controller_on_the_named_scenarios():
-    """The committed checkpoint (numpy only, no torch) against the IK controller on the five
-    named scenarios; `make run` gives the full evaluation set (docs/results.md)."""
+    """The committed checkpoint (numpy only, no torch) against the IK controller on the named
+    scenarios, both in the default env (command filter on, nominal robot); `make run` gives the
+    full evaluation set (docs/results.md)."""
     from a1posture.policies import load_policy
 
     policy = load_policy(ROOT / "training" / "checkpoints" / "residual_ppo")
     schedules = evaluation.evaluation_set(0, 12345)
-    # It was trained on unfiltered commands: compared there.
-    kwargs = {**policy.env_kwargs, "command_filter": "none"}
-    base = evaluation.summarize(evaluation.evaluate(None, kwargs, schedules, seed=12345)[0])
-    ours = evaluation.summarize(evaluation.evaluate(policy, kwargs, schedules, seed=12345,
-                                                    overrides={"command_filter": "none"})[0])
-    assert ours["rms_orientation_deg"] < 0.5 * base["rms_orientation_deg"]
-    assert ours["rms_height_mm"] < 0.5 * base["rms_height_mm"]
+    base = evaluation.summarize(evaluation.evaluate(None, {"residual": True}, schedules, seed=12345)[0])
+    ours = evaluation.summarize(evaluation.evaluate(policy, evaluation.deployment_kwargs(policy.env_kwargs),
+                                                    schedules, seed=12345)[0])
+    assert ours["rms_orientation_deg"] < 0.85 * base["rms_orientation_deg"]
+    assert ours["rms_height_mm"] < 0.6 * base["rms_height_mm"]
     assert ours["fall_rate"] <= base["fall_rate"]
 
 

@@ -1,9 +1,9 @@
 """The native vector env: make_vec, autoreset modes, masks, seeding, dtypes, bad actions."""
 
+import a1posture
 import gymnasium as gym
 import numpy as np
 import pytest
-import a1posture
 from a1posture import A1PostureVectorEnv
 from gymnasium.vector import AutoresetMode
 

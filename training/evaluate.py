@@ -136,13 +136,13 @@ def env_difference(base: dict, other: dict) -> str:
     return "; ".join(f"{k} {a!r} vs {b!r}" for k, (a, b) in diff.items())
 
 
-def table(rows: list[tuple[str, dict]]) -> str:
+def table(rows: list[tuple[str, dict]], layout=None) -> str:
     head = ["policy"] + [c[1] for c in COLUMNS]
     body = [[label] + [fmt.format(summary[key]) for key, _, fmt in COLUMNS] for label, summary in rows]
-    return _layout(head, body)
+    return (layout or _layout)(head, body)
 
 
-def interval_table(rows: list[tuple[str, dict, dict]]) -> str:
+def interval_table(rows: list[tuple[str, dict, dict]], layout=None) -> str:
     """One row per policy: each INTERVAL_COLUMNS value with its 95 % interval, `6.21 [5.80, 6.70]`."""
     head = ["policy (95% CI)"] + [c[1] for c in INTERVAL_COLUMNS]
     body = []
@@ -152,10 +152,10 @@ def interval_table(rows: list[tuple[str, dict, dict]]) -> str:
             lo, hi = ci[key]
             cells.append(f"{fmt.format(summary[key])} [{fmt.format(lo)}, {fmt.format(hi)}]")
         body.append(cells)
-    return _layout(head, body)
+    return (layout or _layout)(head, body)
 
 
-def scenario_table(rows: list[tuple[str, list]]) -> str:
+def scenario_table(rows: list[tuple[str, list]], layout=None) -> str:
     """One row per named scenario (and the worst random episode): each policy's RMS
     orientation (deg) / RMS height (mm) error, `F` after a fall; rows[i] = (label, metrics)."""
     named = evaluation.named_scenarios()
@@ -172,7 +172,13 @@ def scenario_table(rows: list[tuple[str, list]]) -> str:
         worst.append(max(rnd, key=lambda m: m.rms_orientation_deg) if rnd else None)
     if all(w is not None for w in worst):
         body.append(["worst random"] + [f"{cell(w)} ({w.name})" for w in worst])
-    return _layout(head, body)
+    return (layout or _layout)(head, body)
+
+
+def markdown(head: list[str], body: list[list[str]]) -> str:
+    """A GitHub table."""
+    rows = [head, ["---"] * len(head)] + body
+    return "\n".join("| " + " | ".join(r) + " |" for r in rows)
 
 
 def _layout(head: list[str], body: list[list[str]]) -> str:
@@ -271,6 +277,8 @@ def main(argv: list[str] | None = None) -> int:
                          "env seed; the named scenarios run with seed + their index")
     ap.add_argument("--episode", default="combined", help="episode plotted in the PNG")
     ap.add_argument("--json", type=Path, default=Path("runs/eval/evaluation.json"), help="where to write JSON")
+    ap.add_argument("--markdown", type=Path, default=None,
+                    help="also write the tables of every condition as Markdown to this file")
     ap.add_argument("--plot", type=Path, default=Path("runs/eval/evaluation.png"), help="where to write the PNG")
     ap.add_argument("--threads", type=int, default=None, help="worker threads (default: all cores)")
     ap.add_argument("--per-episode", action="store_true", help="also print one row per episode")
@@ -390,6 +398,17 @@ def main(argv: list[str] | None = None) -> int:
                 differ = env_difference(settings[0][1], kwargs)
                 print(f"{label} vs {rows[0][0]}: RMS orientation error {_change(d_o)}, "
                       f"RMS height error {_change(d_h)}" + (f" (in another env: {differ})" if differ else ""))
+    if args.markdown is not None:
+        parts = [f"Evaluation set: {len(schedules)} episodes ({len(evaluation.named_scenarios())} named + "
+                 f"{args.episodes} random, seed {args.seed}). Errors against the tracked command; brackets: 95 % "
+                 "bootstrap intervals over episodes."]
+        for condition, _rows, ci_rows, _settings in tables:
+            shown = ", ".join(f"`{k}={v!r}`" for k, v in evaluation.CONDITIONS[condition].items()) or "no overrides"
+            parts += [f"**{condition}** ({shown})", interval_table(ci_rows, markdown),
+                      "Per scenario, RMS orientation / RMS height mm (F: fell):", scenario_table(
+                          scenario_rows[condition], markdown)]
+        args.markdown.parent.mkdir(parents=True, exist_ok=True)
+        args.markdown.write_text("\n\n".join(parts) + "\n")
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(report, indent=2))
     dt = float(loaded[-1][3].get("control_dt", a1posture.ENV_KWARGS["control_dt"]))

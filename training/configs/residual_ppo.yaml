@@ -9,7 +9,7 @@
 name: residual_ppo
 algo: ppo
 seed: 0
-total_timesteps: 1200000    # the learning rate anneals to zero over these
+total_timesteps: 1600000    # the learning rate anneals to zero over these
 budget_seconds: 540          # learning stops after 9 min of wall clock; evaluation and saving follow
 num_envs: 64
 num_threads: 2
@@ -28,7 +28,7 @@ env:
   command_start: random
   command_hold: [1.0, 6.0]
   w_orientation_abs: 15.0    # linear: a gradient however small the error
-  w_height_abs: 20.0
+  w_height_abs: 30.0
   height_sigma: 0.015
   w_yaw: 1.0
   yaw_sigma: 0.3

@@ -1,5 +1,5 @@
 # PPO from scratch (no IK controller): the comparison for residual_ppo, at its wall-clock
-# budget (and at 4x it with --set budget_seconds=2160 --set total_timesteps=4800000).
+# budget (and at 4x it with --set budget_seconds=2160 --set total_timesteps=6400000).
 #   python training/train.py --config training/configs/scratch_ppo.yaml
 #
 # Absolute actions over each joint's full range (zero = standing, +-1 = the joint limits), the
@@ -10,7 +10,7 @@
 name: scratch_ppo
 algo: ppo
 seed: 0
-total_timesteps: 1200000
+total_timesteps: 1600000
 budget_seconds: 540
 num_envs: 64
 num_threads: 2
@@ -26,7 +26,7 @@ env:
   orientation_sigma: 0.5     # wide: a gradient far from the command
   w_orientation_abs: 15.0
   height_sigma: 0.05
-  w_height_abs: 20.0
+  w_height_abs: 30.0
   w_yaw: 1.0
   yaw_sigma: 0.3
   w_action_rate: 0.3

@@ -1,27 +1,35 @@
 name: residual_ppo
 algo: ppo
 seed: 0
-total_timesteps: 5000000
+total_timesteps: 1600000
 num_envs: 64
 num_threads: 2
 torch_threads: 1
-out: runs/train/residual_ppo_5m
-logdir: runs/train/residual_ppo_5m/logs
+out: runs/residual_ppo_seed0
+logdir: runs/residual_ppo_seed0/logs
 env:
   residual: true
-  action_scale: 0.3
-  w_action_rate: 0.3
+  action_head: posture
+  action_scale: 0.1
+  action_filter: 0.5
+  posture_scale_roll: 0.06
+  posture_scale_pitch: 0.06
+  posture_scale_yaw: 0.15
+  posture_scale_height: 0.03
+  randomize: robust
+  command_start: random
+  command_hold:
+  - 1.0
+  - 6.0
+  w_orientation_abs: 15.0
+  w_height_abs: 30.0
   height_sigma: 0.015
-  w_foot_slip: 10.0
   w_yaw: 1.0
   yaw_sigma: 0.3
-action_head:
-  type: posture
-  posture_scale:
-  - 0.1
-  - 0.1
-  - 0.3
-  - 0.03
+  w_action_rate: 0.3
+  w_foot_slip: 2000.0
+  w_fall: 50.0
+budget_seconds: 540
 normalize:
   obs: true
   reward: true
@@ -33,7 +41,7 @@ policy:
   - 128
   - 128
   activation: tanh
-  log_std_init: -2.0
+  log_std_init: -2.5
   ortho_init: true
   last_layer_scale: 0.0
 ppo:
@@ -61,9 +69,9 @@ sac:
   ent_coef: auto
   target_entropy: auto
 eval:
-  every: 250000
+  every: 150000
   random_episodes: 4
   seed: 777
   num_threads: null
   select: best
-checkpoint_every: 1000000
+checkpoint_every: 0
