@@ -71,6 +71,8 @@ def test_skip_markers_give_a_reason():
 @pytest.mark.parametrize("page", python_pages(), ids=lambda p: str(p.relative_to(ROOT)))
 def test_python_blocks_run(page, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
+    # Blocks are written to run from the checkout's root: its shipped checkpoints are there.
+    (tmp_path / "training").symlink_to(ROOT / "training", target_is_directory=True)
     monkeypatch.setenv("MPLBACKEND", "Agg")
     namespace: dict = {"__name__": "__docs__"}
     for b in blocks(page):

@@ -161,7 +161,7 @@ def test_train_smoke_then_evaluate(tmp_path):
     assert "IK baseline" in r.stdout and "ck" in r.stdout and ("lower" in r.stdout or "higher" in r.stdout)
     report = json.loads(j.read_text())["nominal"]
     assert set(report) == {"IK baseline", "ck"}
-    assert report["ck"]["env_kwargs"] == policy.env_kwargs
+    assert report["ck"]["env_kwargs"] == evaluation.deployment_kwargs(policy.env_kwargs)
     assert len(report["ck"]["episodes"]) == len(evaluation.named_scenarios())
     assert png.stat().st_size > 0
 

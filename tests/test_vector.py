@@ -19,7 +19,7 @@ def test_make_vec_returns_the_native_vector_env():
     assert envs.observation_space.shape == (4, a1posture._native.OBS_DIM) and envs.action_space.shape == (4, 12)
     assert base.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
     obs, info = envs.reset(seed=0)
-    assert obs.dtype == np.float32 and obs.shape == (4, 48)
+    assert obs.dtype == np.float32 and obs.shape == (4, a1posture._native.OBS_DIM)
     obs, rew, term, trunc, info = envs.step(envs.action_space.sample())
     assert rew.dtype == np.float64 and rew.shape == (4,)
     assert term.dtype == bool and trunc.dtype == bool
@@ -91,7 +91,7 @@ def test_same_step_autoreset_returns_final_obs_and_info():
     assert trunc.all()
     assert info["_final_obs"].all() and info["_final_info"].all()
     final = np.stack(info["final_obs"])
-    assert final.shape == (2, 48)
+    assert final.shape == (2, a1posture._native.OBS_DIM)
     # The final observation continues the old episode; obs is a fresh start at rest.
     assert np.abs(final[:, 24:36]).max() > 0 and np.allclose(obs[:, 24:36], 0.0)
     assert np.abs(final[:, 12:24] - prev[:, 12:24]).max() < 0.05

@@ -1909,7 +1909,10 @@ mod tests {
         );
         let mut obs = vec![0.0f32; OBS_DIM];
         head.write_observation(&mut obs);
-        assert_eq!(obs[obs_offset("prev_posture_action")..][..4], [0.0, 0.0, 0.0, -1.0]);
+        assert_eq!(
+            obs[obs_offset("prev_posture_action")..][..4],
+            [0.0, 0.0, 0.0, -1.0]
+        );
         let bad = TaskConfig::from_pairs(&[("action_head".into(), Value::Str("posture".into()))]);
         assert!(bad.unwrap_err().to_string().contains("residual"));
     }
