@@ -40,12 +40,17 @@ pub enum JointModel {
     /// once per substep with the PD damping folded in, rows only for contacts and limits.
     /// rapier only holds the bodies for queries; it is not stepped.
     Articulated,
+    /// One rapier multibody whose motors act in its dynamics (`Multibody::set_implicit_motors`,
+    /// a vendored patch): the PD damping folded into the augmented mass, one Cholesky
+    /// factorisation per substep, solver rows only for contacts and limits. rapier steps it.
+    MultibodyImplicit,
 }
 
 crate::choice_setting!(JointModel {
     JointModel::Multibody => "multibody",
     JointModel::Impulse => "impulse",
     JointModel::Articulated => "articulated",
+    JointModel::MultibodyImplicit => "multibody_implicit",
 });
 
 impl JointModel {
@@ -88,12 +93,14 @@ crate::settings! {
         contact_damping_ratio: f64 = 1.0, float_above(0.0, 100.0), "";
         /// rapier's per-point Coulomb friction instead of its simplified model.
         coulomb_friction: bool = true, Kind::Bool, "";
-        /// Joint model: rapier impulse joints between 13 bodies, one rapier multibody, or the
-        /// articulated solver (reduced coordinates outside rapier).
+        /// Joint model: rapier impulse joints between 13 bodies, one rapier multibody (motor
+        /// rows, or motors in its dynamics), or the articulated solver (reduced coordinates
+        /// outside rapier).
         joint_model: JointModel = JointModel::Impulse, Kind::Choice(JointModel::NAMES), "";
         /// rapier's contact recycling between narrow-phase updates.
         contact_recycling: bool = true, Kind::Bool, "";
-        /// PD spring on the measured angle, damping implicit (else rapier's backward-Euler motor).
+        /// PD spring on the measured angle, damping implicit (else rapier's backward-Euler motor;
+        /// multibody_implicit and articulated always apply the former).
         explicit_pd_spring: bool = true, Kind::Bool, "";
     }
 }
@@ -118,7 +125,10 @@ impl SimConfig {
 
     /// [`SimConfig::motor_damping`] for a joint with gains `kp`, `kd`.
     pub fn motor_damping_for(&self, kp: f64, kd: f64) -> f64 {
-        if self.explicit_pd_spring {
+        if self.joint_model == JointModel::MultibodyImplicit {
+            // Its motors are already spring-explicit, damping-implicit.
+            kd
+        } else if self.explicit_pd_spring {
             (kd - kp * self.solver_substep()).max(0.0)
         } else {
             kd
@@ -586,7 +596,7 @@ impl Robot {
                 .motor_max_force(efforts[i] as f32)
         });
         let joints = match config.joint_model {
-            JointModel::Multibody => {
+            JointModel::Multibody | JointModel::MultibodyImplicit => {
                 let mut handles = Vec::with_capacity(12);
                 for (j, joint) in model.joints.iter().zip(builders) {
                     let handle = world
@@ -602,6 +612,7 @@ impl Robot {
                 // only joint damping wanted is the PD's kd, so all of it goes.
                 let (mb, _) = world.multibody_joints.get_mut(handles[0]).expect("joint exists");
                 mb.damping_mut().fill(0.0);
+                mb.set_implicit_motors(config.joint_model == JointModel::MultibodyImplicit);
                 Joints::Multibody(handles)
             }
             JointModel::Impulse => {
@@ -1157,6 +1168,7 @@ mod tests {
             JointModel::Impulse,
             JointModel::Multibody,
             JointModel::Articulated,
+            JointModel::MultibodyImplicit,
         ] {
             let mut robot = robot_with(&SimConfig {
                 joint_model,
@@ -1181,6 +1193,115 @@ mod tests {
         }
         assert!((heights[0] - heights[1]).abs() < 0.002, "{heights:?}");
         assert!((heights[0] - heights[2]).abs() < 0.002, "{heights:?}");
+        assert!((heights[0] - heights[3]).abs() < 0.002, "{heights:?}");
+    }
+
+    /// The multibody with its motors in the dynamics at its fast setting (4 substeps of 5 ms,
+    /// 8 sweeps), and the articulated solver at the same.
+    fn implicit(joint_model: JointModel) -> SimConfig {
+        SimConfig {
+            joint_model,
+            solver_iterations: 4,
+            pgs_iterations: 8,
+            ..SimConfig::default()
+        }
+    }
+
+    #[test]
+    fn implicit_multibody_stands_sags_and_loads_its_feet_like_impulse_and_articulated() {
+        let stand = standing_pose();
+        let weight = Model::a1().links.iter().map(|l| l.inertial.mass).sum::<f64>() * 9.81;
+        let settle = |config: &SimConfig| {
+            let mut robot = robot_with(config);
+            for _ in 0..150 {
+                robot.step(&stand).unwrap();
+            }
+            (robot.state(), robot.foot_contact_forces())
+        };
+        let (s, forces) = settle(&implicit(JointModel::MultibodyImplicit));
+        assert!(s.foot_contact.iter().all(|&c| c), "{:?}", s.foot_contact);
+        let normal: f64 = forces.iter().map(|f| f[0]).sum();
+        assert!((normal - weight).abs() < 0.05 * weight, "{normal} vs {weight}");
+        // The splayed legs push the feet outwards; static friction holds it (MuJoCo's rigid
+        // reference: |Ft|/Fn = 0.20-0.22).
+        assert!(
+            forces.iter().all(|f| f[1] > 0.1 * f[0] && f[1] < 0.4 * f[0]),
+            "{forces:?}"
+        );
+        for other in [impulse(), implicit(JointModel::Articulated)] {
+            let (o, other_forces) = settle(&other);
+            let m = other.joint_model;
+            assert!(
+                (s.base_pos[2] - o.base_pos[2]).abs() < 0.002,
+                "{m:?}: {s:?} vs {o:?}"
+            );
+            for i in 0..12 {
+                // The PD sag of every joint (MuJoCo's front calf: -0.070 rad).
+                assert!(
+                    (s.joint_pos[i] - o.joint_pos[i]).abs() < 0.005,
+                    "{m:?} joint {i}: {:?} vs {:?}",
+                    s.joint_pos,
+                    o.joint_pos
+                );
+            }
+            for k in 0..4 {
+                assert!(
+                    (forces[k][0] - other_forces[k][0]).abs() < 0.05 * weight / 4.0,
+                    "{m:?} foot {k}: {forces:?} vs {other_forces:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn implicit_multibody_pd_follows_the_articulated_trajectory_in_free_flight() {
+        // No gravity and no contact: only the PD law and the tree's dynamics act, which the
+        // two discretise alike (spring on the measured angle, damping implicit, velocity
+        // products explicit, semi-implicit Euler). A 0.6 rad jump saturates the hips' 20 N·m.
+        let config = |joint_model| SimConfig {
+            gravity: 0.0,
+            ..implicit(joint_model)
+        };
+        let start = |joint_model| {
+            Robot::new(
+                &Model::a1(),
+                &config(joint_model),
+                [0.0, 0.0, 1.0],
+                UnitQuaternion::identity(),
+                &standing_pose(),
+            )
+            .unwrap()
+        };
+        let mut mb = start(JointModel::MultibodyImplicit);
+        let mut art = start(JointModel::Articulated);
+        let mut targets = standing_pose();
+        for leg in 0..4 {
+            targets[3 * leg] += if leg % 2 == 0 { 0.6 } else { -0.3 };
+            targets[3 * leg + 1] -= 0.4;
+            targets[3 * leg + 2] += 0.3;
+        }
+        let (mut worst_q, mut worst_base, mut worst_rot) = (0.0f64, 0.0f64, 0.0f64);
+        for _ in 0..25 {
+            mb.step(&targets).unwrap();
+            art.step(&targets).unwrap();
+            let (a, b) = (mb.state(), art.state());
+            for i in 0..12 {
+                worst_q = worst_q.max((a.joint_pos[i] - b.joint_pos[i]).abs());
+            }
+            for k in 0..3 {
+                worst_base = worst_base.max((a.base_pos[k] - b.base_pos[k]).abs());
+            }
+            let quat = |q: [f64; 4]| {
+                UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]))
+            };
+            let (qa, qb) = (quat(a.base_quat), quat(b.base_quat));
+            worst_rot = worst_rot.max(qa.angle_to(&qb));
+        }
+        let (q, _) = mb.joint_state();
+        assert!((q[1] - targets[1]).abs() < 0.05, "the joints moved: {q:?}");
+        assert!(worst_q < 2e-3, "joints {worst_q} rad");
+        assert!(worst_base < 2e-4, "base {worst_base} m");
+        assert!(worst_rot < 2e-3, "attitude {worst_rot} rad");
     }
 
     #[test]
