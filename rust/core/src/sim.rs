@@ -1298,10 +1298,18 @@ mod tests {
             worst_rot = worst_rot.max(qa.angle_to(&qb));
         }
         let (q, _) = mb.joint_state();
+        println!(
+            "multibody_implicit vs articulated: joints {worst_q:.1e} rad, attitude {worst_rot:.1e} rad, \
+             base {worst_base:.1e} m"
+        );
         assert!((q[1] - targets[1]).abs() < 0.05, "the joints moved: {q:?}");
-        assert!(worst_q < 2e-3, "joints {worst_q} rad");
-        assert!(worst_base < 2e-4, "base {worst_base} m");
-        assert!(worst_rot < 2e-3, "attitude {worst_rot} rad");
+        // The joints and the attitude agree to f32 rounding (measured 0.4 µrad, 0.3 µrad). The
+        // base position does not (1.1 mm): this jump moves the centre of mass of either model
+        // by 1-2 mm (semi-implicit Euler does not conserve it exactly), by different amounts,
+        // and the base translation is all that depends on it.
+        assert!(worst_q < 1e-5, "joints {worst_q} rad");
+        assert!(worst_rot < 1e-5, "attitude {worst_rot} rad");
+        assert!(worst_base < 2e-3, "base {worst_base} m");
     }
 
     #[test]
