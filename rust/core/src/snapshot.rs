@@ -284,7 +284,7 @@ mod tests {
 
     #[test]
     fn a_branch_replays_under_every_joint_model() {
-        for model in ["impulse", "multibody", "articulated"] {
+        for &model in crate::sim::JointModel::NAMES {
             check_replay(
                 &[
                     ("joint_model", Value::Str(model.into())),
