@@ -12,8 +12,13 @@ POLICY  ?= training/checkpoints/residual_ppo
 EXTRAS  ?= test,render,dev
 CARGO_TEST ?= cargo test --release --workspace --exclude a1posture-python
 REQS    := $(VPY) tools/requirements.py
+# The wheel's own venv for RLlib: the built wheel and its rllib + test extras only, installed
+# with no Rust toolchain on PATH (what a Ray worker node gets).
+WVENV   ?= .venv-rllib
+WPY     := $(WVENV)/bin/python
+NOCARGO := env PATH=$(abspath $(WVENV))/bin:/usr/local/bin:/usr/bin:/bin HOME=$(HOME)
 
-.PHONY: help run test test-rust test-python vendor-check build xvfb lint lint-rust lint-python stubtest bench reference train train-seeds onnx clean
+.PHONY: help run test test-rust test-python test-rllib wheel bench-rllib vendor-check build xvfb lint lint-rust lint-python stubtest bench reference train train-seeds onnx clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-12s %s\n", $$1, $$2}'
@@ -41,7 +46,7 @@ run: build  ## build, then evaluate the IK controller (filter on and off) and th
 	$(VPY) training/evaluate.py --policy baseline --policy baseline-nofilter --policy $(POLICY) \
 	    --policy training/checkpoints/residual_ppo_nominal --conditions nominal robust $(RUN_ARGS)
 
-test: vendor-check test-rust test-python  ## every test: the vendor check, cargo tests, then pytest
+test: vendor-check test-rust test-python test-rllib  ## every test: the vendor check, cargo tests, pytest, then RLlib from the wheel
 
 test-rust:  ## Rust unit and property tests of the core
 	$(CARGO_TEST)
@@ -51,6 +56,24 @@ vendor-check:  ## vendor/rapier3d = the crates.io release + vendor/*.patch (fetc
 
 test-python: build xvfb $(TSTAMP) $(RSTAMP) $(OSTAMP)  ## pytest suites (with the training extra, the rl extra's torchrl and skrl, and the onnx extra)
 	$(VPY) -m pytest -q tests
+
+wheel: $(STAMP)  ## the abi3 wheel (maturin build --release) into dist/
+	rm -f dist/a1posture-*.whl
+	VIRTUAL_ENV=$(abspath $(VENV)) PATH=$(abspath $(VENV))/bin:$$PATH $(VENV)/bin/maturin build --release --quiet --out dist
+
+$(WPY):
+	$(PY) -m venv $(WVENV)
+	$(NOCARGO) $(WPY) -m pip install --quiet --upgrade pip
+
+# The venv gets the wheel just built (reinstalled on every run) and the extras it declares.
+test-rllib: wheel | $(WPY)  ## RLlib on a local Ray cluster (2 runners x 32 envs), in the wheel's own venv
+	$(NOCARGO) $(WPY) -m pip install --quiet "$$(ls dist/a1posture-*.whl)[rllib,test,training]"
+	$(NOCARGO) $(WPY) -m pip install --quiet --force-reinstall --no-deps "$$(ls dist/a1posture-*.whl)"
+	cd $(WVENV) && A1POSTURE_FROM_WHEEL=1 $(NOCARGO) $(abspath $(WPY)) -m pytest -q -p no:cacheprovider \
+	    --rootdir=$(abspath .) $(abspath tests/test_rllib.py)
+
+bench-rllib: test-rllib  ## RLlib (1 and 2 env runners) beside SB3: env steps/s sampled and trained
+	$(NOCARGO) $(WPY) benchmarks/rllib_throughput.py $(BENCH_ARGS)
 
 xvfb:  # the demo's window test runs under Xvfb; without it (and without root) that test skips
 	@command -v Xvfb >/dev/null 2>&1 || { [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1 && \
@@ -88,4 +111,4 @@ onnx: build $(OSTAMP)  ## export the shipped policy as ONNX with its deployment 
 
 clean:  ## remove build products and the venv
 	cargo clean
-	rm -rf $(VENV)
+	rm -rf $(VENV) $(WVENV) dist

@@ -567,6 +567,22 @@ def output_dir(cfg: dict[str, Any], cli_out: Path | None, ship: bool) -> Path:
     return out
 
 
+def config_from_args(ap: argparse.ArgumentParser, args: argparse.Namespace) -> dict[str, Any]:
+    """The config of `--config` with `--set`, `--seed` and `--timesteps` applied; a bad one is
+    a usage error."""
+    try:
+        cfg = load_config(args.config, args.set)
+    except (KeyError, ValueError) as e:
+        ap.error(str(e))
+    if args.seed is not None:
+        cfg["seed"] = args.seed
+    if args.timesteps is not None:
+        if args.timesteps < 1:
+            ap.error(f"--timesteps: expected >= 1, got {args.timesteps}")
+        cfg["total_timesteps"] = args.timesteps
+    return cfg
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--config", type=Path, help="YAML config (training/configs/*.yaml)")
@@ -598,16 +614,7 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--config is required (or --plot-curves)")
     if not args.config.is_file():
         ap.error(f"--config: no such file {args.config}")
-    try:
-        cfg = load_config(args.config, args.set)
-    except (KeyError, ValueError) as e:
-        ap.error(str(e))
-    if args.seed is not None:
-        cfg["seed"] = args.seed
-    if args.timesteps is not None:
-        if args.timesteps < 1:
-            ap.error(f"--timesteps: expected >= 1, got {args.timesteps}")
-        cfg["total_timesteps"] = args.timesteps
+    cfg = config_from_args(ap, args)
     out = output_dir(cfg, args.out, args.ship)
     logdir = args.logdir or (Path(cfg["logdir"]) if cfg["logdir"] else out / "logs")
     cfg["out"], cfg["logdir"] = str(out), str(logdir)

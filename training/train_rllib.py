@@ -1,0 +1,267 @@
+"""Train a posture-tracking policy on A1Posture-v0 with Ray RLlib (PPO), locally or on a cluster.
+
+    python training/train_rllib.py --config training/configs/residual_ppo.yaml
+    python training/train_rllib.py --config training/configs/residual_ppo.yaml --timesteps 400000 \
+        --num-env-runners 2 --out runs/rllib_ppo
+    python training/train_rllib.py --config training/configs/residual_ppo.yaml --address auto  # a cluster
+
+The same configs as `training/train.py` (`env`, `policy`, `ppo`, `eval`, `seed`,
+`total_timesteps`, `budget_seconds`, `num_envs`), run through `a1posture.rllib.ppo_config`:
+`num_envs` envs in all, split over `--num-env-runners` RLlib env runners (the config's
+`rllib.num_env_runners`, default 2), each a native batch on one thread; the train batch is
+`ppo.n_steps` x `num_envs`, as SB3's. Observations are normalised by RLlib's MeanStdFilter;
+rewards are not scaled (RLlib has no counterpart of VecNormalize's reward scaling), so the
+value function sees the env's own reward.
+
+Every `eval.every` timesteps the deterministic policy runs the same quick evaluation as
+`train.py` and a row goes to `learning_curve.csv` (the same columns, so
+`train.py --plot-curves` draws both side by side). The output directory holds what
+`a1posture.policies.load_policy` and `training/evaluate.py` read (policy.json + policy.npz),
+the RLlib checkpoint (`rllib_checkpoint/`, `Algorithm.from_checkpoint`), config.yaml,
+learning_curve.csv/.png and train_info.json.
+
+`--address` joins a running Ray cluster (`ray start --head` on one node, `ray start
+--address=<head>:6379` on the others; see docs/scale-out.md); without it Ray starts locally
+with `--num-cpus` (default: all cores).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import platform
+import shutil
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import train as sb3_train  # noqa: E402  (the shared config, evaluation and plotting)
+
+#: rllib-only config keys (beside train.py's), with their defaults.
+RLLIB_DEFAULTS: dict[str, Any] = {"num_env_runners": 2}
+
+
+def ppo_config_of(cfg: dict[str, Any], num_env_runners: int):
+    """`a1posture.rllib.ppo_config` from a train.py config: the same env, network, initial
+    std, PPO hyperparameters and train batch."""
+    from a1posture.rllib import ppo_config
+
+    if cfg["algo"] != "ppo":
+        raise ValueError(f"algo: train_rllib.py trains PPO, got {cfg['algo']!r}")
+    runners = max(int(num_env_runners), 1)
+    if cfg["num_envs"] % runners:
+        raise ValueError(f"num_envs ({cfg['num_envs']}) must split evenly over {runners} env runners")
+    p, a = cfg["policy"], cfg["ppo"]
+    if a.get("target_kl") is not None:
+        raise ValueError("ppo.target_kl: not supported with RLlib (its PPO has a KL penalty instead)")
+    return ppo_config(
+        sb3_train.env_kwargs_of(cfg),
+        num_env_runners=int(num_env_runners),
+        num_envs_per_env_runner=cfg["num_envs"] // runners,
+        num_threads_per_env_runner=1,
+        seed=int(cfg["seed"]),
+        hidden=list(p["net_arch"]),
+        activation=str(p["activation"]),
+        log_std_init=float(p["log_std_init"]),
+        last_layer_scale=float(p["last_layer_scale"]),
+        normalize_obs=bool(cfg["normalize"]["obs"]),
+        clip_obs=float(cfg["normalize"]["clip_obs"]),
+        n_steps=int(a["n_steps"]),
+        minibatch_size=int(a["batch_size"]),
+        num_epochs=int(a["n_epochs"]),
+        learning_rate=float(a["learning_rate"]),
+        lr_schedule=str(a["lr_schedule"]),
+        total_timesteps=int(cfg["total_timesteps"]),
+        gamma=float(a["gamma"]),
+        gae_lambda=float(a["gae_lambda"]),
+        clip_range=float(a["clip_range"]),
+        ent_coef=float(a["ent_coef"]),
+        vf_coef=float(a["vf_coef"]),
+        max_grad_norm=float(a["max_grad_norm"]),
+    )
+
+
+def train(cfg: dict[str, Any], out: Path, progress: bool = True) -> dict[str, Any]:
+    import ray
+    import torch
+    import yaml
+    from a1posture.rllib import trained_policy
+
+    seed = int(cfg["seed"])
+    runners = int(cfg["rllib"]["num_env_runners"])
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "config.yaml").write_text(yaml.safe_dump(cfg, sort_keys=False))
+    config = ppo_config_of(cfg, runners)
+    algo = config.build_algo()
+    env_kwargs = sb3_train.env_kwargs_of(cfg)
+    total, budget, every = int(cfg["total_timesteps"]), cfg["budget_seconds"], int(cfg["eval"]["every"])
+    select_best = cfg["eval"]["select"] == "best"
+    curve_path = out / "learning_curve.csv"
+    with curve_path.open("w", newline="") as f:
+        csv.DictWriter(f, sb3_train.CURVE_FIELDS).writeheader()
+    rows: list[dict[str, Any]] = []
+    best: tuple[float, dict[str, Any]] | None = None
+    best_dir = out / "logs" / "best"
+    clock = {"sample": 0.0, "learn": 0.0, "iterations": 0.0, "eval": 0.0}
+    returns: list[float] = []
+    t_start = time.perf_counter()
+
+    def evaluate_now(steps: int) -> dict[str, Any]:
+        nonlocal best
+        t0 = time.perf_counter()
+        policy = trained_policy(algo, {"name": cfg["name"], "seed": seed, "timesteps": steps})
+        s = sb3_train.quick_eval(policy, env_kwargs, cfg["eval"])
+        dt = time.perf_counter() - t0
+        clock["eval"] += dt
+        row = {"timesteps": steps, "wall_seconds": round(time.perf_counter() - t_start, 2),
+               "train_ep_return": returns[-1] if returns else float("nan"), "train_ep_length": float("nan"),
+               **{k: s[k] for k in sb3_train.CURVE_FIELDS if k in s}, "eval_seconds": round(dt, 2)}
+        rows.append(row)
+        with curve_path.open("a", newline="") as f:
+            csv.DictWriter(f, sb3_train.CURVE_FIELDS).writerow(row)
+        if select_best:
+            score = sb3_train.validation_score(row, rows[0])
+            if best is None or score < best[0]:
+                best = (score, row)
+                policy.save(best_dir)
+        return row
+
+    bar = None
+    if progress:
+        try:
+            from tqdm import tqdm
+
+            bar = tqdm(total=total, unit="step", unit_scale=True, desc=f"{cfg['name']} (RLlib PPO)")
+        except ImportError:
+            print("progress bar needs tqdm; training without it", file=sys.stderr)
+    print(f"training {cfg['name']} with RLlib: PPO seed {seed}, {total} timesteps, {cfg['num_envs']} envs on "
+          f"{max(runners, 1)} env runner(s), Ray resources {ray.cluster_resources()}", file=sys.stderr)
+    evaluate_now(0)
+    steps, next_eval, stopped_by_budget = 0, every, False
+    while steps < total:
+        t0 = time.perf_counter()
+        result = algo.train()
+        clock["iterations"] += time.perf_counter() - t0
+        timers = result.get("timers", {})
+        clock["sample"] += float(timers.get("env_runner_sampling_timer", float("nan")))
+        clock["learn"] += float(timers.get("learner_update_timer", float("nan")))
+        new = int(result["num_env_steps_sampled_lifetime"])
+        ret = result.get("env_runners", {}).get("episode_return_mean")
+        if ret is not None and math.isfinite(ret):
+            returns.append(float(ret))
+        if bar is not None:
+            bar.update(new - steps)
+        steps = new
+        if steps >= next_eval:
+            evaluate_now(steps)
+            while next_eval <= steps:
+                next_eval += every
+        if budget is not None and time.perf_counter() - t_start > float(budget):
+            stopped_by_budget = True
+            break
+    if bar is not None:
+        bar.close()
+    wall_train = time.perf_counter() - t_start
+    if rows[-1]["timesteps"] != steps:
+        evaluate_now(steps)
+    wall = time.perf_counter() - t_start
+
+    meta = {"name": cfg["name"], "algo": "rllib-ppo", "seed": seed, "timesteps": steps,
+            "wall_seconds": round(wall, 1), "num_env_runners": runners}
+    learning = wall_train - clock["eval"]
+    info: dict[str, Any] = {
+        **meta,
+        "train_seconds_excluding_eval": round(learning, 1),
+        "eval_seconds": round(clock["eval"], 1),
+        "timesteps_per_second": round(steps / max(learning, 1e-9), 1),
+        "stopped_by_budget": stopped_by_budget,
+        "breakdown_seconds": {
+            "sampling": round(clock["sample"], 1),
+            "learner_updates": round(clock["learn"], 1),
+            "iteration_other": round(clock["iterations"] - clock["sample"] - clock["learn"], 1),
+            "quick_eval": round(clock["eval"], 1),
+            "total": round(wall_train, 1),
+        },
+        "final_quick_eval": rows[-1],
+        "machine": {"cpus": os.cpu_count(), "python": platform.python_version(), "torch": torch.__version__,
+                    "ray": ray.__version__},
+        "command": " ".join(sys.argv),
+    }
+    if select_best and best is not None:
+        score, row = best
+        info["selected"] = {"by": "validation_score", "score": round(score, 4), "timesteps": row["timesteps"],
+                            "quick_eval": row}
+        meta.update(selected_at_timesteps=row["timesteps"])
+        shutil.copy2(best_dir / "policy.npz", out / "policy.npz")
+        pj = json.loads((best_dir / "policy.json").read_text())
+        pj["metadata"] = meta
+        (out / "policy.json").write_text(json.dumps(pj, indent=2) + "\n")
+    else:
+        info["selected"] = {"by": "last", "timesteps": steps}
+        trained_policy(algo, meta).save(out)
+    ck = out / "rllib_checkpoint"
+    if ck.exists():
+        shutil.rmtree(ck)
+    algo.save_to_path(str(ck.resolve()))
+    (out / "train_info.json").write_text(json.dumps(info, indent=2) + "\n")
+    try:
+        sb3_train.plot_curves([curve_path], out / "learning_curve.png", [f"{cfg['name']} (RLlib)"], rows[0])
+    except ImportError:
+        pass
+    algo.stop()
+    print(f"done: {steps} timesteps in {wall:.0f} s ({info['timesteps_per_second']:.0f} timesteps/s excluding "
+          f"{clock['eval']:.0f} s of evaluation); quick eval: RMS orientation {rows[-1]['rms_orientation_deg']:.2f} deg "
+          f"(start {rows[0]['rms_orientation_deg']:.2f}), RMS height {rows[-1]['rms_height_mm']:.1f} mm "
+          f"(start {rows[0]['rms_height_mm']:.1f}), falls {rows[-1]['fall_rate']:.0%}", file=sys.stderr)
+    print(f"wrote {out} (load with a1posture.policies.load_policy; RLlib checkpoint in {ck})", file=sys.stderr)
+    return info
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--config", type=Path, required=True, help="YAML config (training/configs/*.yaml)")
+    ap.add_argument("--seed", type=int, help="override the config's seed")
+    ap.add_argument("--timesteps", type=int, help="override total_timesteps")
+    ap.add_argument("--out", type=Path, help="output directory (default: runs/<name>_rllib)")
+    ap.add_argument("--num-env-runners", type=int, help="RLlib env runners (0: sample in the driver)")
+    ap.add_argument("--address", help="join this Ray cluster ('auto': the one this node belongs to)")
+    ap.add_argument("--num-cpus", type=int, help="CPUs of the local Ray instance (without --address)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="override any config entry, e.g. --set ppo.n_epochs=5 --set budget_seconds=null")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    args = ap.parse_args(argv)
+    if not args.config.is_file():
+        ap.error(f"--config: no such file {args.config}")
+    try:
+        import ray
+    except ImportError:
+        ap.error("ray is not installed: pip install 'a1posture[rllib]'")
+    sb3_train.DEFAULTS.setdefault("rllib", dict(RLLIB_DEFAULTS))
+    cfg = sb3_train.config_from_args(ap, args)
+    if args.num_env_runners is not None:
+        if args.num_env_runners < 0:
+            ap.error(f"--num-env-runners: expected >= 0, got {args.num_env_runners}")
+        cfg["rllib"]["num_env_runners"] = args.num_env_runners
+    out = args.out or Path("runs") / f"{cfg['name']}_rllib"
+    if out.resolve().is_relative_to(sb3_train.SHIPPED.resolve()):
+        ap.error(f"--out: {out} is inside the shipped checkpoints; choose another directory")
+    if args.address:
+        ray.init(address=args.address)
+    else:
+        ray.init(address="local", num_cpus=args.num_cpus, include_dashboard=False)
+    try:
+        train(cfg, out, progress=not args.no_progress)
+    except ValueError as e:
+        ap.error(str(e))
+    finally:
+        ray.shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
