@@ -77,7 +77,6 @@ def bench_sb3(cfg: dict, warmup: int, updates: int, threads: int) -> dict:
 
 def bench_rllib(cfg: dict, runners: int, warmup: int, updates: int) -> dict:
     import train_rllib
-    from ray.rllib.execution.rollout_ops import synchronous_parallel_sample
 
     config = train_rllib.ppo_config_of(cfg, runners)
     algo = config.build_algo()
@@ -87,21 +86,31 @@ def bench_rllib(cfg: dict, runners: int, warmup: int, updates: int) -> dict:
             algo.train()
         t0 = time.perf_counter()
         for _ in range(updates):
-            algo.train()
+            result = algo.train()
         wall = time.perf_counter() - t0
+        er = result["env_runners"]
+        # RLlib's own per-step timers of a runner (means over the recent steps), ms
+        step_ms = {"env_step": 1e3 * float(er["env_step_timer"]),
+                   "env_to_module": 1e3 * float(er["env_to_module_connector"]["connector_pipeline_timer"]),
+                   "inference": 1e3 * float(er["rlmodule_inference_timer"]),
+                   "module_to_env": 1e3 * float(er["module_to_env_connector"]["connector_pipeline_timer"])}
         t0 = time.perf_counter()
         sampled = 0
-        for _ in range(updates):
-            episodes = synchronous_parallel_sample(worker_set=algo.env_runner_group, max_env_steps=batch,
-                                                   concat=True, sample_timeout_s=600)
-            sampled += sum(len(e) for e in episodes)
+        per_runner = batch // max(runners, 1)
+        for _ in range(updates):  # every runner samples its share at once, as in training
+            counts = algo.env_runner_group.foreach_env_runner(
+                lambda r: sum(len(e) for e in r.sample(num_timesteps=per_runner)), local_env_runner=runners == 0)
+            sampled += sum(counts)
         t_sample = time.perf_counter() - t0
+        # the runners step side by side: wall time of one step of every runner's batch
+        step_ms["whole_step"] = 1e3 * t_sample / (sampled / cfg["num_envs"])
     finally:
         algo.stop()
     per = cfg["num_envs"] // max(runners, 1)
     where = f"{runners} env runner{'s' if runners != 1 else ''} x {per} envs" if runners else f"driver, {per} envs"
     return {"setup": f"rllib {where}", "env_runners": runners, "envs": cfg["num_envs"], "steps": updates * batch,
-            "sampled_per_s": sampled / t_sample, "trained_per_s": updates * batch / wall}
+            "sampled_per_s": sampled / t_sample, "trained_per_s": updates * batch / wall,
+            "runner_step_ms": step_ms}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -133,6 +142,11 @@ def main(argv: list[str] | None = None) -> int:
     print("| setup | env steps/s sampled | env steps/s trained |\n|---|---|---|")
     for r in rows:
         print(f"| {r['setup']} | {r['sampled_per_s']:.0f} | {r['trained_per_s']:.0f} |")
+    for r in rows[1:]:
+        ms = r["runner_step_ms"]
+        print(f"{r['setup']}: a runner step {ms['whole_step']:.1f} ms, of which the native env step "
+              f"{ms['env_step']:.1f}, connectors {ms['env_to_module'] + ms['module_to_env']:.1f}, "
+              f"inference {ms['inference']:.1f}")
     import ray as _ray
     import stable_baselines3
     import torch
