@@ -74,6 +74,15 @@ def test_sb3_adapter_without_stable_baselines3(monkeypatch):
         importlib.import_module("a1posture.sb3")
 
 
+def test_rllib_configs_without_ray(monkeypatch):
+    from a1posture import rllib
+
+    block(monkeypatch, "ray")
+    for make in (rllib.ppo_config, rllib.sac_config):
+        with pytest.raises(ImportError, match="a1posture.rllib " + MESSAGE.format(dist="ray", extra="rllib")):
+            make({"residual": True})
+
+
 def test_evaluate_checks_matplotlib_before_printing_its_table(monkeypatch, capsys, tmp_path):
     spec = importlib.util.spec_from_file_location("evaluate_script", ROOT / "training" / "evaluate.py")
     evaluate = importlib.util.module_from_spec(spec)

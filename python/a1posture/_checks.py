@@ -37,6 +37,7 @@ EXTRAS: dict[str, tuple[str, ...]] = {
     "render": ("imageio>=2.30", "imageio-ffmpeg>=0.4", "matplotlib>=3.7", "pygame>=2.1.3", "moviepy>=1.0"),
     "training": ("stable-baselines3>=2.3", "torch", "tensorboard", "tqdm", "rich", "pyyaml", "matplotlib>=3.7"),
     "onnx": ("onnx>=1.14", "onnxruntime>=1.16"),
+    "rllib": ("ray[rllib]>=2.50", "torch", "pyyaml", "tqdm", "matplotlib>=3.7"),
 }
 
 
@@ -45,7 +46,7 @@ def missing_extra(module: str, extra: str, purpose: str) -> ImportError:
     extra and the pip commands that install the package alone and the whole extra."""
     dist = module.split(".")[0].replace("_", "-")
     reqs = EXTRAS[extra]
-    req = next((r for r in reqs if r.split(">")[0].split("=")[0] == dist), dist)
+    req = next((r for r in reqs if r.split(">")[0].split("=")[0].split("[")[0] == dist), dist)
     return ImportError(
         f"{purpose} needs {dist}, which is not installed (it is in a1posture's '{extra}' extra). "
         f"Install it with: pip install '{req}' (the whole extra: pip install {' '.join(repr(r) for r in reqs)})"

@@ -36,6 +36,7 @@ import gymnasium as gym
 import numpy as np
 
 from . import spec
+from ._checks import require
 from .policies import TrainedPolicy, action_dim
 from .vector import A1PostureVectorEnv
 
@@ -131,6 +132,7 @@ def _check_layout(num_env_runners: int, num_envs_per_env_runner: int) -> None:
 
 def _common(config: Any, env_kwargs: dict[str, Any] | None, num_env_runners: int, num_envs_per_env_runner: int,
             num_threads_per_env_runner: int, seed: int | None, normalize_obs: bool, clip_obs: float) -> Any:
+    require("ray.rllib", "rllib", "a1posture.rllib")
     from ray.rllib.connectors.env_to_module import MeanStdFilter
     from ray.tune.registry import register_env
 
@@ -234,6 +236,7 @@ def ppo_config(
     names: no KL penalty, value clipping off (SB3's default), the learning rate falling
     linearly to zero over `total_timesteps` with `lr_schedule="linear"`. Returns the config;
     `config.build_algo()` builds the algorithm."""
+    require("ray.rllib", "rllib", "a1posture.rllib")
     from ray.rllib.algorithms.ppo import PPOConfig
 
     if lr_schedule not in ("linear", "constant"):
@@ -281,6 +284,7 @@ def sac_config(
 ) -> Any:
     """An RLlib `SACConfig` for A1Posture-v0 with the same runner layout and seeding as
     `ppo_config`; the hyperparameters are `training/train.py`'s SAC defaults."""
+    require("ray.rllib", "rllib", "a1posture.rllib")
     from ray.rllib.algorithms.sac import SACConfig
 
     config = _common(SACConfig(), env_kwargs, num_env_runners, num_envs_per_env_runner,
