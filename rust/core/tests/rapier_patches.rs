@@ -1,16 +1,26 @@
-//! The vendored rapier's scheduling patches (vendor/README.md) against upstream's scalar path.
+//! The vendored rapier's patches (vendor/README.md) against upstream.
 //!
-//! Each patch changes only the order and the SIMD packing of the same joint rows, so a robot
-//! stepped with any set of patches must follow the upstream trajectory to f32 rounding. The
-//! patches are switched through a process-wide flag, so this file holds one test (its own
-//! test binary, no other test shares the flag).
+//! Each scheduling patch changes only the order and the SIMD packing of the same joint rows,
+//! so a robot stepped with any set of them must follow the upstream trajectory to f32
+//! rounding. The limit patches change the limit rows: they must change nothing away from the
+//! limits and keep a joint driven into its limit close to it. The patches are switched through
+//! a process-wide flag, so the tests of this file (its own test binary) take turns.
 use a1posture_core::model::Model;
 use a1posture_core::sim::{standing_pose, JointModel, Robot, SimConfig};
 use nalgebra::UnitQuaternion;
 use rapier3d::dynamics::a1posture_patches as patches;
+use std::sync::{Mutex, MutexGuard};
+
+/// Held by each test while it switches the patches.
+static PATCH_FLAG: Mutex<()> = Mutex::new(());
+
+fn patch_flag() -> MutexGuard<'static, ()> {
+    PATCH_FLAG.lock().unwrap_or_else(|e| e.into_inner())
+}
 
 /// Base position, base orientation (w, x, y, z) and joint angles after each control step.
-type Trajectory = Vec<([f64; 3], [f64; 4], [f64; 12])>;
+type TrajectoryPoint = ([f64; 3], [f64; 4], [f64; 12]);
+type Trajectory = Vec<TrajectoryPoint>;
 
 /// 2.5 s from the W1 start: the W1 squat, then an instant roll-like target jump (friction-
 /// saturated foot slides), then one hip commanded next to its limit (its limit row in the
@@ -52,7 +62,7 @@ fn run(config: &SimConfig, perturb: f64) -> Trajectory {
 }
 
 /// Largest base-position (m), base-attitude (rad) and joint-angle (rad) differences.
-fn max_diff(a: &Trajectory, b: &Trajectory) -> (f64, f64, f64) {
+fn max_diff(a: &[TrajectoryPoint], b: &[TrajectoryPoint]) -> (f64, f64, f64) {
     let mut out = (0.0f64, 0.0f64, 0.0f64);
     for ((pa, qa, ja), (pb, qb, jb)) in a.iter().zip(b) {
         let dp = (0..3).map(|i| (pa[i] - pb[i]).powi(2)).sum::<f64>().sqrt();
@@ -69,6 +79,7 @@ fn max_diff(a: &Trajectory, b: &Trajectory) -> (f64, f64, f64) {
 
 #[test]
 fn every_patched_solver_path_follows_upstream_rapier_to_f32_rounding() {
+    let _flag = patch_flag();
     // rapier's impulse joints, at the setting that holds the fidelity tolerances.
     let config = SimConfig {
         joint_model: JointModel::Impulse,
@@ -88,7 +99,7 @@ fn every_patched_solver_path_follows_upstream_rapier_to_f32_rounding() {
         nj * 1e6
     )];
     let cases = [
-        ("all patches", patches::ALL),
+        ("all scheduling patches", patches::SCHEDULING),
         ("wide revolute motor rows", patches::WIDE_REVOLUTE_MOTOR),
         (
             "+ small colors in SIMD chunks",
@@ -101,7 +112,7 @@ fn every_patched_solver_path_follows_upstream_rapier_to_f32_rounding() {
         ("velocities per joint alone", patches::VELOCITIES_PER_JOINT),
         (
             "all but velocities per joint",
-            patches::ALL & !patches::VELOCITIES_PER_JOINT,
+            patches::SCHEDULING & !patches::VELOCITIES_PER_JOINT,
         ),
     ];
     let mut failed = false;
@@ -127,7 +138,7 @@ fn every_patched_solver_path_follows_upstream_rapier_to_f32_rounding() {
             // Without SIMD chunks the per-joint gather does exactly upstream's arithmetic.
             failed |= patched != upstream;
         }
-        if mask == patches::ALL {
+        if mask == patches::SCHEDULING {
             all_patches = patched.clone();
         }
         runs.push(patched);
@@ -148,4 +159,90 @@ fn every_patched_solver_path_follows_upstream_rapier_to_f32_rounding() {
         all_patches != upstream,
         "the patched run is upstream's, bit for bit"
     );
+}
+
+#[test]
+fn limit_patches_change_nothing_unless_a_joint_would_pass_its_limit() {
+    let _flag = patch_flag();
+    // The scenario above ends with a hip held next to its limit: the limit is handed to the
+    // solver and its speculative row is built every substep, but the joint does not close the
+    // gap, so the row's impulse stays zero and the trajectory must be upstream's bit for bit.
+    let config = SimConfig::default();
+    patches::set_enabled(patches::SCHEDULING);
+    let upstream_limits = run(&config, 0.0);
+    patches::set_enabled(patches::ALL);
+    let patched = run(&config, 0.0);
+    patches::set_enabled(patches::ALL);
+    let (dp, dq, dj) = max_diff(&patched, &upstream_limits);
+    assert!(
+        patched == upstream_limits,
+        "the limit patches changed a trajectory that never reaches a limit: base {:.2} um, \
+         attitude {:.2} urad, joints {:.2} urad",
+        dp * 1e6,
+        dq * 1e6,
+        dj * 1e6
+    );
+}
+
+/// Largest excursion past a limit per joint kind (hip, thigh, calf), rad, over 10 s of
+/// targets jumping between the lower and the upper limit every `hold` control steps, from
+/// the W1 stand (benchmarks/limit_overshoot.py).
+fn bang_bang_overshoot(config: &SimConfig, hold: usize) -> [f64; 3] {
+    let model = Model::a1();
+    let lower: Vec<f64> = model.joints.iter().map(|j| j.lower).collect();
+    let upper: Vec<f64> = model.joints.iter().map(|j| j.upper).collect();
+    let mut robot = Robot::new(
+        &model,
+        config,
+        [0.0, 0.0, 0.32],
+        UnitQuaternion::identity(),
+        &standing_pose(),
+    )
+    .unwrap();
+    let mut worst = [0.0f64; 3];
+    for k in 0..(10.0 / config.control_dt).round() as usize {
+        let up = (k / hold) % 2 == 0;
+        let targets: [f64; 12] = std::array::from_fn(|i| if up { upper[i] } else { lower[i] });
+        robot.step(&targets).unwrap();
+        let (q, _) = robot.joint_state();
+        for i in 0..12 {
+            let past = (q[i] - upper[i]).max(lower[i] - q[i]).max(0.0);
+            worst[i % 3] = worst[i % 3].max(past);
+        }
+    }
+    worst
+}
+
+#[test]
+fn limit_overshoot_under_bang_bang_targets_stays_within_mujoco_rigid() {
+    let _flag = patch_flag();
+    // MuJoCo's worst overshoot per joint kind (hip, thigh, calf), rad, in the rigid fidelity
+    // setting with MuJoCo's default limit softness: benchmarks/limit_overshoot.py, MuJoCo
+    // 4.1.0, 2026-12-17 (docs/robustness.md). At hold 2 neither engine's thigh or calf
+    // reaches a limit; 5 mrad stands for MuJoCo's zero there.
+    const MUJOCO_RIGID: [(usize, [f64; 3]); 4] = [
+        (2, [0.168, 0.005, 0.005]),
+        (5, [0.673, 0.066, 0.316]),
+        (10, [0.645, 0.153, 0.247]),
+        (20, [0.601, 0.091, 0.365]),
+    ];
+    let config = SimConfig::default();
+    let mut report = Vec::new();
+    let mut failed = false;
+    for (hold, mujoco) in MUJOCO_RIGID {
+        patches::set_enabled(patches::SCHEDULING);
+        let upstream_limits = bang_bang_overshoot(&config, hold);
+        patches::set_enabled(patches::ALL);
+        let patched = bang_bang_overshoot(&config, hold);
+        let ok = (0..3).all(|k| patched[k] <= mujoco[k]);
+        failed |= !ok;
+        report.push(format!(
+            "hold {hold}: patched {patched:.3?}, upstream limit rows {upstream_limits:.3?}, MuJoCo {mujoco:.3?}{}",
+            if ok { "" } else { "  <- FAILED" }
+        ));
+    }
+    patches::set_enabled(patches::ALL);
+    let report = report.join("\n");
+    eprintln!("{report}");
+    assert!(!failed, "a joint kind overshot more than MuJoCo's:\n{report}");
 }
