@@ -93,6 +93,24 @@ def test_simulator_step_clips_targets_to_the_joint_range():
     np.testing.assert_array_equal(s["joint_torque"], r["joint_torque"])
 
 
+# MuJoCo's worst thigh overshoot in rad under targets jumping between the joint limits every
+# 10 control steps (benchmarks/limit_overshoot.py --hold 10, rigid fidelity setting, MuJoCo
+# 4.1.0, 2026-12-17; docs/robustness.md).
+MUJOCO_THIGH_OVERSHOOT_HOLD_10 = 0.153
+
+
+def test_thigh_overshoot_under_bang_bang_targets_at_hold_10_stays_below_mujoco_thigh():
+    lower, upper = np.array(_native.JOINT_LOWER), np.array(_native.JOINT_UPPER)
+    hold, steps = 10, 500
+    sim = a1posture.Simulator(num_threads=1)
+    sim.reset(0.32, STAND)
+    worst = 0.0
+    for k in range(steps):
+        q = sim.step(upper if (k // hold) % 2 == 0 else lower)["joint_pos"][0]
+        worst = max(worst, float(np.maximum(q - upper, lower - q)[1::3].max()))
+    assert worst < MUJOCO_THIGH_OVERSHOOT_HOLD_10, worst
+
+
 def _thigh_trajectory_ours(targets: list[float], steps: int) -> list[float]:
     sim = a1posture.Simulator(num_threads=1, gravity=0.0)
     sim.reset(base_height=1.0)

@@ -1373,10 +1373,12 @@ mod tests {
     #[test]
     fn limit_guard_hands_limits_over_before_an_accelerating_joint_reaches_them() {
         // MuJoCo's rigid reference overshoots 0.60-0.67 rad here (benchmarks/limit_overshoot.py);
-        // the multibody model overshot 0.74 rad when the guard ignored acceleration.
+        // the multibody model overshot 0.74 rad when the guard ignored acceleration. The
+        // impulse model's speculative limit rows (vendor/README.md) act only on a limit the
+        // guard hands over: 0.014 rad with both, 0.43 with upstream's limit rows.
         let multibody = bang_bang_overshoot(JointModel::Multibody, 10, 500);
         assert!(multibody < 0.3, "multibody overshoot {multibody}");
         let impulse = bang_bang_overshoot(JointModel::Impulse, 10, 500);
-        assert!(impulse < 0.55, "impulse overshoot {impulse}");
+        assert!(impulse < 0.1, "impulse overshoot {impulse}");
     }
 }
