@@ -201,7 +201,7 @@ fn bang_bang_overshoot(config: &SimConfig, hold: usize) -> [f64; 3] {
     .unwrap();
     let mut worst = [0.0f64; 3];
     for k in 0..(10.0 / config.control_dt).round() as usize {
-        let up = (k / hold) % 2 == 0;
+        let up = (k / hold).is_multiple_of(2);
         let targets: [f64; 12] = std::array::from_fn(|i| if up { upper[i] } else { lower[i] });
         robot.step(&targets).unwrap();
         let (q, _) = robot.joint_state();
