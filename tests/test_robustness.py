@@ -1,11 +1,15 @@
-"""What bad input does: model files, reset states, render sizes, integers, panics, joint angles.
+"""What bad input does: model files, reset states, settings, render sizes, integers, panics,
+joint angles, failed calls and Ctrl-C.
 
 Each test is named for the behaviour it pins; docs/robustness.md lists the rules.
 """
 
 from __future__ import annotations
 
+import signal
+import subprocess
 import sys
+import time
 from pathlib import Path
 
 import a1posture
@@ -207,3 +211,126 @@ def test_rust_panic_arrives_as_the_project_exception_not_panic_exception():
         _native._panic("caught")
     except Exception as exc:  # a PanicException (BaseException) would escape this
         assert type(exc).__name__ == "A1PostureError"
+
+
+# Settings: each range keeps the physics meaningful and a call's cost bounded, and is checked
+# before anything is built.
+
+
+def _rss_mb() -> float:
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    raise RuntimeError("no VmRSS")
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc/self/status")
+def test_a_hundred_million_step_episode_resets_without_precomputing_its_commands():
+    env = a1posture.A1PostureEnv(max_episode_steps=100_000_000)
+    before = _rss_mb()
+    env.reset(seed=0)
+    for _ in range(10):
+        env.step(np.zeros(12, np.float32))
+    assert _rss_mb() - before < 50.0
+    with pytest.raises(ValueError, match=r"max_episode_steps: expected .*got 1e\+09"):
+        a1posture.A1PostureEnv(max_episode_steps=10**9)
+
+
+def test_physics_steps_per_control_step_are_bounded_before_building():
+    with pytest.raises(ValueError, match=r"physics_dt: expected at most 4096 solver substeps per control step"):
+        a1posture.A1PostureEnv(physics_dt=1e-9)
+    with pytest.raises(ValueError, match="physics_dt"):
+        a1posture.Simulator(num_threads=1, physics_dt=1e-9)
+
+
+def test_a_huge_simulator_control_dt_is_refused_instead_of_hanging():
+    with pytest.raises(ValueError, match=r"control_dt: expected .*got 1e\+18"):
+        a1posture.Simulator(num_envs=1, num_threads=1, control_dt=1e18)
+
+
+@pytest.mark.parametrize(
+    "name,value",
+    [
+        ("reset_noise_scale", 1e308),  # panicked in the noise draw
+        ("w_torque", 1e308),  # a reward of -inf every step
+        ("joint_limit_margin", 5e-324),  # -inf rewards
+        ("gravity", 1e39),  # beyond float32: a frozen robot
+        ("gravity", 1e4),  # a fall that never ended
+        ("kp", 1e39),
+        ("contact_frequency", 1e-300),
+    ],
+)
+def test_settings_that_broke_the_physics_or_the_reward_are_refused_naming_their_range(name, value):
+    with pytest.raises(ValueError, match=rf"^{name}: expected .*, got ") as err:
+        a1posture.A1PostureEnv(**{name: value})
+    assert len(str(err.value)) < 200, "numbers are printed short"
+
+
+def test_a_fall_under_the_strongest_gravity_terminates_with_finite_outputs():
+    env = a1posture.A1PostureEnv(gravity=100.0, residual=False)
+    env.reset(seed=0)
+    terminated = False
+    for _ in range(200):
+        obs, reward, terminated, truncated, info = env.step(np.ones(12, np.float32))
+        assert np.isfinite(obs).all() and np.isfinite(reward)
+        if terminated:
+            break
+    assert terminated, "a runaway fall must end the episode"
+
+
+def test_a_failed_set_command_schedule_keeps_the_pending_autoreset():
+    from a1posture.vector import A1PostureVectorEnv
+
+    envs = [A1PostureVectorEnv(num_envs=2, num_threads=1, max_episode_steps=3) for _ in range(2)]
+    actions = np.zeros((2, 12))
+    for vec in envs:
+        vec.reset(seed=4)
+        for _ in range(3):
+            _, _, _, truncated, _ = vec.step(actions)
+        assert truncated.all()
+    vec, reference = envs
+    from a1posture.kinematics import nominal_posture
+
+    schedule = np.tile(nominal_posture(), (5, 1))
+    with pytest.raises(ValueError, match="index"):
+        vec.set_command_schedule(-1, schedule)
+    with pytest.raises(ValueError, match="index"):
+        vec.set_command_schedule(2, schedule)
+    with pytest.raises(ValueError, match="command_schedule"):
+        vec.set_command_schedule(0, np.full((5, 4), np.nan))
+    # Both envs still reset on their next step, exactly as in the env without the failed calls.
+    obs, reward, terminated, truncated, _ = vec.step(actions)
+    ref_obs, ref_reward, _, _, _ = reference.step(actions)
+    assert not (terminated | truncated).any()
+    np.testing.assert_array_equal(obs, ref_obs)
+    np.testing.assert_array_equal(reward, ref_reward)
+
+
+CTRL_C_LOOP = """
+import numpy as np
+from a1posture.vector import A1PostureVectorEnv
+vec = A1PostureVectorEnv(num_envs=64, num_threads=1)
+vec.reset(seed=0)
+print("ready", flush=True)
+try:
+    while True:
+        vec.step(np.zeros((64, 12)))
+except KeyboardInterrupt:
+    print("interrupted", flush=True)
+"""
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="SIGINT")
+def test_ctrl_c_stops_a_stepping_loop():
+    # Each native call releases the GIL and is bounded (the settings' ranges), so Python
+    # sees the signal at the next call.
+    proc = subprocess.Popen([sys.executable, "-c", CTRL_C_LOOP], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "ready"
+        time.sleep(0.5)
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=30)
+    finally:
+        proc.kill()
+    assert "interrupted" in out

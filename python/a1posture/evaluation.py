@@ -459,7 +459,7 @@ _UNCOMPARED_GROUPS = ("render", "reward")
 
 
 #: Words in the name of a setting that changes what an action or an observation means.
-_INTERFACE_WORDS = ("residual", "action", "obs", "head", "posture_scale")
+_INTERFACE_WORDS = ("residual", "action", "obs", "head", "posture_scale", "posture_integral")
 
 
 def interface_settings() -> tuple[str, ...]:

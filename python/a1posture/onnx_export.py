@@ -136,6 +136,7 @@ def deployment_metadata(policy: Any) -> dict[str, Any]:
     head = kw["action_head"]
     dim = policy.layers[-1][0].shape[0]
     alpha = float(kw["action_filter"])
+    rate = float(kw["posture_integral"]) if head == "posture" else 0.0
     norm = None
     if policy.obs_mean is not None:
         norm = {
@@ -162,8 +163,11 @@ def deployment_metadata(policy: Any) -> dict[str, Any]:
         else None,
         "action_filter": {
             "alpha": alpha,
-            "formula": "applied[t] = alpha * applied[t-1] + (1 - alpha) * clip(action[t], -1, 1); "
-            "the joint targets and the next observation's prev_action and prev_posture_action "
+            "posture_integral": rate,
+            "formula": "applied[t] = alpha * applied[t-1] + (1 - alpha) * clip(action[t], -1, 1)"
+            + ("; the posture head's a[0:4] integrate instead: applied[t] = clip(applied[t-1] + "
+               "posture_integral * clip(action[t], -1, 1), -1, 1)" if rate > 0 else "")
+            + "; the joint targets and the next observation's prev_action and prev_posture_action "
             "segments are the applied action",
             "start": "applied[-1] at an episode's start is what its first observation's "
             "prev_posture_action and prev_action segments hold: zero with the residual map, "

@@ -87,6 +87,9 @@ crate::settings! {
         noise_joint_pos: f64 = 0.0, float(0.0, 1.0), "rad";
         /// Noise scale of the observed joint velocities.
         noise_joint_vel: f64 = 0.0, float(0.0, 20.0), "rad/s";
+        /// Share of episodes run as the nominal robot (no drawn values, noise, latency or
+        /// pushes) among the randomised ones: a training mixture.
+        nominal_fraction: f64 = 0.0, float(0.0, 1.0), "";
     }
 }
 
@@ -168,6 +171,9 @@ pub struct EpisodeParams {
     pub latency_substeps: usize,
     /// The latency in seconds (`latency_substeps` × the solver substep).
     pub latency: [f64; 1],
+    /// Whether `nominal_fraction` made this a nominal episode: the values above are then the
+    /// nominal ones, and the episode has no observation noise and no pushes.
+    pub nominal_episode: [bool; 1],
 }
 
 impl Default for EpisodeParams {
@@ -184,6 +190,7 @@ impl Default for EpisodeParams {
             encoder_bias: [0.0; 12],
             latency_substeps: 0,
             latency: [0.0],
+            nominal_episode: [false],
         }
     }
 }
@@ -196,9 +203,11 @@ pub const PAYLOAD_SIZE: f64 = 0.1;
 
 impl EpisodeParams {
     /// Draws one episode's values. `friction` is the nominal coefficient, `substep` the
-    /// solver substep in seconds. Every value is drawn whatever its range, in a fixed order.
+    /// solver substep in seconds. Every value is drawn whatever its range, in a fixed order;
+    /// with a `nominal_fraction`, one more draw then decides whether the episode is nominal.
     pub fn draw(c: &RandomizeConfig, friction: f64, substep: f64, rng: &mut ChaCha8Rng) -> Self {
         let mut u = || rng.random::<f64>();
+        let nominal_friction = friction;
         let friction = friction * c.friction_scale.at(u());
         let payload_mass = c.payload_mass.at(u());
         let payload_position = [c.payload_offset.at(u()), c.payload_offset.at(u()), PAYLOAD_HEIGHT];
@@ -219,6 +228,13 @@ impl EpisodeParams {
         } else {
             lo
         };
+        if c.nominal_fraction > 0.0 && u() < c.nominal_fraction {
+            return EpisodeParams {
+                friction: nominal_friction,
+                nominal_episode: [true],
+                ..EpisodeParams::default()
+            };
+        }
         EpisodeParams {
             friction,
             payload_mass,
@@ -231,6 +247,7 @@ impl EpisodeParams {
             encoder_bias,
             latency_substeps,
             latency: [latency_substeps as f64 * substep],
+            nominal_episode: [false],
         }
     }
 
@@ -340,6 +357,13 @@ pub const EPISODE_INFO: &[InfoField<EpisodeParams>] = &[
         unit: "s",
         doc: "delay before joint targets act (whole solver substeps)",
         read: Read::Float(|p| &p.latency),
+    },
+    InfoField {
+        name: "nominal_episode",
+        size: 1,
+        unit: "",
+        doc: "a nominal episode of the nominal_fraction mixture (nothing drawn, no noise or pushes)",
+        read: Read::Bool(|p| &p.nominal_episode),
     },
 ];
 

@@ -155,6 +155,8 @@ crate::settings! {
         posture_scale_height: f64 = 0.03, float(0.0, 0.2), "m";
         /// Action filter: each step applies α·(previous applied action) + (1 - α)·action (0: no filter).
         action_filter: f64 = 0.0, float(0.0, 0.99), "";
+        /// Posture head as an integrator: each step adds this × action to the applied posture correction, held within ±1 (0: the correction is the filtered action).
+        posture_integral: f64 = 0.0, float(0.0, 1.0), "";
         /// Where commands come from without a fixed schedule: the random generator or live.
         commands: CommandMode = CommandMode::Random, Kind::Choice(CommandMode::NAMES), "";
         /// Where the random generator starts an episode: the nominal posture or a feasible posture drawn at random.
@@ -228,6 +230,16 @@ impl TaskConfig {
             probe.set(s.name, &v)?;
         }
         crate::sim::check_joint_friction(self.sim.joint_model, self.randomize.joint_friction.hi)?;
+        if self.posture_integral > 0.0 && self.action_head != ActionHead::Posture {
+            return Err(Error::OutOfRange {
+                name: "posture_integral".into(),
+                expected: "0 unless action_head='posture' (it integrates the posture head's actions)".into(),
+                got: format!(
+                    "{} with action_head='joint'",
+                    crate::spec::short(self.posture_integral)
+                ),
+            });
+        }
         if self.action_head == ActionHead::Posture && !self.residual {
             return Err(Error::OutOfRange {
                 name: "action_head".into(),
@@ -1154,10 +1166,11 @@ impl Env {
         (model, sim, actuators)
     }
 
-    /// Sets the step of the next push, `interval` after `from`, if pushes are on.
+    /// Sets the step of the next push, `interval` after `from`, if pushes are on (a nominal
+    /// episode of the mixture has none).
     fn schedule_push(&mut self, from: usize) {
         let r = &self.config.randomize;
-        if r.push_velocity.hi > 0.0 {
+        if r.push_velocity.hi > 0.0 && !self.params.nominal_episode[0] {
             let seconds = r.push_interval.at(self.push_rng.random());
             let steps = ((seconds / self.config.sim.control_dt).round() as usize).max(1);
             self.next_push = Some(from + steps);
@@ -1165,11 +1178,13 @@ impl Env {
     }
 
     /// Draws the observation noise of the current step (plus the encoder bias on the joint
-    /// angles), so that every read of this step's observation sees the same values.
+    /// angles), so that every read of this step's observation sees the same values. A
+    /// nominal episode of the mixture has no noise (and no bias).
     fn draw_observation_noise(&mut self) {
         let dist = self.config.randomize.noise_distribution;
+        let exact = self.params.nominal_episode[0];
         for (k, n) in self.obs_noise.iter_mut().enumerate() {
-            let scale = self.noise_scale[k];
+            let scale = if exact { 0.0 } else { self.noise_scale[k] };
             let noise = if scale > 0.0 {
                 scale * unit_noise(dist, &mut self.noise_rng)
             } else {
@@ -1258,10 +1273,18 @@ impl Env {
         crate::error::check_len("action", action, self.action_dim())?;
         check_finite("action", action)?;
         let alpha = self.config.action_filter;
+        // With `posture_integral`, the posture head's four actions are rates of its correction.
+        let integral = match self.config.action_head {
+            ActionHead::Posture if self.config.posture_integral > 0.0 => 4,
+            _ => 0,
+        };
+        let rate = self.config.posture_integral;
         let mut a = [0.0; MAX_ACT_DIM];
         for (k, v) in action.iter().enumerate() {
             let v = v.clamp(-1.0, 1.0);
-            a[k] = if alpha > 0.0 {
+            a[k] = if k < integral {
+                (self.prev_action[k] + rate * v).clamp(-1.0, 1.0)
+            } else if alpha > 0.0 {
                 alpha * self.prev_action[k] + (1.0 - alpha) * v
             } else {
                 v
@@ -1915,6 +1938,57 @@ mod tests {
         );
         let bad = TaskConfig::from_pairs(&[("action_head".into(), Value::Str("posture".into()))]);
         assert!(bad.unwrap_err().to_string().contains("residual"));
+    }
+
+    #[test]
+    fn the_integral_posture_head_adds_its_actions_to_a_correction_held_within_one() {
+        let mut joint = residual_env();
+        let mut head = env_with(&[
+            ("residual", Value::Bool(true)),
+            ("action_head", Value::Str("posture".into())),
+            ("posture_integral", Value::Float(0.25)),
+            ("action_filter", Value::Float(0.5)),
+        ]);
+        let (mut ji, mut hi) = (StepInfo::default(), StepInfo::default());
+        for _ in 0..20 {
+            joint.step(&[0.0; 12], &mut ji).unwrap();
+            head.step(&[0.0; 16], &mut hi).unwrap();
+            assert_eq!(
+                ji.joint_targets, hi.joint_targets,
+                "a zero action is the IK controller"
+            );
+        }
+        let correction = |e: &Env| {
+            let mut obs = vec![0.0f32; OBS_DIM];
+            e.write_observation(&mut obs);
+            let o = obs_offset("prev_posture_action");
+            [obs[o], obs[o + 1], obs[o + 2], obs[o + 3]]
+        };
+        let mut a = [0.0; 16];
+        a[0] = 1.0;
+        a[3] = -0.5;
+        for _ in 0..2 {
+            head.step(&a, &mut hi).unwrap();
+        }
+        assert_eq!(correction(&head), [0.5, 0.0, 0.0, -0.25]);
+        // A zero action holds the correction (the joint part still goes through the filter).
+        let c = head.command();
+        head.step(&[0.0; 16], &mut hi).unwrap();
+        assert_eq!(correction(&head), [0.5, 0.0, 0.0, -0.25]);
+        let held = Command::new(
+            head.kinematics(),
+            [c[0] + 0.5 * 0.1, c[1], c[2], c[3] - 0.25 * 0.03],
+        );
+        assert_eq!(hi.joint_targets, held.ik.map(|q| q.clamp(-10.0, 10.0)));
+        for _ in 0..10 {
+            head.step(&a, &mut hi).unwrap();
+        }
+        assert_eq!(correction(&head), [1.0, 0.0, 0.0, -1.0], "held within ±1");
+        let bad = TaskConfig::from_pairs(&[
+            ("residual".into(), Value::Bool(true)),
+            ("posture_integral".into(), Value::Float(0.1)),
+        ]);
+        assert!(bad.unwrap_err().to_string().contains("posture_integral"));
     }
 
     #[test]

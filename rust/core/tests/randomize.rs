@@ -497,3 +497,47 @@ fn the_robust_preset_sets_its_ranges_and_given_settings_override_it() {
     assert_eq!(c, d);
     assert!(TaskConfig::from_pairs(&pairs(&[("payload_mass", range(2.0, 1.0))])).is_err());
 }
+
+#[test]
+fn nominal_fraction_mixes_exact_nominal_episodes_among_the_randomised_ones() {
+    let robust = [("randomize", Value::Str("robust".into()))];
+    let mut mixed_p = robust.to_vec();
+    mixed_p.push(("nominal_fraction", Value::Float(0.5)));
+    let mut nominal = env(&[]);
+    let mut robust_env = env(&robust);
+    let mut mixed = env(&mixed_p);
+    let (mut n_nominal, mut n_random) = (0, 0);
+    for seed in 0..40 {
+        mixed.reset(Some(seed), None).unwrap();
+        let p = *mixed.episode_params();
+        if p.nominal_episode[0] {
+            n_nominal += 1;
+            // Nothing drawn, no noise, no pushes: the nominal env's episode bit for bit.
+            assert_eq!(
+                trace(&mut mixed, seed, 300),
+                trace(&mut nominal, seed, 300),
+                "seed {seed}"
+            );
+        } else {
+            n_random += 1;
+            // The other episodes are the robust preset's, drawn as without the mixture.
+            robust_env.reset(Some(seed), None).unwrap();
+            assert_eq!(p, *robust_env.episode_params(), "seed {seed}");
+            assert_eq!(
+                trace(&mut mixed, seed, 100),
+                trace(&mut robust_env, seed, 100),
+                "seed {seed}"
+            );
+        }
+    }
+    assert!(
+        (10..=30).contains(&n_nominal),
+        "{n_nominal} nominal episodes of 40"
+    );
+    assert!(n_random > 0);
+    // Without a mixture no episode is nominal.
+    for seed in 0..10 {
+        robust_env.reset(Some(seed), None).unwrap();
+        assert!(!robust_env.episode_params().nominal_episode[0]);
+    }
+}
