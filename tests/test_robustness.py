@@ -233,7 +233,7 @@ def test_a_hundred_million_step_episode_resets_without_precomputing_its_commands
     for _ in range(10):
         env.step(np.zeros(12, np.float32))
     assert _rss_mb() - before < 50.0
-    with pytest.raises(ValueError, match=r"max_episode_steps: expected .*got 1e\+09"):
+    with pytest.raises(ValueError, match=r"max_episode_steps: expected an integer in \[0, 100000000\], got 1000000000"):
         a1posture.A1PostureEnv(max_episode_steps=10**9)
 
 
@@ -245,7 +245,7 @@ def test_physics_steps_per_control_step_are_bounded_before_building():
 
 
 def test_a_huge_simulator_control_dt_is_refused_instead_of_hanging():
-    with pytest.raises(ValueError, match=r"control_dt: expected .*got 1e\+18"):
+    with pytest.raises(ValueError, match=r"control_dt: expected a finite number in \[0.001, 0.2\], got 1.000e18"):
         a1posture.Simulator(num_envs=1, num_threads=1, control_dt=1e18)
 
 
