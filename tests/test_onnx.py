@@ -35,6 +35,9 @@ CASES = {
     "silu_tanh_output_absolute": ([48], ["SiLU", "Tanh"], True, False,
                                   {"residual": False, "action_scale": 0.5, "action_filter": 0.2}),
     "linear_only": ([], ["Identity"], True, False, {"residual": True}),
+    "tanh_integrating_posture_head": ([64, 64], ["Tanh", "Tanh", "Identity"], True, False,
+                                      {"residual": True, "action_head": "posture", "action_filter": 0.5,
+                                       "posture_integral": 0.1}),
 }
 
 
@@ -163,7 +166,8 @@ def targets_from_metadata(meta: dict, command: np.ndarray, applied: np.ndarray) 
     return np.clip(q, lower, upper)
 
 
-@pytest.mark.parametrize("name", ["sac_relu_posture_head", "silu_tanh_output_absolute", "ppo_tanh_joint_residual"])
+@pytest.mark.parametrize("name", ["sac_relu_posture_head", "silu_tanh_output_absolute", "ppo_tanh_joint_residual",
+                                  "tanh_integrating_posture_head"])
 def test_metadata_action_map_and_filter_give_the_env_joint_targets(exported, name):
     """The filter and action map in the metadata, applied by hand to the network's actions,
     give the env's joint targets and its prev_action observations."""
@@ -171,6 +175,8 @@ def test_metadata_action_map_and_filter_give_the_env_joint_targets(exported, nam
     meta = onnx_export.load_onnx_metadata(path)
     kw = dict(meta["env_kwargs"], action_filter=0.6)
     alpha = kw["action_filter"]
+    rate = meta["action_filter"]["posture_integral"]
+    assert rate == kw.get("posture_integral", 0.0)
     env = gym.make("A1Posture-v0", **kw)
     lay = {s["name"]: s for s in meta["observation_layout"]}
     segment = lambda obs, name: obs[lay[name]["offset"]:][:lay[name]["size"]].astype(np.float64)
@@ -185,7 +191,11 @@ def test_metadata_action_map_and_filter_give_the_env_joint_targets(exported, nam
             applied = np.concatenate([segment(obs, "prev_posture_action"), prev] if posture else [prev])
             assert np.any(prev != 0) == (meta["action_map"]["kind"] == "absolute")
         action = onnx_export.run_onnx(path, obs)[0] * 0.5 + rng.normal(scale=0.5, size=meta["action_dim"])
-        applied = alpha * applied + (1 - alpha) * np.clip(action, -1.0, 1.0)
+        a = np.clip(action, -1.0, 1.0)
+        filtered = alpha * applied + (1 - alpha) * a
+        if posture and rate > 0:  # the integrating posture head
+            filtered[:4] = np.clip(applied[:4] + rate * a[:4], -1.0, 1.0)
+        applied = filtered
         command = segment(obs, "command")
         obs, _, terminated, truncated, info = env.step(action.astype(np.float32))
         done = terminated or truncated
@@ -231,7 +241,8 @@ def test_shipped_onnx_matches_the_checkpoint():
     assert onnx_export.max_difference(SHIPPED / "policy.onnx", policy, obs) <= TOLERANCE
 
 
-@pytest.mark.parametrize("name", ["sac_relu_posture_head", "silu_tanh_output_absolute", "ppo_tanh_joint_residual"])
+@pytest.mark.parametrize("name", ["sac_relu_posture_head", "silu_tanh_output_absolute", "ppo_tanh_joint_residual",
+                                  "tanh_integrating_posture_head"])
 def test_deployment_doc_runs(exported, name, tmp_path, monkeypatch):
     """docs/deployment.md's Python blocks, run in order on an export at the shipped path."""
     text = (ROOT / "docs" / "deployment.md").read_text()

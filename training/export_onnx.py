@@ -47,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"wrote {out} ({out.stat().st_size / 1024:.1f} KiB)")
     print(f"  action: {meta['action_dim']} ({meta['action_head']} head), {meta['action_map']['kind']}, "
           f"action_scale {meta['action_scale']:g}, filter alpha {meta['action_filter']['alpha']:g}, "
-          f"{meta['control_rate_hz']:g} Hz")
+          f"posture integral {meta['action_filter']['posture_integral']:g}, {meta['control_rate_hz']:g} Hz")
     print(f"  observation: {meta['observation_dim']} float32, normalisation "
           f"{'inside the graph' if meta['normalization'] else 'none'}")
     print(f"  ONNX Runtime vs numpy on {len(obs)} observations: max |difference| {diff:.2e}")

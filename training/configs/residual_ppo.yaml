@@ -2,9 +2,10 @@
 #   python training/train.py --config training/configs/residual_ppo.yaml
 #
 # The env's posture head: 16 actions, a posture correction (roll, pitch, yaw, height) fed to
-# the IK on top of the command, then 12 joint residuals of up to action_scale rad; a zero
-# action is the IK controller. The policy mean starts at exactly zero (last layer
-# zero-initialised) with a small std. Trained under the robust randomisation, with episodes
+# the IK on top of the command, then 12 joint residuals of up to action_scale rad. The four
+# posture actions are rates of that correction (posture_integral): the policy acts as an
+# integral controller on the posture. A zero action is the IK controller. The policy mean
+# starts at exactly zero (last layer zero-initialised) with a small std. Trained under the robust randomisation, with episodes
 # that start anywhere in the feasible set and hold targets up to 6 s.
 name: residual_ppo
 algo: ppo
@@ -19,7 +20,8 @@ env:
   residual: true
   action_head: posture
   action_scale: 0.1
-  action_filter: 0.5         # applied action = 0.5 previous + 0.5 new
+  action_filter: 0.5         # applied joint action = 0.5 previous + 0.5 new
+  posture_integral: 0.1      # the posture correction moves by 0.1 x the posture action per step, within +-1
   posture_scale_roll: 0.06   # rad per unit: fine corrections (a bias of 0.1 is 0.34 deg)
   posture_scale_pitch: 0.06
   posture_scale_yaw: 0.15
@@ -27,7 +29,7 @@ env:
   randomize: robust
   command_start: random
   command_hold: [1.0, 6.0]
-  w_orientation_abs: 15.0    # linear: a gradient however small the error
+  w_orientation_abs: 40.0    # linear: a gradient however small the error; 1 deg costs more than 1 cm of height
   w_height_abs: 30.0
   height_sigma: 0.015
   w_yaw: 1.0

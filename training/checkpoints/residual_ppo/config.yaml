@@ -1,17 +1,18 @@
 name: residual_ppo
 algo: ppo
-seed: 0
+seed: 1
 total_timesteps: 1600000
 num_envs: 64
 num_threads: 2
 torch_threads: 1
-out: runs/residual_ppo_seed0
-logdir: runs/residual_ppo_seed0/logs
+out: runs/residual_ppo_seed1
+logdir: runs/residual_ppo_seed1/logs
 env:
   residual: true
   action_head: posture
   action_scale: 0.1
   action_filter: 0.5
+  posture_integral: 0.1
   posture_scale_roll: 0.06
   posture_scale_pitch: 0.06
   posture_scale_yaw: 0.15
@@ -21,7 +22,7 @@ env:
   command_hold:
   - 1.0
   - 6.0
-  w_orientation_abs: 15.0
+  w_orientation_abs: 40.0
   w_height_abs: 30.0
   height_sigma: 0.015
   w_yaw: 1.0
