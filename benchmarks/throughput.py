@@ -1,4 +1,4 @@
-"""Throughput of a1posture next to MuJoCo and PyBullet, with the issue-4 targets (`make bench`).
+"""Throughput of a1posture next to MuJoCo and PyBullet, with the speed targets (`make bench`).
 
 Rows, all timed in one invocation, round-robin (see peers.py for the method):
 
