@@ -399,6 +399,15 @@ def machine_info() -> dict[str, object]:
     return info
 
 
+def rss_kib() -> int:
+    """Resident set size of this process now, KiB (VmRSS of /proc/self/status, Linux)."""
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1])
+    raise RuntimeError("no VmRSS in /proc/self/status")
+
+
 def write_json(path: Path, payload: dict[str, object]) -> None:
     """Write payload plus machine/version metadata as indented JSON."""
     path = Path(path)

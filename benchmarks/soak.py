@@ -16,16 +16,13 @@ import argparse
 import time
 from pathlib import Path
 
+import common
 import numpy as np
 
 
 def rss_mb() -> float:
     """Resident set size of this process, MB (Linux /proc)."""
-    with open("/proc/self/status") as f:
-        for line in f:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024.0
-    return float("nan")
+    return common.rss_kib() / 1024.0
 
 
 def non_finite(value) -> int:

@@ -377,14 +377,6 @@ def probe_overhead(steps: int, rounds: int) -> dict:
     return result
 
 
-def _rss_kib() -> int:
-    with open("/proc/self/status") as f:
-        for line in f:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1])
-    raise RuntimeError("no VmRSS in /proc/self/status")
-
-
 def probe_memory(kind: str, first: int, last: int, threads: int = 2) -> dict:
     """VmRSS after `first` and after `last` env steps at N = PROBE_N (batch steps rounded up)."""
     if kind == "task":
@@ -401,7 +393,7 @@ def probe_memory(kind: str, first: int, last: int, threads: int = 2) -> dict:
         while k < stop:
             env.step(env.targets[k % peers.PERIOD_STEPS])
             k += 1
-        trace.append((k * PROBE_N, _rss_kib()))
+        trace.append((k * PROBE_N, common.rss_kib()))
     rss = dict(trace)
     a, b = rss[math.ceil(first / PROBE_N) * PROBE_N], rss[math.ceil(last / PROBE_N) * PROBE_N]
     # Freed but retained by the C allocator (glibc arenas) vs still in use: hand free pages back.
@@ -409,7 +401,7 @@ def probe_memory(kind: str, first: int, last: int, threads: int = 2) -> dict:
         import ctypes
 
         ctypes.CDLL("libc.so.6").malloc_trim(0)
-        trimmed = _rss_kib()
+        trimmed = common.rss_kib()
     except (OSError, AttributeError):
         trimmed = None
     return {

@@ -38,6 +38,16 @@ MUTATIONS = {
 }
 
 
+def _benchmarks_common():
+    """benchmarks/common.py (MuJoCo model, RSS reader), imported from the checkout."""
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    try:
+        import common
+    finally:
+        sys.path.pop(0)
+    return common
+
+
 @pytest.fixture(params=sorted(MUTATIONS))
 def mutated_model(request, tmp_path):
     old, new, message = MUTATIONS[request.param]
@@ -130,11 +140,7 @@ def _thigh_trajectory_ours(targets: list[float], steps: int) -> list[float]:
 
 def test_impulse_thigh_reaches_3_6_and_4_0_rad_like_mujoco():
     mujoco = pytest.importorskip("mujoco")
-    sys.path.insert(0, str(REPO / "benchmarks"))
-    try:
-        import common
-    finally:
-        sys.path.pop(0)
+    common = _benchmarks_common()
     model = common.build_mujoco_model(**common.MUJOCO_CONTACT["rigid"])
     model.opt.gravity[:] = 0.0
     data = mujoco.MjData(model)
@@ -217,22 +223,15 @@ def test_rust_panic_arrives_as_the_project_exception_not_panic_exception():
 # before anything is built.
 
 
-def _rss_mb() -> float:
-    with open("/proc/self/status") as f:
-        for line in f:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024.0
-    raise RuntimeError("no VmRSS")
-
-
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc/self/status")
 def test_a_hundred_million_step_episode_resets_without_precomputing_its_commands():
     env = a1posture.A1PostureEnv(max_episode_steps=100_000_000)
-    before = _rss_mb()
+    rss_kib = _benchmarks_common().rss_kib
+    before = rss_kib()
     env.reset(seed=0)
     for _ in range(10):
         env.step(np.zeros(12, np.float32))
-    assert _rss_mb() - before < 50.0
+    assert (rss_kib() - before) / 1024.0 < 50.0
     with pytest.raises(ValueError, match=r"max_episode_steps: expected an integer in \[0, 100000000\], got 1000000000"):
         a1posture.A1PostureEnv(max_episode_steps=10**9)
 
