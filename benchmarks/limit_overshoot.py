@@ -40,7 +40,12 @@ def overshoot(q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray
 def run_ours(targets: np.ndarray, joint_model: str | None) -> np.ndarray:
     import a1posture
 
-    physics = {} if joint_model is None else {"joint_model": joint_model}
+    # The impulse and motor-row multibody models at their calibrated setting; the default
+    # (multibody_implicit) at its own.
+    if joint_model in ("impulse", "multibody"):
+        physics = {**a1posture.IMPULSE_JOINTS, "joint_model": joint_model}
+    else:
+        physics = {} if joint_model is None else {"joint_model": joint_model}
     sim = a1posture.Simulator(num_envs=1, num_threads=1, **physics)
     sim.reset(common.BASE_HEIGHT, common.STAND)
     return np.array([sim.step(t)["joint_pos"][0] for t in targets])
@@ -77,7 +82,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--hold", type=int, default=5, help="control steps per target (default 5)")
     parser.add_argument("--seconds", type=float, default=10.0)
-    parser.add_argument("--joint-model", choices=["impulse", "multibody", "both"], default="both")
+    parser.add_argument(
+        "--joint-model", choices=["multibody_implicit", "impulse", "multibody", "both", "all"], default="all"
+    )
     parser.add_argument("--no-mujoco", action="store_true")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
@@ -86,7 +93,9 @@ def main() -> None:
     steps = int(round(args.seconds / common.CONTROL_DT))
     targets = bang_bang(lower, upper, steps, args.hold)
     runs: dict[str, np.ndarray] = {}
-    models = ["impulse", "multibody"] if args.joint_model == "both" else [args.joint_model]
+    models = {"both": ["impulse", "multibody"], "all": ["multibody_implicit", "impulse", "multibody"]}.get(
+        args.joint_model, [args.joint_model]
+    )
     for jm in models:
         runs[f"a1posture {jm}"] = run_ours(targets, jm)
     if not args.no_mujoco:

@@ -319,6 +319,15 @@ def cases(args: argparse.Namespace) -> list[Case]:
             {"num_envs": 1, "num_threads": 1, "physics_dt": ours_dt, **settings},
         )
         for i, settings in enumerate(getattr(args, "ours_also", []))
+    ] + [
+        Case(
+            f"ours_64x2_{i}",
+            "ours",
+            f"{ours}, {json.dumps(settings, separators=(',', ':'))}, 64 envs",
+            {"num_envs": 64, "num_threads": 2, "physics_dt": ours_dt, **settings},
+            threads=2,
+        )
+        for i, settings in enumerate(getattr(args, "ours_also", []))
     ]
     all_cases = [
         Case("mj1_002", "mujoco", "dt 0.002", {"physics_dt": 0.002}, workload_md=7.5e3),
@@ -525,7 +534,7 @@ def main() -> None:
         nargs="*",
         default=[],
         metavar="JSON",
-        help='more 1-env rows of a1posture.Simulator with these settings, e.g. \'{"joint_model": "articulated"}\'',
+        help='more rows of a1posture.Simulator with these settings (1 env on 1 thread and 64 envs on 2 threads), e.g. \'{"joint_model": "articulated"}\'',
     )
     parser.add_argument(
         "--json",

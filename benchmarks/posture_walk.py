@@ -7,7 +7,7 @@ made on the first run and cached in --ref. Prints the WORKLOAD.md errors (fideli
 each Simulator setting given as JSON, and with --mujoco of MuJoCo's elliptic / impratio 100
 settings at dt 0.002, 0.004, 0.005 (and without noslip at 0.005).
 
-Run:  python benchmarks/posture_walk.py '{}' '{"joint_model": "impulse", "solver_iterations": 8, "pgs_iterations": 16}' --mujoco
+Run:  python benchmarks/posture_walk.py '{}' '{"joint_model": "impulse", "solver_iterations": 8, "pgs_iterations": 16, "contact_frequency": 200, "contact_prediction": 0.02}' --mujoco
 """
 
 from __future__ import annotations

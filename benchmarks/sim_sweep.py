@@ -55,7 +55,7 @@ def grid(quick: bool) -> list[dict]:
     def add(**kw):
         # Every row names every swept setting, so a change of SimConfig::default() cannot
         # change what a row measures.
-        kw = {"coulomb_friction": False, "explicit_pd_spring": True, **kw}
+        kw = {"coulomb_friction": False, "explicit_pd_spring": True, "contact_prediction": 0.02, **kw}
         if kw not in rows:
             rows.append(kw)
 
@@ -97,6 +97,14 @@ def grid(quick: bool) -> list[dict]:
         explicit_pd_spring=False, **STIFF)
     add(joint_model="multibody", physics_dt=0.005, solver_iterations=1, pgs_iterations=16,
         explicit_pd_spring=False, **RAPIER_SOFT)
+    # The multibody with its motors in its dynamics: substeps, contact stiffness and the
+    # prediction distance (a calf within 2 cm of the floor in W1 is a speculative row).
+    for si in (2, 3, 4, 6):
+        for cf in (100.0, 200.0):
+            for pred in (0.0125, 0.02):
+                add(joint_model="multibody_implicit", physics_dt=0.02, solver_iterations=si,
+                    pgs_iterations=4, contact_frequency=cf, contact_damping_ratio=1.0,
+                    contact_prediction=pred)
     return rows
 
 
@@ -107,6 +115,7 @@ def label(kw: dict) -> str:
         f"si {kw['solver_iterations']}",
         f"pgs {kw['pgs_iterations']}",
         f"{kw['contact_frequency']:g}Hz/{kw['contact_damping_ratio']:g}",
+        f"pred {kw['contact_prediction'] * 1e3:g}mm",
     ]
     parts.append("coulomb" if kw.get("coulomb_friction") else "simplified")
     if kw.get("explicit_pd_spring") is False:

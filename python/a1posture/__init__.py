@@ -22,11 +22,12 @@ from . import evaluation, kinematics, spec
 from ._model import model_path
 from ._native import A1PostureError
 from .env import ENV_KWARGS, A1PostureEnv
-from .simulator import Simulator
+from .simulator import IMPULSE_JOINTS, Simulator
 from .vector import A1PostureVectorEnv
 
 __all__ = [
     "ENV_KWARGS",
+    "IMPULSE_JOINTS",
     "A1PostureError",
     "A1PostureEnv",
     "A1PostureVectorEnv",

@@ -8,7 +8,19 @@ from . import _native, spec
 from ._checks import float_array
 from ._model import model_text
 
-__all__ = ["Simulator"]
+__all__ = ["IMPULSE_JOINTS", "Simulator"]
+
+#: rapier's impulse joints (twelve revolute joints between 13 rigid bodies) at the setting
+#: that holds every fidelity tolerance (docs/physics.md): ``Simulator(**IMPULSE_JOINTS)``, or
+#: ``gym.make("A1Posture-v0", **IMPULSE_JOINTS)``. The default is one rapier multibody with
+#: its motors in its dynamics, 2.6x cheaper a step.
+IMPULSE_JOINTS = {
+    "joint_model": "impulse",
+    "solver_iterations": 8,
+    "pgs_iterations": 16,
+    "contact_frequency": 200.0,
+    "contact_prediction": 0.02,
+}
 
 
 def _short(value) -> str:

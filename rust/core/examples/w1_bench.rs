@@ -2,7 +2,8 @@
 //!
 //!     cargo run --release -p a1posture-core --example w1_bench -- [steps] [repeats] [joint_model [solver_iterations [pgs_iterations]]]
 //!
-//! Without the optional settings, the default `SimConfig`.
+//! Without the optional settings, the default `SimConfig`; `impulse` (and `multibody`) start
+//! from `SimConfig::impulse_joints()`, the setting calibrated for rapier's impulse joints.
 use a1posture_core::model::Model;
 use a1posture_core::sim::{standing_pose, JointModel, Robot, RobotState, SimConfig};
 use nalgebra::UnitQuaternion;
@@ -15,7 +16,11 @@ fn main() {
     let repeats = int(1, 5);
     let mut cfg = SimConfig::default();
     if let Some(name) = raw.get(2) {
-        cfg.joint_model = JointModel::parse(name).expect("joint model");
+        let joint_model = JointModel::parse(name).expect("joint model");
+        if matches!(joint_model, JointModel::Impulse | JointModel::Multibody) {
+            cfg = SimConfig::impulse_joints();
+        }
+        cfg.joint_model = joint_model;
         cfg.solver_iterations = int(3, cfg.solver_iterations);
         cfg.pgs_iterations = int(4, cfg.pgs_iterations);
     }

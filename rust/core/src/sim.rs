@@ -84,19 +84,22 @@ crate::settings! {
         /// Gravity magnitude, pointing down -z.
         gravity: f64 = 9.81, float(0.0, 100.0), "m/s²";
         /// Solver substeps per physics step (rapier num_solver_iterations; articulated too).
-        solver_iterations: usize = 8, int(1, 64), "";
+        solver_iterations: usize = 4, int(1, 64), "";
         /// PGS sweeps per solver substep (rapier num_internal_pgs_iterations; articulated too).
-        pgs_iterations: usize = 16, int(1, 256), "";
+        pgs_iterations: usize = 4, int(1, 256), "";
         /// Natural frequency of the ground contacts (rapier's contact softness).
-        contact_frequency: f64 = 200.0, float(1.0, 10000.0), "Hz";
+        contact_frequency: f64 = 100.0, float(1.0, 10000.0), "Hz";
         /// Damping ratio of the ground contacts.
         contact_damping_ratio: f64 = 1.0, float_above(0.0, 100.0), "";
+        /// Gap within which the narrow phase makes a contact a solver row before it touches
+        /// (rapier's prediction distance; the articulated solver uses its own 5 mm).
+        contact_prediction: f64 = 0.0125, float(0.0, 0.1), "m";
         /// rapier's per-point Coulomb friction instead of its simplified model.
         coulomb_friction: bool = true, Kind::Bool, "";
         /// Joint model: rapier impulse joints between 13 bodies, one rapier multibody (motor
         /// rows, or motors in its dynamics), or the articulated solver (reduced coordinates
         /// outside rapier).
-        joint_model: JointModel = JointModel::Impulse, Kind::Choice(JointModel::NAMES), "";
+        joint_model: JointModel = JointModel::MultibodyImplicit, Kind::Choice(JointModel::NAMES), "";
         /// rapier's contact recycling between narrow-phase updates.
         contact_recycling: bool = true, Kind::Bool, "";
         /// PD spring on the measured angle, damping implicit (else rapier's backward-Euler motor;
@@ -106,6 +109,20 @@ crate::settings! {
 }
 
 impl SimConfig {
+    /// rapier's impulse joints (twelve revolute joints between 13 rigid bodies) at the setting
+    /// that holds every fidelity tolerance: 8 substeps of 16 PGS sweeps, 200 Hz contacts,
+    /// rapier's 2 cm prediction distance (docs/physics.md).
+    pub fn impulse_joints() -> Self {
+        SimConfig {
+            joint_model: JointModel::Impulse,
+            solver_iterations: 8,
+            pgs_iterations: 16,
+            contact_frequency: 200.0,
+            contact_prediction: 0.02,
+            ..SimConfig::default()
+        }
+    }
+
     /// Physics steps per control step; fails unless the control step is a whole multiple.
     pub fn substeps(&self) -> Result<usize> {
         self.validate()?;
@@ -465,6 +482,8 @@ impl Robot {
             FrictionModel::Simplified
         };
         p.contact_recycling = config.contact_recycling;
+        // rapier's length unit is 1 m here, so this is the distance itself.
+        p.normalized_prediction_distance = config.contact_prediction as f32;
         // The robot never moves fast enough to tunnel through a 1 m thick floor.
         p.max_ccd_substeps = 0;
 
@@ -1139,14 +1158,8 @@ mod tests {
         );
     }
 
-    /// rapier's impulse joints at the setting that holds the fidelity tolerances.
     fn impulse() -> SimConfig {
-        SimConfig {
-            joint_model: JointModel::Impulse,
-            solver_iterations: 8,
-            pgs_iterations: 16,
-            ..SimConfig::default()
-        }
+        SimConfig::impulse_joints()
     }
 
     fn robot_with(config: &SimConfig) -> Robot {
@@ -1350,10 +1363,10 @@ mod tests {
         assert!(JointModel::parse("featherstone").is_err());
         let c = SimConfig {
             physics_dt: 0.02,
-            solver_iterations: 8,
-            ..SimConfig::default()
+            ..impulse()
         };
         assert!((c.motor_damping() - (2.0 - 60.0 * 0.0025)).abs() < 1e-12);
+        assert_eq!(SimConfig::default().motor_damping(), 2.0);
         let coarse = SimConfig {
             solver_iterations: 1,
             ..c
@@ -1412,7 +1425,7 @@ mod tests {
             &SimConfig {
                 joint_model,
                 gravity: 0.0,
-                ..SimConfig::default()
+                ..SimConfig::impulse_joints()
             },
             [0.0, 0.0, 1.0],
             UnitQuaternion::identity(),
@@ -1450,7 +1463,7 @@ mod tests {
     fn impulse_torque_near_the_upper_thigh_limit_is_not_saturated_by_a_wrapped_angle() {
         let mut robot = robot_with(&SimConfig {
             gravity: 0.0,
-            ..SimConfig::default()
+            ..impulse()
         });
         let mut q = standing_pose();
         q[1] = 3.6;
@@ -1479,7 +1492,7 @@ mod tests {
         let m = Model::a1();
         let mut robot = robot_with(&SimConfig {
             joint_model,
-            ..SimConfig::default()
+            ..impulse()
         });
         let mut worst: f64 = 0.0;
         for k in 0..steps {

@@ -6,7 +6,7 @@
 //! limits and keep a joint driven into its limit close to it. The patches are switched through
 //! a process-wide flag, so the tests of this file (its own test binary) take turns.
 use a1posture_core::model::Model;
-use a1posture_core::sim::{standing_pose, JointModel, Robot, SimConfig};
+use a1posture_core::sim::{standing_pose, Robot, SimConfig};
 use nalgebra::UnitQuaternion;
 use rapier3d::dynamics::a1posture_patches as patches;
 use std::sync::{Mutex, MutexGuard};
@@ -81,12 +81,7 @@ fn max_diff(a: &[TrajectoryPoint], b: &[TrajectoryPoint]) -> (f64, f64, f64) {
 fn every_patched_solver_path_follows_upstream_rapier_to_f32_rounding() {
     let _flag = patch_flag();
     // rapier's impulse joints, at the setting that holds the fidelity tolerances.
-    let config = SimConfig {
-        joint_model: JointModel::Impulse,
-        solver_iterations: 8,
-        pgs_iterations: 16,
-        ..SimConfig::default()
-    };
+    let config = SimConfig::impulse_joints();
     patches::set_enabled(0);
     let upstream = run(&config, 0.0);
     // The scale of f32 rounding here: upstream again, with the thigh targets moved by 1e-7 rad.
@@ -167,7 +162,7 @@ fn limit_patches_change_nothing_unless_a_joint_would_pass_its_limit() {
     // The scenario above ends with a hip held next to its limit: the limit is handed to the
     // solver and its speculative row is built every substep, but the joint does not close the
     // gap, so the row's impulse stays zero and the trajectory must be upstream's bit for bit.
-    let config = SimConfig::default();
+    let config = SimConfig::impulse_joints();
     patches::set_enabled(patches::SCHEDULING);
     let upstream_limits = run(&config, 0.0);
     patches::set_enabled(patches::ALL);
@@ -226,7 +221,7 @@ fn limit_overshoot_under_bang_bang_targets_stays_within_mujoco_rigid() {
         (10, [0.645, 0.153, 0.247]),
         (20, [0.601, 0.091, 0.365]),
     ];
-    let config = SimConfig::default();
+    let config = SimConfig::impulse_joints();
     let mut report = Vec::new();
     let mut failed = false;
     for (hold, mujoco) in MUJOCO_RIGID {
@@ -245,4 +240,32 @@ fn limit_overshoot_under_bang_bang_targets_stays_within_mujoco_rigid() {
     let report = report.join("\n");
     eprintln!("{report}");
     assert!(!failed, "a joint kind overshot more than MuJoCo's:\n{report}");
+}
+
+#[test]
+fn the_tree_factorisation_follows_the_dense_cholesky_to_f32_rounding() {
+    let _flag = patch_flag();
+    // The default: one multibody with its motors in its dynamics.
+    let config = SimConfig::default();
+    patches::set_enabled(patches::ALL & !patches::TREE_FACTOR);
+    let dense = run(&config, 0.0);
+    let nudged = run(&config, 1e-7);
+    patches::set_enabled(patches::ALL);
+    let tree = run(&config, 0.0);
+    let (np, nq, nj) = max_diff(&nudged, &dense);
+    let (dp, dq, dj) = max_diff(&tree, &dense);
+    eprintln!(
+        "tree factor vs dense Cholesky: base {:.2} µm, attitude {:.2} µrad, joints {:.2} µrad \
+         (dense with targets nudged by 1e-7 rad: {:.2} µm, {:.2} µrad, {:.2} µrad)",
+        dp * 1e6,
+        dq * 1e6,
+        dj * 1e6,
+        np * 1e6,
+        nq * 1e6,
+        nj * 1e6
+    );
+    assert!(
+        dp < 20e-6 && dq < 50e-6 && dj < 100e-6,
+        "tree factor moved the trajectory: {dp:.3e} m, {dq:.3e} rad, {dj:.3e} rad"
+    );
 }
