@@ -14,8 +14,10 @@ Rows, all timed in one invocation, round-robin (see peers.py for the method):
   processes at dt 0.002.
 
 a1posture runs at its default physics settings (physics dt = control dt = 0.02 s, see
-docs/physics.md). Ratios are wall-clock env steps/s against MuJoCo 2 processes at dt
-0.002 and 0.005 and PyBullet 2 processes, measured in the same run.
+docs/physics.md). Ratios are wall-clock env steps/s against MuJoCo in one process at its
+fastest setting within the fidelity tolerances of the rigid reference (elliptic cone,
+impratio 100, noslip, dt 0.004), MuJoCo 2 processes at dt 0.002 and 0.005 and PyBullet 2
+processes, measured in the same run.
 
 Then three in-process measurements, each in a fresh spawned process:
 
@@ -119,7 +121,12 @@ class GymEnv:
 
 FACTORIES = {**peers.ENVS, "task": TaskVecEnv, "gym": GymEnv}
 WORKLOAD = {"mujoco": "W1", "rollout": "W1", "pybullet": "W1", "ours": "W1", "task": "task", "gym": "task"}
-BASELINES = (("mj2_002", "MJ 2p .002"), ("mj2_005", "MJ 2p .005"), ("pb2", "PB 2p"))
+BASELINES = (
+    ("mj1_e004", "MJ 1p ell .004"),
+    ("mj2_002", "MJ 2p .002"),
+    ("mj2_005", "MJ 2p .005"),
+    ("pb2", "PB 2p"),
+)
 
 
 def unavailable(engine: str) -> str | None:
@@ -628,6 +635,13 @@ def main() -> None:
             r["target"] = 1.0
             r["met"] = r["of_medians"] >= 1.0
             targets[f"w1_64x2_vs_{key}"] = r
+    # One env on one thread against MuJoCo at its fastest setting within the fidelity
+    # tolerances of the rigid reference (elliptic cone, impratio 100, noslip, dt 0.004).
+    r = paired_ratio(measured, "w1_1x1", "mj1_e004")
+    if r:
+        r["target"] = 1.0
+        r["met"] = r["of_medians"] >= 1.0
+        targets["w1_1x1_vs_mj1_e004"] = r
     for kind in ("w1", "task"):
         r = paired_ratio(measured, f"{kind}_64x2", f"{kind}_64x1")
         if r:
@@ -662,7 +676,13 @@ def main() -> None:
     load_after = os.getloadavg()
     print(f"\ntargets (load average before {load_before[0]:.2f}, after {load_after[0]:.2f}):")
     for key, t in targets.items():
-        if key.startswith("w1_64x2_vs_"):
+        if key == "w1_1x1_vs_mj1_e004":
+            print(
+                f"  W1 1 env x 1 thread / MuJoCo elliptic, noslip, dt 0.004 (equal fidelity): "
+                f"{t['of_medians']:.2f} (per round median {t['median_per_round']:.2f}) >= 1: "
+                f"{verdict(t['met'])}"
+            )
+        elif key.startswith("w1_64x2_vs_"):
             print(
                 f"  W1 64 envs x 2 threads / {key[11:]}: {t['of_medians']:.2f} "
                 f"(per round median {t['median_per_round']:.2f}; per CPU-second "

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from a1posture import IMPULSE_JOINTS
 from a1posture import fidelity as F
 
 DATA = Path(__file__).resolve().parent / "data"
@@ -37,6 +38,14 @@ def test_default_simulator_is_within_every_tolerance(scenario):
     for key, tol in F.TOLERANCES.items():
         assert getattr(errors, key) <= tol, f"{name} {key}: {getattr(errors, key):.4g} > {tol}"
     assert errors.within()
+
+
+@pytest.mark.parametrize("name", ["f1", "f2", "f3"])
+def test_impulse_joints_at_their_setting_are_within_every_tolerance(name):
+    """`IMPULSE_JOINTS`, rapier's impulse joints at the setting calibrated for them."""
+    ref = F.load_reference(DATA / f"mujoco_{name}.npz")
+    errors = F.compare(F.replay(ref, **IMPULSE_JOINTS), ref)
+    assert errors.within(), f"{name}: {errors}"
 
 
 def test_replay_is_deterministic():

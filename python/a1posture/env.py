@@ -49,9 +49,9 @@ class A1PostureEnv(gym.Env):
     """## Description
     The Unitree A1 quadruped stands on flat ground and must make its trunk follow a posture
     command, roll, pitch, yaw and height, alone or combined, while its feet stay where they
-    stand. Physics is rapier3d (impulse joints between 13 bodies by default, PD position
-    control with the spring on the measured angle and implicit damping, clipped to the URDF
-    torque limits); the analytic posture IK of the student report (its eqs 2.1-2.24,
+    stand. Physics is rapier3d (by default one reduced-coordinate multibody with its PD
+    position control in its dynamics: the spring on the measured angle, the damping implicit,
+    clipped to the URDF torque limits); the analytic posture IK of the student report (its eqs 2.1-2.24,
     generalised to any combination as one rigid transform) gives the baseline controller.
 
     Every control step tracks one command, from one of three sources:
@@ -122,7 +122,7 @@ class A1PostureEnv(gym.Env):
     Observation noise is drawn every step for the segments that name a noise setting above;
     `info["observation_clean"]` and `observation_clean()` give the same observation without
     noise or encoder bias. Latency delays the joint targets by whole solver substeps
-    (`physics_dt / solver_iterations`, 2.5 ms by default): a physics step in which targets
+    (`physics_dt / solver_iterations`, 5 ms by default): a physics step in which targets
     change is split there into two rapier steps of the same substep length.
 
     ## Command Filter

@@ -34,8 +34,10 @@ class Simulator:
     """N simulated A1 robots on flat ground, each in its own rapier3d world.
 
     The PD law `tau = kp (q* - q) - kd qdot`, clipped to the URDF efforts, runs inside
-    rapier's joint motors: by default (`explicit_pd_spring`) the spring acts on the measured
-    angle and the damping is implicit, which keeps a 2.5 ms solver substep stable. Joints are
+    rapier: the spring acts on the measured angle and the damping is implicit (MuJoCo's
+    implicitfast), which keeps the default 5 ms solver substep stable. By default the robot is
+    one rapier multibody whose motors act in its dynamics; `IMPULSE_JOINTS` gives rapier's
+    impulse joints at their own calibrated setting. Joints are
     ordered FR, FL, RR, RL x (hip, thigh, calf). Joint angles are continuous over each joint's
     whole range in every joint model (the thigh's reaches 4.19 rad).
 

@@ -333,9 +333,9 @@ fn latency_delays_the_targets_by_whole_substeps() {
             "delay {k}: moves at substep {k}"
         );
     }
-    // Default physics: 8 substeps a step. A delay of 8 is one control step, exactly; 3 splits
-    // the step and lands between 0 and 8.
-    let c = SimConfig::default();
+    // 8 substeps a step (the impulse-joint setting). A delay of 8 is one control step,
+    // exactly; 3 splits the step and lands between 0 and 8.
+    let c = SimConfig::impulse_joints();
     let d8 = run(&c, 8, 5, 20);
     let later = run(&c, 0, 6, 20);
     assert_eq!(d8, later);
@@ -354,16 +354,17 @@ fn latency_delays_the_targets_by_whole_substeps() {
 fn latency_setting_rounds_to_substeps_and_is_reported() {
     let mut e = env(&[("latency", range(0.01, 0.01))]);
     e.reset(Some(0), None).unwrap();
-    assert_eq!(e.episode_params().latency_substeps, 4);
+    // The default physics: 4 substeps of 5 ms a control step.
+    assert_eq!(e.episode_params().latency_substeps, 2);
     assert!((e.episode_params().latency[0] - 0.01).abs() < 1e-12);
-    assert_eq!(e.robot().actuators().delay_substeps, 4);
+    assert_eq!(e.robot().actuators().delay_substeps, 2);
     let mut seen = std::collections::BTreeSet::new();
     let mut e = env(&[("latency", range(0.0, 0.01))]);
     for s in 0..60 {
         e.reset(Some(s), None).unwrap();
         seen.insert(e.episode_params().latency_substeps);
     }
-    assert_eq!(seen.into_iter().collect::<Vec<_>>(), vec![0, 1, 2, 3, 4]);
+    assert_eq!(seen.into_iter().collect::<Vec<_>>(), vec![0, 1, 2]);
 }
 
 #[test]
