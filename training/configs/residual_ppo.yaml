@@ -9,8 +9,8 @@
 # that start anywhere in the feasible set and hold targets up to 6 s.
 name: residual_ppo
 algo: ppo
-seed: 1                      # the median of seeds 0, 1, 2 by validation score (training/seeds.py): the one shipped
-total_timesteps: 1600000    # the learning rate anneals to zero over these
+seed: 2                      # the median of seeds 0, 1, 2 by validation score (training/seeds.py): the one shipped
+total_timesteps: 3000000    # the learning rate anneals to zero over these (about the 9-minute budget at 5.5k timesteps/s)
 budget_seconds: 540          # learning stops after 9 min of wall clock; evaluation and saving follow
 num_envs: 64
 num_threads: 2

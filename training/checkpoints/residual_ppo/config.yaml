@@ -1,12 +1,12 @@
 name: residual_ppo
 algo: ppo
-seed: 1
-total_timesteps: 1600000
+seed: 2
+total_timesteps: 3000000
 num_envs: 64
 num_threads: 2
 torch_threads: 1
-out: runs/residual_ppo_seed1
-logdir: runs/residual_ppo_seed1/logs
+out: runs/residual_ppo_seed2
+logdir: runs/residual_ppo_seed2/logs
 env:
   residual: true
   action_head: posture

@@ -5,8 +5,8 @@ total_timesteps: 2000000
 num_envs: 64
 num_threads: 2
 torch_threads: 1
-out: runs/residual_ppo_nominal
-logdir: runs/residual_ppo_nominal/logs
+out: /work/main/training/checkpoints/residual_ppo_nominal
+logdir: /work/main/training/checkpoints/residual_ppo_nominal/logs
 env:
   residual: true
   action_head: posture
