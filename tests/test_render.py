@@ -9,6 +9,7 @@ import a1posture
 import gymnasium as gym
 import numpy as np
 import pytest
+from _scripts import import_script
 from a1posture.evaluation import named_scenarios
 from a1posture.kinematics import nominal_posture
 
@@ -288,13 +289,7 @@ def test_video_writer_rejects_bad_input(tmp_path):
 
 @pytest.fixture
 def evaluate_main():
-    sys.path.insert(0, str(ROOT / "training"))
-    try:
-        import evaluate
-
-        yield evaluate.main
-    finally:
-        sys.path.remove(str(ROOT / "training"))
+    return import_script("training", "evaluate").main
 
 
 @pytest.mark.parametrize("suffix", [".gif", ".mp4"])

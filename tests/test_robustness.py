@@ -15,6 +15,7 @@ from pathlib import Path
 import a1posture
 import numpy as np
 import pytest
+from _scripts import import_script
 from a1posture import _native
 
 REPO = Path(__file__).resolve().parents[1]
@@ -36,16 +37,6 @@ MUTATIONS = {
     "self_loop": ('<child link="FR_hip" />', '<child link="trunk" />', "differ"),
     "zero_foot_radius": ('<sphere radius="0.02" />', '<sphere radius="0" />', "sphere radius"),
 }
-
-
-def _benchmarks_common():
-    """benchmarks/common.py (MuJoCo model, RSS reader), imported from the checkout."""
-    sys.path.insert(0, str(REPO / "benchmarks"))
-    try:
-        import common
-    finally:
-        sys.path.pop(0)
-    return common
 
 
 @pytest.fixture(params=sorted(MUTATIONS))
@@ -140,7 +131,7 @@ def _thigh_trajectory_ours(targets: list[float], steps: int) -> list[float]:
 
 def test_impulse_thigh_reaches_3_6_and_4_0_rad_like_mujoco():
     mujoco = pytest.importorskip("mujoco")
-    common = _benchmarks_common()
+    common = import_script("benchmarks", "common")
     model = common.build_mujoco_model(**common.MUJOCO_CONTACT["rigid"])
     model.opt.gravity[:] = 0.0
     data = mujoco.MjData(model)
@@ -226,7 +217,7 @@ def test_rust_panic_arrives_as_the_project_exception_not_panic_exception():
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc/self/status")
 def test_a_hundred_million_step_episode_resets_without_precomputing_its_commands():
     env = a1posture.A1PostureEnv(max_episode_steps=100_000_000)
-    rss_kib = _benchmarks_common().rss_kib
+    rss_kib = import_script("benchmarks", "common").rss_kib
     before = rss_kib()
     env.reset(seed=0)
     for _ in range(10):

@@ -11,6 +11,7 @@ import a1posture  # noqa: F401
 import gymnasium as gym
 import numpy as np
 import pytest
+from _scripts import import_script
 from a1posture import evaluation
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -167,12 +168,7 @@ def test_train_smoke_then_evaluate(tmp_path):
 
 
 def _train_module():
-    sys.path.insert(0, str(ROOT / "training"))
-    try:
-        import train
-    finally:
-        sys.path.pop(0)
-    return train
+    return import_script("training", "train")
 
 
 def test_config_overrides_are_checked():
