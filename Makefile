@@ -42,8 +42,8 @@ $(VENV)/.installed-%: pyproject.toml tools/requirements.py | $(STAMP)
 build: $(STAMP)  ## build the extension in release mode into the venv
 	VIRTUAL_ENV=$(abspath $(VENV)) PATH=$(abspath $(VENV))/bin:$$PATH $(VENV)/bin/maturin develop --release --quiet
 
-run: build  ## build, then evaluate the IK controller (filter on and off) and the shipped residuals, nominal and robust
-	$(VPY) training/evaluate.py --policy baseline --policy baseline-nofilter --policy $(POLICY) \
+run: build  ## build, then evaluate the IK controller, the feedback controller and the shipped residuals, nominal and robust
+	$(VPY) training/evaluate.py --policy baseline --policy feedback --policy $(POLICY) \
 	    --policy training/checkpoints/residual_ppo_nominal --conditions nominal robust $(RUN_ARGS)
 
 test: vendor-check test-rust test-python test-rllib  ## every test: the vendor check, cargo tests, pytest, then RLlib from the wheel

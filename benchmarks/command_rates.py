@@ -134,15 +134,20 @@ def filter_sequence(raw: np.ndarray, rate, accel, dt: float = DT) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------- episodes
-def run(env, schedule: np.ndarray | None, seed: int = 0, steps: int | None = None, continue_after_fall=False):
-    """One zero-action episode: per-step records and the fall step (None if it stood)."""
+def run(env, schedule: np.ndarray | None, seed: int = 0, steps: int | None = None, continue_after_fall=False,
+        policy=None):
+    """One episode of the zero action (or of `policy`): per-step records and the fall step
+    (None if it stood)."""
     opts = None if schedule is None else {"command_schedule": schedule}
-    env.reset(seed=seed, options=opts)
+    obs, _ = env.reset(seed=seed, options=opts)
+    if policy is not None:
+        policy.reset()
     T = len(schedule) if schedule is not None else steps
     rec = {k: [] for k in ("posture", "command", "command_raw", "slip")}
     fall = None
     for t in range(T):
-        _, _, term, trunc, info = env.step(ZERO)
+        action = ZERO if policy is None else policy.predict(obs)[0]
+        obs, _, term, trunc, info = env.step(action)
         rec["posture"].append(info["posture"])
         rec["command"].append(info["command"])
         rec["command_raw"].append(info["command_raw"])
@@ -185,10 +190,10 @@ def axis_targets(axis: int, reach: float) -> list[float]:
     return [nom[axis] + reach * (hi - nom[axis]), nom[axis] + reach * (lo - nom[axis])]
 
 
-def trial(env, axis, target, rate, accel):
+def trial(env, axis, target, rate, accel, policy=None):
     """Per-move (slip mm, fell, peak error) for one trial episode."""
     sched, windows = axis_schedule(axis, target, rate, accel)
-    rec, fall = run(env, sched)
+    rec, fall = run(env, sched, policy=policy)
     moves = []
     for (s, e, w) in windows:
         fell = fall is not None and fall < w
@@ -202,10 +207,10 @@ def trial(env, axis, target, rate, accel):
     return moves
 
 
-def sweep_point(env, axis, targets, rate, accel):
+def sweep_point(env, axis, targets, rate, accel, policy=None):
     moves = []
     for tg in targets:
-        moves += trial(env, axis, tg, rate, accel)
+        moves += trial(env, axis, tg, rate, accel, policy)
     return moves
 
 
@@ -235,18 +240,20 @@ def part_rates(args, out):
     total = len(frictions) * n_axes * (1 + len(RATE_GRID["angle"]) + 2 * len(ACCEL_GRID["angle"]))
     bar = Progress(total, "rates")
     for fr in frictions:
-        env = a1posture.A1PostureEnv(residual=True, friction=fr, command_filter="none")
+        policy = controller(args)
+        kwargs = {"residual": True} if policy is None else dict(policy.env_kwargs)
+        env = a1posture.A1PostureEnv(**{**kwargs, "friction": fr, "command_filter": "none"})
         res[str(fr)] = {}
         for name in args.axes:
             axis = AXES.index(name)
             k = kind(axis)
             targets = axis_targets(axis, args.reach)
             sc = 0.1 if axis == 3 else 1.0
-            ref = sweep_point(env, axis, targets, args.ref_rate * sc, args.ref_accel * sc)
+            ref = sweep_point(env, axis, targets, args.ref_rate * sc, args.ref_accel * sc, policy)
             bar.update()
             rate_pts = []
             for r in RATE_GRID[k]:
-                p = evaluate_point(sweep_point(env, axis, targets, r, args.a_high), ref, args.slip_mm)
+                p = evaluate_point(sweep_point(env, axis, targets, r, args.a_high, policy), ref, args.slip_mm)
                 p["rate"] = r
                 rate_pts.append(p)
                 bar.update()
@@ -254,10 +261,10 @@ def part_rates(args, out):
             r_use = r_lim if r_lim is not None else RATE_GRID[k][0]
             acc_at_rate, acc_free = [], []
             for a in ACCEL_GRID[k]:
-                p = evaluate_point(sweep_point(env, axis, targets, r_use, a), ref, args.slip_mm)
+                p = evaluate_point(sweep_point(env, axis, targets, r_use, a, policy), ref, args.slip_mm)
                 p["accel"] = a
                 acc_at_rate.append(p)
-                p = evaluate_point(sweep_point(env, axis, targets, 1e9, a), ref, args.slip_mm)
+                p = evaluate_point(sweep_point(env, axis, targets, 1e9, a, policy), ref, args.slip_mm)
                 p["accel"] = a
                 acc_free.append(p)
                 bar.update(2)
@@ -273,6 +280,16 @@ def part_rates(args, out):
     bar.close()
     out["rates"] = res
     out["chosen_limits"] = choose_limits(res)
+
+
+def controller(args):
+    """The controller the rates part measures: None (the IK controller, zero action) or the
+    feedback controller with its shipped gains (`--policy feedback`)."""
+    if args.policy == "ik":
+        return None
+    from a1posture.policies import FeedbackController
+
+    return FeedbackController()
 
 
 def choose_limits(res):
@@ -304,7 +321,9 @@ def part_combined(args, out):
     res = {}
     bar = Progress(len(args.frictions) * args.combined_episodes, "combined")
     for fr in args.frictions:
-        env = a1posture.A1PostureEnv(residual=True, friction=fr, command_filter="none")
+        policy = controller(args)
+        kwargs = {"residual": True} if policy is None else dict(policy.env_kwargs)
+        env = a1posture.A1PostureEnv(**{**kwargs, "friction": fr, "command_filter": "none"})
         rng = np.random.default_rng(1000)
         falls, slips, errs, excess = 0, [], [], []
         for _episode in range(args.combined_episodes):
@@ -480,7 +499,8 @@ def fmt(v, unit=""):
 def tables(out) -> str:
     lines = []
     if "rates" in out:
-        lines += ["### Single-axis limits (IK controller, zero action)", "",
+        who = "feedback controller" if out.get("settings", {}).get("policy") == "feedback" else "IK controller, zero action"
+        lines += [f"### Single-axis limits ({who})", "",
                   "| axis | friction | max rate | first failing rate | max accel (rate unlimited) | "
                   "max accel at max rate | quasi-static slip per move (mm) |",
                   "|---|---|---|---|---|---|---|"]
@@ -547,7 +567,12 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--parts", nargs="+", default=["rates", "combined", "baseline", "filter"],
                     choices=["rates", "combined", "baseline", "filter"])
-    ap.add_argument("--out", default=str(REPO / "benchmarks" / "results" / "command_rates.json"))
+    ap.add_argument("--out", default=None,
+                    help="JSON (default benchmarks/results/command_rates.json; with --policy feedback "
+                         "command_rates_feedback.json)")
+    ap.add_argument("--policy", default="ik", choices=["ik", "feedback"],
+                    help="the controller of the rates part: the IK controller (zero action) or the feedback "
+                         "controller (a1posture.policies.FeedbackController, its shipped gains)")
     ap.add_argument("--raw-out", default=str(REPO / "benchmarks" / "results" / "command_raw_128.npz"))
     ap.add_argument("--axes", nargs="+", default=list(AXES), choices=list(AXES))
     ap.add_argument("--frictions", nargs="+", type=float, default=[1.0, 0.4])
@@ -566,6 +591,9 @@ def main(argv=None):
     ap.add_argument("--limits", type=json.loads, default=None,
                     help='limits when the rates part is not run: {"roll": {"rate": r, "accel": a}, ...}')
     args = ap.parse_args(argv)
+    if args.out is None:
+        name = "command_rates.json" if args.policy == "ik" else f"command_rates_{args.policy}.json"
+        args.out = str(REPO / "benchmarks" / "results" / name)
     outp = Path(args.out)
     out = json.loads(outp.read_text()) if outp.exists() else {}
     if args.limits is not None:

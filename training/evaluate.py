@@ -3,7 +3,10 @@
     python training/evaluate.py --policy baseline
     python training/evaluate.py --policy baseline --policy training/checkpoints/residual_ppo
 
-`baseline` is the analytic IK controller (the zero action of the residual env). Any other
+`baseline` is the analytic IK controller (the zero action of the residual env). `feedback`
+is that controller plus PID posture feedback behind its own, faster command filter
+(`a1posture.policies.FeedbackController`, the classical controller a learnt policy is
+compared with); `feedback-xF` the same gains behind the default filter's limits times F. Any other
 value is a checkpoint (its directory, policy.json or model.zip) loaded with
 `a1posture.policies.load_policy`, run in the env it was trained in less what only shaped its
 training (`a1posture.evaluation.deployment_kwargs`: reward weights, randomisation, training
@@ -47,6 +50,8 @@ import numpy as np
 from a1posture import evaluation
 
 COLUMNS = [
+    ("goal_rms_orientation_deg", "goal RMS°", "{:.2f}"),
+    ("goal_rms_height_mm", "goal h mm", "{:.1f}"),
     ("rms_roll_deg", "RMS roll°", "{:.2f}"),
     ("rms_pitch_deg", "RMS pitch°", "{:.2f}"),
     ("rms_yaw_deg", "RMS yaw°", "{:.2f}"),
@@ -57,18 +62,17 @@ COLUMNS = [
     ("fall_rate", "falls", "{:.0%}"),
     ("foot_slip_mm", "slip mm", "{:.1f}"),
     ("mean_torque_nm", "|τ| N·m", "{:.2f}"),
-    ("goal_rms_orientation_deg", "goal RMS°", "{:.2f}"),
-    ("goal_rms_height_mm", "goal h mm", "{:.1f}"),
 ]
 
-#: The interval table: (summary key, header, format of the value and its bounds).
+#: The interval table: (summary key, header, format of the value and its bounds). The goal
+#: error (what the user asked for) leads; the tracked-command error follows.
 INTERVAL_COLUMNS = [
-    ("rms_orientation_deg", "RMS orient°", "{:.2f}"),
-    ("rms_height_mm", "RMS h mm", "{:.1f}"),
-    ("fall_rate", "falls", "{:.0%}"),
-    ("foot_slip_mm", "slip mm", "{:.0f}"),
     ("goal_rms_orientation_deg", "goal RMS°", "{:.2f}"),
     ("goal_rms_height_mm", "goal h mm", "{:.1f}"),
+    ("rms_orientation_deg", "tracked RMS°", "{:.2f}"),
+    ("rms_height_mm", "tracked h mm", "{:.1f}"),
+    ("fall_rate", "falls", "{:.0%}"),
+    ("foot_slip_mm", "slip mm", "{:.0f}"),
 ]
 
 #: --policy values that are the IK controller: label and env kwargs.
@@ -77,6 +81,28 @@ BASELINES = {
     "baseline-nofilter": ("IK baseline, no filter", {"residual": True, "command_filter": "none"}),
 }
 
+#: --policy values that are the feedback controller: `feedback` (its shipped gains behind its
+#: own command filter) or `feedback-xF` (the same gains behind the default filter's limits times F).
+FEEDBACK = "feedback"
+
+
+def feedback_controller(spec: str):
+    """The FeedbackController a `feedback` / `feedback-xF` value names, or None."""
+    from a1posture.policies import FeedbackController
+
+    if spec == FEEDBACK:
+        return "feedback", FeedbackController.default()
+    head, sep, factor = spec.partition("-x")
+    if head == FEEDBACK and sep:
+        try:
+            value = float(factor)
+        except ValueError:
+            value = float("nan")
+        if not (np.isfinite(value) and value > 0):
+            raise ValueError(f"--policy {spec}: expected feedback-xF with F a number > 0, e.g. feedback-x2")
+        return f"feedback, filter x{factor}", FeedbackController.with_filter_scale(value)
+    return None
+
 
 def load(spec: str, env_args: dict | None = None):
     """(label, policy or None, env kwargs) for a --policy value; a plain SB3 zip records no
@@ -84,6 +110,10 @@ def load(spec: str, env_args: dict | None = None):
     if spec in BASELINES:
         label, kwargs = BASELINES[spec]
         return label, None, dict(kwargs)
+    feedback = feedback_controller(spec)
+    if feedback is not None:
+        label, controller = feedback
+        return label, controller, dict(controller.env_kwargs)
     from a1posture.policies import is_plain_sb3_zip, load_policy
 
     policy = load_policy(spec, env_kwargs=dict(env_args or {})) if is_plain_sb3_zip(spec) else load_policy(spec)
@@ -157,19 +187,20 @@ def interval_table(rows: list[tuple[str, dict, dict]], layout=None) -> str:
 
 def scenario_table(rows: list[tuple[str, list]], layout=None) -> str:
     """One row per named scenario (and the worst random episode): each policy's RMS
-    orientation (deg) / RMS height (mm) error, `F` after a fall; rows[i] = (label, metrics)."""
+    orientation (deg) / RMS height (mm) error against the goal command, `F` after a fall;
+    rows[i] = (label, metrics)."""
     named = evaluation.named_scenarios()
     head = ["scenario"] + [label for label, _ in rows]
     by_name = [{m.name: m for m in metrics} for _, metrics in rows]
 
     def cell(m) -> str:
-        return f"{m.rms_orientation_deg:.2f}° / {m.rms_height_mm:.1f}" + (" F" if m.fell else "")
+        return f"{m.goal_rms_orientation_deg:.2f}° / {m.goal_rms_height_mm:.1f}" + (" F" if m.fell else "")
 
     body = [[name] + [cell(d[name]) for d in by_name] for name in named if all(name in d for d in by_name)]
     worst = []
     for _, metrics in rows:
         rnd = [m for m in metrics if m.name not in named]
-        worst.append(max(rnd, key=lambda m: m.rms_orientation_deg) if rnd else None)
+        worst.append(max(rnd, key=lambda m: m.goal_rms_orientation_deg) if rnd else None)
     if all(w is not None for w in worst):
         body.append(["worst random"] + [f"{cell(w)} ({w.name})" for w in worst])
     return (layout or _layout)(head, body)
@@ -259,6 +290,13 @@ def record_video(args, schedules, label, policy, env_kwargs, trace, n_policies: 
     return path
 
 
+def reference_rows(rows: list[tuple[str, dict]]) -> list[int]:
+    """The rows the others are compared with: the first row and the feedback controller's."""
+    refs = [0] if len(rows) > 1 else []
+    refs += [k for k, (label, _) in enumerate(rows) if label == "feedback" and k != 0]
+    return refs
+
+
 def _change(cut: float) -> str:
     """A relative cut as words: 0.58 -> '58.2% lower', -0.06 -> '6.2% higher'."""
     return f"{cut:.1%} lower" if cut >= 0 else f"{-cut:.1%} higher"
@@ -267,7 +305,8 @@ def _change(cut: float) -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--policy", action="append",
-                    help="'baseline', 'baseline-nofilter' or a checkpoint path; repeat to compare")
+                    help="'baseline', 'baseline-nofilter', 'feedback', 'feedback-xF' or a checkpoint path; "
+                         "repeat to compare")
     ap.add_argument("--conditions", nargs="+", default=["nominal"], metavar="NAME",
                     help=f"evaluation conditions, each run for every policy: {', '.join(evaluation.CONDITIONS)}, "
                          "or 'all' (default nominal)")
@@ -376,8 +415,8 @@ def main(argv: list[str] | None = None) -> int:
 
     print(f"A1Posture-v0 evaluation set: {len(schedules)} episodes ({', '.join(evaluation.named_scenarios())}"
           f" + {args.episodes} random, seed {args.seed})")
-    print("Errors against the tracked command (info['command'], filtered when the command filter is on); "
-          "'goal' columns: against the goal command (info['command_goal'], before the filter).")
+    print("'goal': errors against the goal command (info['command_goal']: the command as given, projected, "
+          "before the command filter); 'tracked': against the command the env tracks (info['command']).")
     for condition, rows, ci_rows, settings in tables:
         overrides = evaluation.CONDITIONS[condition]
         shown = ", ".join(f"{k}={v!r}" for k, v in overrides.items()) or "the policy's env kwargs"
@@ -387,25 +426,28 @@ def main(argv: list[str] | None = None) -> int:
         print(f"== condition {condition}: {shown}")
         print(table(rows))
         print(interval_table(ci_rows))
-        print("per scenario: RMS orientation error / RMS height error mm (F: fell)")
+        print("per scenario: goal RMS orientation error / goal RMS height error mm (F: fell)")
         print(scenario_table(scenario_rows[condition]))
         print(settings_lines(settings))
-        if len(rows) > 1:
-            base = rows[0][1]
-            for (label, s), (_, kwargs) in zip(rows[1:], settings[1:]):
-                d_o = 1 - s["rms_orientation_deg"] / max(base["rms_orientation_deg"], 1e-12)
-                d_h = 1 - s["rms_height_mm"] / max(base["rms_height_mm"], 1e-12)
-                differ = env_difference(settings[0][1], kwargs)
-                print(f"{label} vs {rows[0][0]}: RMS orientation error {_change(d_o)}, "
-                      f"RMS height error {_change(d_h)}" + (f" (in another env: {differ})" if differ else ""))
+        for ref in reference_rows(rows):
+            base = rows[ref][1]
+            for k, ((label, s), (_, kwargs)) in enumerate(zip(rows, settings)):
+                if k == ref:
+                    continue
+                d_o = 1 - s["goal_rms_orientation_deg"] / max(base["goal_rms_orientation_deg"], 1e-12)
+                d_h = 1 - s["goal_rms_height_mm"] / max(base["goal_rms_height_mm"], 1e-12)
+                differ = env_difference(settings[ref][1], kwargs)
+                print(f"{label} vs {rows[ref][0]}: goal RMS orientation error {_change(d_o)}, "
+                      f"goal RMS height error {_change(d_h)}" + (f" (in another env: {differ})" if differ else ""))
     if args.markdown is not None:
         parts = [f"Evaluation set: {len(schedules)} episodes ({len(evaluation.named_scenarios())} named + "
-                 f"{args.episodes} random, seed {args.seed}). Errors against the tracked command; brackets: 95 % "
-                 "bootstrap intervals over episodes."]
+                 f"{args.episodes} random, seed {args.seed}). 'goal': errors against the command as given "
+                 "(before the command filter); 'tracked': against the filtered command the env tracks; brackets: "
+                 "95 % bootstrap intervals over episodes."]
         for condition, _rows, ci_rows, _settings in tables:
             shown = ", ".join(f"`{k}={v!r}`" for k, v in evaluation.CONDITIONS[condition].items()) or "no overrides"
             parts += [f"**{condition}** ({shown})", interval_table(ci_rows, markdown),
-                      "Per scenario, RMS orientation / RMS height mm (F: fell):", scenario_table(
+                      "Per scenario, goal RMS orientation / goal RMS height mm (F: fell):", scenario_table(
                           scenario_rows[condition], markdown)]
         args.markdown.parent.mkdir(parents=True, exist_ok=True)
         args.markdown.write_text("\n\n".join(parts) + "\n")

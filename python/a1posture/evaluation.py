@@ -300,6 +300,8 @@ def evaluate(
     evaluation condition's), a UserWarning names each such setting with both values."""
     if policy is not None and getattr(policy, "env_kwargs", None) is not None:
         warn_env_mismatch(deployment_kwargs(policy.env_kwargs), env_kwargs, overrides, stacklevel=3)
+    if policy is not None and callable(getattr(policy, "reset", None)):
+        policy.reset()  # a controller with state (the feedback controller's integrators) starts fresh
     kwargs = dict(env_kwargs or {})
     dt = float(kwargs.get("control_dt", DT))
     schedules = evaluation_set(seed=seed, dt=dt) if schedules is None else schedules

@@ -9,10 +9,12 @@ from typing import Any
 import numpy as np
 
 from . import _native
+from . import spec as _spec
 from .kinematics import posture_ik
 
 __all__ = [
-    "IKBaseline", "TrainedPolicy", "absolute_action", "is_plain_sb3_zip", "load_policy", "load_sb3_zip",
+    "FeedbackController", "IKBaseline", "TrainedPolicy", "absolute_action", "is_plain_sb3_zip", "load_policy",
+    "load_sb3_zip",
 ]
 
 _STAND = np.array(_native.STANDING_POSE)
@@ -47,6 +49,181 @@ class IKBaseline:
         cmd = obs[..., :4]
         q, _ = posture_ik(cmd[..., 0], cmd[..., 1], cmd[..., 2], cmd[..., 3])
         return absolute_action(q, self.action_scale).astype(np.float32), None
+
+
+def _segments() -> dict[str, slice]:
+    """Observation segment name -> its slice of the observation vector."""
+    out, start = {}, 0
+    for seg in _spec.OBSERVATION:
+        out[seg.name] = slice(start, start + seg.size)
+        start += seg.size
+    return out
+
+
+def measured_posture_error(observation: np.ndarray) -> np.ndarray:
+    """Posture error (..., 4), measured minus commanded (roll, pitch, yaw in rad, height in
+    m), from the policy observation alone: roll and pitch from the gravity direction in the
+    trunk frame (the roll-pitch-yaw convention of `a1posture.kinematics`), yaw from the
+    wrapped yaw error, height from the height segment."""
+    seg = _segments()
+    obs = np.asarray(observation, dtype=np.float64)
+    g = obs[..., seg["gravity_body"]]
+    cmd = obs[..., seg["command"]]
+    roll = np.arctan2(-g[..., 1], -g[..., 2])
+    pitch = np.arctan2(g[..., 0], np.hypot(g[..., 1], g[..., 2]))
+    err = np.empty(obs.shape[:-1] + (4,))
+    err[..., 0] = (roll - cmd[..., 0] + np.pi) % (2 * np.pi) - np.pi
+    err[..., 1] = pitch - cmd[..., 1]
+    err[..., 2] = obs[..., seg["yaw_error"]][..., 0]
+    err[..., 3] = obs[..., seg["height"]][..., 0] - cmd[..., 3]
+    return err
+
+
+class FeedbackController:
+    """The analytic IK controller plus PID feedback on the posture error: the classical
+    controller a learnt residual has to beat.
+
+    It runs in the residual env with the integrating posture head (`action_head="posture"`,
+    `posture_integral`): the four posture actions move a correction `c` (held within ±1,
+    observed as `prev_posture_action`) that the env adds to the command, times
+    `posture_scale_*`, before the IK. Per axis, with `e` the measured minus the commanded
+    posture (`measured_posture_error`: from the observation only, no simulator truth), the
+    controller wants
+
+        c* = clip(-(kp·e + ki·z + kd·ė) / posture_scale, -1, 1),   z = ∫ e dt,
+
+    and sends the posture action `(c* - c) / posture_integral` (clipped to ±1, so `c` moves
+    at most `posture_integral` per step); the joint residuals are zero. The integrator stops
+    where `c*` would pass ±1 (integrator clamping, the anti-windup), and `ė` is the error's finite difference through a first-order
+    low-pass of time constant `derivative_tau`. With all gains zero it is the IK controller.
+
+    State (the integrator, the last error) is kept per env of a batch: pass
+    `episode_start` to `predict` (a bool per env, as SB3 does) or call `reset()`; a batch
+    of another size restarts the state.
+
+    Args:
+        kp: proportional gain per axis (roll, pitch, yaw, height), correction per unit of error.
+        ki: integral gain per axis, 1/s.
+        kd: derivative gain per axis, s.
+        command_filter: the command filter the controller runs behind: `None` for the env's
+            default limits, or a dict of `command_rate_*` / `command_accel_*` env settings.
+        posture_integral, posture_scale: the posture head the controller acts through.
+        control_dt: the env's control step, s.
+    """
+
+    #: Gains chosen by the sweep of `training/tune_feedback.py` on tuning seeds disjoint
+    #: from the evaluation set (docs/results.md, "The feedback controller").
+    DEFAULT_GAINS = {"kp": (1.0, 1.0, 1.0, 1.0), "ki": (10.0, 10.0, 10.0, 10.0), "kd": (0.0, 0.0, 0.0, 0.0)}
+    #: Its command filter: the default limits times this factor on every axis
+    #: (`benchmarks/command_rates.py --policy feedback`, the criterion of the default limits).
+    DEFAULT_FILTER_SCALE = 1.0
+
+    def __init__(
+        self,
+        kp=None,
+        ki=None,
+        kd=None,
+        command_filter: dict[str, float] | None = None,
+        posture_integral: float = 0.1,
+        posture_scale: tuple[float, float, float, float] = (0.06, 0.06, 0.15, 0.03),
+        control_dt: float = float(_spec.ENV_KWARGS["control_dt"]),
+        derivative_tau: float = 0.04,
+    ):
+        def gains(name, value):
+            g = np.asarray(self.DEFAULT_GAINS[name] if value is None else value, float)
+            if g.shape not in ((), (4,)) or not np.all(np.isfinite(g)) or np.any(g < 0):
+                raise ValueError(f"{name}: expected 4 finite gains >= 0 (roll, pitch, yaw, height), got {value!r}")
+            return np.broadcast_to(g, (4,)).copy()
+
+        self.kp, self.ki, self.kd = gains("kp", kp), gains("ki", ki), gains("kd", kd)
+        if not (0.0 < posture_integral <= 1.0):
+            raise ValueError(f"posture_integral: expected a number in (0, 1], got {posture_integral!r}")
+        scale = np.asarray(posture_scale, float)
+        if scale.shape != (4,) or not np.all(scale > 0):
+            raise ValueError(f"posture_scale: expected 4 numbers > 0, got {posture_scale!r}")
+        if not (control_dt > 0 and derivative_tau >= 0):
+            raise ValueError(f"control_dt > 0 and derivative_tau >= 0 expected, got {control_dt!r}, {derivative_tau!r}")
+        self.rate, self.scale, self.dt, self.tau = float(posture_integral), scale, float(control_dt), float(derivative_tau)
+        filt = dict(command_filter or {})
+        unknown = [k for k in filt if not (k.startswith("command_rate_") or k.startswith("command_accel_"))]
+        if unknown:
+            raise ValueError(f"command_filter: expected command_rate_* / command_accel_* settings, got {unknown}")
+        self.command_filter = filt
+        self.env_kwargs: dict[str, Any] = {
+            "residual": True,
+            "action_head": "posture",
+            "action_scale": 0.1,
+            "posture_integral": self.rate,
+            **{f"posture_scale_{a}": float(v) for a, v in zip(_AXES, scale)},
+            "control_dt": self.dt,
+            **filt,
+        }
+        self._z = self._prev = self._de = None
+
+    @classmethod
+    def with_filter_scale(cls, factor: float, **kwargs) -> FeedbackController:
+        """The controller behind the default command filter with every rate and acceleration
+        limit multiplied by `factor`."""
+        if not (np.isfinite(factor) and factor > 0):
+            raise ValueError(f"factor: expected a finite number > 0, got {factor!r}")
+        filt = {}
+        for a in _AXES:
+            for kind in ("rate", "accel"):
+                name = f"command_{kind}_{a}"
+                filt[name] = float(_spec.ENV_KWARGS[name]) * float(factor)
+        return cls(command_filter=filt, **kwargs)
+
+    @classmethod
+    def default(cls) -> FeedbackController:
+        """The shipped gains behind the shipped filter."""
+        return cls.with_filter_scale(cls.DEFAULT_FILTER_SCALE)
+
+    def reset(self, mask=None) -> None:
+        """Restarts the state of every env (mask None) or of the envs where `mask` is True."""
+        if mask is None or self._z is None:
+            self._z = self._prev = self._de = None
+            return
+        m = np.asarray(mask, bool)
+        self._z[m] = 0.0
+        self._de[m] = 0.0
+        self._prev[m] = np.nan
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        """Actions (16 or (N, 16)) for one observation (OBS_DIM,) or a batch (N, OBS_DIM)."""
+        obs = np.asarray(observation)
+        if obs.dtype.kind not in "fiu":
+            raise TypeError(f"observation: expected a numeric array, got dtype {obs.dtype}")
+        if obs.shape[-1:] != (_native.OBS_DIM,) or obs.ndim not in (1, 2):
+            raise ValueError(f"observation: expected shape ({_native.OBS_DIM},) or (N, {_native.OBS_DIM}), got {obs.shape}")
+        batch = obs.reshape(-1, _native.OBS_DIM).astype(np.float64)
+        n = len(batch)
+        if self._z is None or len(self._z) != n:
+            self._z, self._de, self._prev = np.zeros((n, 4)), np.zeros((n, 4)), np.full((n, 4), np.nan)
+        if episode_start is not None:
+            self.reset(np.broadcast_to(np.asarray(episode_start, bool), (n,)))
+        e = measured_posture_error(batch)
+        fresh = np.isnan(self._prev)
+        raw = np.where(fresh, 0.0, (e - np.where(fresh, 0.0, self._prev)) / self.dt)
+        blend = self.dt / (self.tau + self.dt)
+        self._de = np.where(fresh, 0.0, self._de + blend * (raw - self._de))
+        self._prev = e
+        p = self.kp * e + self.kd * self._de
+        z_next = self._z + e * self.dt
+        # Anti-windup (integrator clamping): integration stops where the correction would
+        # pass ±1, the values of z for which -(p + ki·z) / scale stays within ±1; a z already
+        # outside (the proportional part moved) is kept, not pulled in.
+        ki = np.where(self.ki > 0, self.ki, 1.0)
+        lo = np.where(self.ki > 0, (-self.scale - p) / ki, -np.inf)
+        hi = np.where(self.ki > 0, (self.scale - p) / ki, np.inf)
+        self._z = np.clip(z_next, np.minimum(lo, self._z), np.maximum(hi, self._z))
+        want = np.clip(-(p + self.ki * self._z) / self.scale, -1.0, 1.0)
+        held = batch[:, _segments()["prev_posture_action"]]
+        actions = np.zeros((n, 16), np.float32)
+        actions[:, :4] = np.clip((want - held) / self.rate, -1.0, 1.0)
+        return (actions[0] if obs.ndim == 1 else actions), None
+
+
+_AXES = ("roll", "pitch", "yaw", "height")
 
 
 def action_dim(env_kwargs: dict[str, Any]) -> int:
