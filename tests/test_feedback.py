@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _scripts import import_script
 from a1posture import A1PostureEnv, _native, evaluation, spec
 from a1posture.policies import FeedbackController, measured_posture_error
-
-from _scripts import import_script
 
 SEGMENTS = {}
 _start = 0

@@ -432,7 +432,7 @@ def main(argv: list[str] | None = None) -> int:
         for ref in reference_rows(rows):
             base = rows[ref][1]
             for k, ((label, s), (_, kwargs)) in enumerate(zip(rows, settings)):
-                if k == ref:
+                if k == ref or (ref != 0 and k == 0):
                     continue
                 d_o = 1 - s["goal_rms_orientation_deg"] / max(base["goal_rms_orientation_deg"], 1e-12)
                 d_h = 1 - s["goal_rms_height_mm"] / max(base["goal_rms_height_mm"], 1e-12)

@@ -24,10 +24,9 @@ from pathlib import Path
 import numpy as np
 from a1posture import evaluation
 from a1posture.policies import FeedbackController
-
 from evaluate import load  # training/evaluate.py, beside this script
 
-DEFAULT_FACTORS = (0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0)
+DEFAULT_FACTORS = (0.5, 1.0, 2.0, 4.0)
 
 
 def point(policy, env_kwargs: dict, condition: str, schedules: dict, seed: int, threads: int | None) -> dict:

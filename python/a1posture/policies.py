@@ -93,9 +93,12 @@ class FeedbackController:
         c* = clip(-(kp·e + ki·z + kd·ė) / posture_scale, -1, 1),   z = ∫ e dt,
 
     and sends the posture action `(c* - c) / posture_integral` (clipped to ±1, so `c` moves
-    at most `posture_integral` per step); the joint residuals are zero. The integrator stops
-    where `c*` would pass ±1 (integrator clamping, the anti-windup), and `ė` is the error's finite difference through a first-order
-    low-pass of time constant `derivative_tau`. With all gains zero it is the IK controller.
+    at most `posture_integral` per step); the joint residuals are zero. The integral takes
+    the error as measured; the proportional and derivative parts take it through a
+    first-order low-pass of time constant `error_tau` (the IMU's and the height's noise
+    would otherwise shake the trunk), and `ė` is that filtered error's finite difference.
+    The integrator stops where `c*` would pass ±1 (integrator clamping, the anti-windup).
+    With all gains zero it is the IK controller.
 
     State (the integrator, the last error) is kept per env of a batch: pass
     `episode_start` to `predict` (a bool per env, as SB3 does) or call `reset()`; a batch
@@ -113,10 +116,17 @@ class FeedbackController:
 
     #: Gains chosen by the sweep of `training/tune_feedback.py` on tuning seeds disjoint
     #: from the evaluation set (docs/results.md, "The feedback controller").
-    DEFAULT_GAINS = {"kp": (1.0, 1.0, 1.0, 1.0), "ki": (10.0, 10.0, 10.0, 10.0), "kd": (0.0, 0.0, 0.0, 0.0)}
-    #: Its command filter: the default limits times this factor on every axis
-    #: (`benchmarks/command_rates.py --policy feedback`, the criterion of the default limits).
-    DEFAULT_FILTER_SCALE = 1.0
+    DEFAULT_GAINS = {"kp": (0.25, 0.25, 0.25, 0.25), "ki": (2.5, 2.5, 2.5, 5.0), "kd": (0.0, 0.0, 0.0, 0.0)}
+    DEFAULT_ERROR_TAU = 0.1
+    #: Its command filter: the fastest rate and acceleration limits at which it meets the
+    #: criterion the env's default limits were chosen by, at friction 0.4
+    #: (`benchmarks/command_rates.py --policy feedback --parts rates --frictions 0.4`).
+    DEFAULT_FILTER = {
+        "command_rate_roll": 1.5, "command_accel_roll": 7.5,
+        "command_rate_pitch": 0.5, "command_accel_pitch": 2.0,
+        "command_rate_yaw": 0.25, "command_accel_yaw": 1.0,
+        "command_rate_height": 0.1, "command_accel_height": 0.2,
+    }
 
     def __init__(
         self,
@@ -127,7 +137,7 @@ class FeedbackController:
         posture_integral: float = 0.1,
         posture_scale: tuple[float, float, float, float] = (0.06, 0.06, 0.15, 0.03),
         control_dt: float = float(_spec.ENV_KWARGS["control_dt"]),
-        derivative_tau: float = 0.04,
+        error_tau: float | None = None,
     ):
         def gains(name, value):
             g = np.asarray(self.DEFAULT_GAINS[name] if value is None else value, float)
@@ -141,9 +151,10 @@ class FeedbackController:
         scale = np.asarray(posture_scale, float)
         if scale.shape != (4,) or not np.all(scale > 0):
             raise ValueError(f"posture_scale: expected 4 numbers > 0, got {posture_scale!r}")
-        if not (control_dt > 0 and derivative_tau >= 0):
-            raise ValueError(f"control_dt > 0 and derivative_tau >= 0 expected, got {control_dt!r}, {derivative_tau!r}")
-        self.rate, self.scale, self.dt, self.tau = float(posture_integral), scale, float(control_dt), float(derivative_tau)
+        tau = self.DEFAULT_ERROR_TAU if error_tau is None else error_tau
+        if not (control_dt > 0 and np.isfinite(tau) and tau >= 0):
+            raise ValueError(f"control_dt > 0 and error_tau >= 0 expected, got {control_dt!r}, {error_tau!r}")
+        self.rate, self.scale, self.dt, self.tau = float(posture_integral), scale, float(control_dt), float(tau)
         filt = dict(command_filter or {})
         unknown = [k for k in filt if not (k.startswith("command_rate_") or k.startswith("command_accel_"))]
         if unknown:
@@ -158,7 +169,7 @@ class FeedbackController:
             "control_dt": self.dt,
             **filt,
         }
-        self._z = self._prev = self._de = None
+        self._z = self._ef = self._de = None
 
     @classmethod
     def with_filter_scale(cls, factor: float, **kwargs) -> FeedbackController:
@@ -174,19 +185,19 @@ class FeedbackController:
         return cls(command_filter=filt, **kwargs)
 
     @classmethod
-    def default(cls) -> FeedbackController:
-        """The shipped gains behind the shipped filter."""
-        return cls.with_filter_scale(cls.DEFAULT_FILTER_SCALE)
+    def default(cls, **kwargs) -> FeedbackController:
+        """The shipped gains behind the controller's own command filter (`DEFAULT_FILTER`)."""
+        return cls(command_filter=dict(cls.DEFAULT_FILTER), **kwargs)
 
     def reset(self, mask=None) -> None:
         """Restarts the state of every env (mask None) or of the envs where `mask` is True."""
         if mask is None or self._z is None:
-            self._z = self._prev = self._de = None
+            self._z = self._ef = self._de = None
             return
         m = np.asarray(mask, bool)
         self._z[m] = 0.0
         self._de[m] = 0.0
-        self._prev[m] = np.nan
+        self._ef[m] = np.nan
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         """Actions (16 or (N, 16)) for one observation (OBS_DIM,) or a batch (N, OBS_DIM)."""
@@ -198,16 +209,16 @@ class FeedbackController:
         batch = obs.reshape(-1, _native.OBS_DIM).astype(np.float64)
         n = len(batch)
         if self._z is None or len(self._z) != n:
-            self._z, self._de, self._prev = np.zeros((n, 4)), np.zeros((n, 4)), np.full((n, 4), np.nan)
+            self._z, self._de, self._ef = np.zeros((n, 4)), np.zeros((n, 4)), np.full((n, 4), np.nan)
         if episode_start is not None:
             self.reset(np.broadcast_to(np.asarray(episode_start, bool), (n,)))
         e = measured_posture_error(batch)
-        fresh = np.isnan(self._prev)
-        raw = np.where(fresh, 0.0, (e - np.where(fresh, 0.0, self._prev)) / self.dt)
-        blend = self.dt / (self.tau + self.dt)
-        self._de = np.where(fresh, 0.0, self._de + blend * (raw - self._de))
-        self._prev = e
-        p = self.kp * e + self.kd * self._de
+        fresh = np.isnan(self._ef)
+        last = np.where(fresh, e, self._ef)
+        ef = last + self.dt / (self.tau + self.dt) * (e - last)
+        self._de = np.where(fresh, 0.0, (ef - last) / self.dt)
+        self._ef = ef
+        p = self.kp * ef + self.kd * self._de
         z_next = self._z + e * self.dt
         # Anti-windup (integrator clamping): integration stops where the correction would
         # pass ±1, the values of z for which -(p + ki·z) / scale stays within ±1; a z already
