@@ -8,6 +8,7 @@ TSTAMP  := $(VENV)/.installed-training
 RSTAMP  := $(VENV)/.installed-rl
 BSTAMP  := $(VENV)/.installed-bench
 OSTAMP  := $(VENV)/.installed-onnx
+MSTAMP  := $(VENV)/.installed-mujoco
 POLICY  ?= training/checkpoints/residual_ppo
 EXTRAS  ?= test,render,dev
 CARGO_TEST ?= cargo test --release --workspace --exclude a1posture-python
@@ -54,7 +55,7 @@ test-rust:  ## Rust unit and property tests of the core
 vendor-check:  ## vendor/rapier3d = the crates.io release + vendor/*.patch (fetches it with cargo)
 	$(PY) tools/vendor_check.py
 
-test-python: build xvfb $(TSTAMP) $(RSTAMP) $(OSTAMP)  ## pytest suites (with the training extra, the rl extra's torchrl and skrl, and the onnx extra)
+test-python: build xvfb $(TSTAMP) $(RSTAMP) $(OSTAMP) $(MSTAMP)  ## pytest suites (with the training extra, the rl extra's torchrl and skrl, the onnx and the mujoco extras)
 	$(VPY) -m pytest -q tests
 
 wheel: $(STAMP)  ## the abi3 wheel (maturin build --release) into dist/

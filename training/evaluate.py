@@ -31,6 +31,13 @@ policy (`--env friction=0.4`): each difference from a policy's own env kwargs is
 about, and one that changes what an action or observation means (`residual`, `action_scale`,
 the action settings) is refused unless `--allow-env-mismatch`. Under each table, the
 settings each row ran under (those that differ from the defaults).
+
+`--engine mujoco` runs the same episodes with the robot in MuJoCo (`a1posture.mujoco`, the
+mujoco extra): the same commands, drawn robots and pushes, the controller fed the MuJoCo
+A1's sensor record (docs/mujoco.md). `--engine rapier mujoco` runs both and adds a table of
+the two side by side, with each policy's cut against the first row in each engine:
+
+    python training/evaluate.py --engine mujoco --policy baseline --policy training/checkpoints/residual_ppo
 """
 
 from __future__ import annotations
@@ -259,6 +266,40 @@ def record_video(args, schedules, label, policy, env_kwargs, trace, n_policies: 
     return path
 
 
+#: --engine values and their names in the tables.
+ENGINES = ("rapier", "mujoco")
+ENGINE_NAMES = {"rapier": "rapier", "mujoco": "MuJoCo"}
+
+
+def engine_table(tables: list, conditions: list[str], layout=None) -> str:
+    """Per condition and policy, each engine's RMS orientation and height error, falls and
+    slip, and each engine's cut against the first policy; `kept` is the MuJoCo cut over the
+    rapier cut (orientation / height). `tables` holds (key, condition, engine, rows, ...) per run."""
+    by = {(condition, engine): dict(rows) for _, condition, engine, rows, *_ in tables}
+    head = ["condition", "policy", "RMS orient° rapier / MuJoCo", "RMS h mm rapier / MuJoCo",
+            "falls rapier / MuJoCo", "slip mm rapier / MuJoCo", "cut orient rapier / MuJoCo",
+            "cut h rapier / MuJoCo", "kept orient / h"]
+    body = []
+    for condition in conditions:
+        r, m = by.get((condition, "rapier")), by.get((condition, "mujoco"))
+        if r is None or m is None:
+            continue
+        first = next(iter(r))
+        for label in r:
+            a, b = r[label], m[label]
+            co, cm = (1 - s[label]["rms_orientation_deg"] / max(s[first]["rms_orientation_deg"], 1e-12) for s in (r, m))
+            ho, hm = (1 - s[label]["rms_height_mm"] / max(s[first]["rms_height_mm"], 1e-12) for s in (r, m))
+            kept = "—" if label == first else f"{cm / co:.0%} / {hm / ho:.0%}" if co and ho else "—"
+            body.append([condition, label,
+                         f"{a['rms_orientation_deg']:.2f} / {b['rms_orientation_deg']:.2f}",
+                         f"{a['rms_height_mm']:.1f} / {b['rms_height_mm']:.1f}",
+                         f"{a['fall_rate']:.0%} / {b['fall_rate']:.0%}",
+                         f"{a['foot_slip_mm']:.0f} / {b['foot_slip_mm']:.0f}",
+                         "—" if label == first else f"{co:.0%} / {cm:.0%}",
+                         "—" if label == first else f"{ho:.0%} / {hm:.0%}", kept])
+    return (layout or _layout)(head, body)
+
+
 def _change(cut: float) -> str:
     """A relative cut as words: 0.58 -> '58.2% lower', -0.06 -> '6.2% higher'."""
     return f"{cut:.1%} lower" if cut >= 0 else f"{-cut:.1%} higher"
@@ -294,7 +335,10 @@ def main(argv: list[str] | None = None) -> int:
                     help="an env setting for every policy, on top of its env kwargs (repeat for more)")
     ap.add_argument("--allow-env-mismatch", action="store_true",
                     help="run policies even when --env changes what their actions or observations mean")
+    ap.add_argument("--engine", nargs="+", default=["rapier"], choices=ENGINES, metavar="ENGINE",
+                    help="physics engines to run the robot in: rapier (default), mujoco (the mujoco extra), or both")
     args = ap.parse_args(argv)
+    engines = list(dict.fromkeys(args.engine))
     specs = args.policy or ["baseline"]
     conditions = list(evaluation.CONDITIONS) if "all" in args.conditions else list(dict.fromkeys(args.conditions))
     unknown = [c for c in conditions if c not in evaluation.CONDITIONS]
@@ -322,6 +366,10 @@ def main(argv: list[str] | None = None) -> int:
     from a1posture._checks import require
 
     require("matplotlib", "render", "evaluate.py's plot")
+    if "mujoco" in engines:
+        require("mujoco", "mujoco", "evaluate.py --engine mujoco")
+        if args.video is not None:
+            ap.error("--video: records rapier episodes only; run it with --engine rapier")
     if args.video is not None and args.video.suffix.lower() in FFMPEG_SUFFIXES:
         require("imageio", "render", f"evaluate.py --video {args.video.suffix}")
         require("imageio_ffmpeg", "render", f"evaluate.py --video {args.video.suffix}")
@@ -337,34 +385,47 @@ def main(argv: list[str] | None = None) -> int:
     several = len(conditions) > 1
     traces: dict[str, dict[str, dict[str, np.ndarray]]] = {}
     report: dict[str, dict[str, dict]] = {}
-    tables: list[tuple[str, list, list]] = []
+    tables: list[tuple] = []
     scenario_rows: dict[str, list[tuple[str, list]]] = {}
-    for condition in conditions:
+    runs = [(condition, engine) for condition in conditions for engine in engines]
+    for condition, engine in runs:
         overrides = evaluation.CONDITIONS[condition]
+        key = condition if len(engines) == 1 else f"{condition} [{ENGINE_NAMES[engine]}]"
         rows, ci_rows, settings = [], [], []
-        traces[condition], report[condition], scenario_rows[condition] = {}, {}, []
+        traces[key], report[key], scenario_rows[key] = {}, {}, []
         for spec, label, policy, policy_kwargs in loaded:
             env_kwargs = {**policy_kwargs, **env_args, **overrides}
             settings.append((label, env_kwargs))
             t0 = time.perf_counter()
-            metrics, trace = evaluation.evaluate(
-                policy, env_kwargs, schedules, seed=args.seed, num_threads=args.threads, record=args.episode,
-                overrides={**env_args, **overrides},
-            )
+            extra = {}
+            if engine == "mujoco":
+                from a1posture.mujoco_evaluation import evaluate_mujoco
+
+                if policy is not None and getattr(policy, "env_kwargs", None) is not None:
+                    evaluation.warn_env_mismatch(evaluation.deployment_kwargs(policy.env_kwargs), env_kwargs,
+                                                 {**env_args, **overrides})
+                metrics, trace, extra = evaluate_mujoco(policy, env_kwargs, schedules, seed=args.seed,
+                                                        num_threads=args.threads, record=args.episode)
+            else:
+                metrics, trace = evaluation.evaluate(
+                    policy, env_kwargs, schedules, seed=args.seed, num_threads=args.threads, record=args.episode,
+                    overrides={**env_args, **overrides},
+                )
             wall = time.perf_counter() - t0
             summary = evaluation.summarize(metrics)
             ci = evaluation.bootstrap_intervals(metrics)
             rows.append((label, summary))
             ci_rows.append((label, summary, ci))
-            scenario_rows[condition].append((label, metrics))
-            traces[condition][label] = trace
-            report[condition][label] = {
-                "spec": spec, "condition": overrides, "env_kwargs": env_kwargs,
+            scenario_rows[key].append((label, metrics))
+            traces[key][label] = trace
+            report[key][label] = {
+                "spec": spec, "engine": engine, **({"mujoco": extra} if extra else {}),
+                "condition": overrides, "env_kwargs": env_kwargs,
                 "settings": evaluation.non_default_settings(env_kwargs), "summary": summary,
                 "intervals_95": {k: list(v) for k, v in ci.items()},
                 "episodes": evaluation.to_json(metrics), "wall_seconds": wall,
             }
-            print(f"evaluated {label} [{condition}]: {len(metrics)} episodes, {sum(m.steps for m in metrics)} steps "
+            print(f"evaluated {label} [{key}]: {len(metrics)} episodes, {sum(m.steps for m in metrics)} steps "
                   f"in {wall:.1f} s", file=sys.stderr)
             if args.per_episode:
                 print(table([(f"{label}:{m.name}", evaluation.summarize([m])) for m in metrics]))
@@ -372,23 +433,29 @@ def main(argv: list[str] | None = None) -> int:
             if args.video is not None:
                 vlabel = f"{label} [{condition}]" if several else label
                 record_video(args, schedules, vlabel, policy, env_kwargs, trace, len(specs) * len(conditions))
-        tables.append((condition, rows, ci_rows, settings))
+        tables.append((key, condition, engine, rows, ci_rows, settings))
 
     print(f"A1Posture-v0 evaluation set: {len(schedules)} episodes ({', '.join(evaluation.named_scenarios())}"
           f" + {args.episodes} random, seed {args.seed})")
     print("Errors against the tracked command (info['command'], filtered when the command filter is on); "
           "'goal' columns: against the goal command (info['command_goal'], before the filter).")
-    for condition, rows, ci_rows, settings in tables:
+    for key, condition, engine, rows, ci_rows, settings in tables:
         overrides = evaluation.CONDITIONS[condition]
         shown = ", ".join(f"{k}={v!r}" for k, v in overrides.items()) or "the policy's env kwargs"
         if env_args:
             shown += "; --env " + ", ".join(f"{k}={v!r}" for k, v in env_args.items())
         print()
-        print(f"== condition {condition}: {shown}")
+        print(f"== condition {condition}: {shown}" + ("" if engine == "rapier" else f"; engine {ENGINE_NAMES[engine]}"))
         print(table(rows))
         print(interval_table(ci_rows))
         print("per scenario: RMS orientation error / RMS height error mm (F: fell)")
-        print(scenario_table(scenario_rows[condition]))
+        print(scenario_table(scenario_rows[key]))
+        if engine == "mujoco":
+            for label, entry in report[key].items():
+                m = entry["mujoco"]
+                print(f"{label} in MuJoCo: trunk-height estimate RMS error {m['height_estimate_rms_mm']:.2f} mm, "
+                      f"joint targets within {m['max_target_error']:.1g} rad of the env's map"
+                      + (f"; episodes the IK could not finish in rapier: {m['incomplete']}" if m["incomplete"] else ""))
         print(settings_lines(settings))
         if len(rows) > 1:
             base = rows[0][1]
@@ -402,13 +469,19 @@ def main(argv: list[str] | None = None) -> int:
         parts = [f"Evaluation set: {len(schedules)} episodes ({len(evaluation.named_scenarios())} named + "
                  f"{args.episodes} random, seed {args.seed}). Errors against the tracked command; brackets: 95 % "
                  "bootstrap intervals over episodes."]
-        for condition, _rows, ci_rows, _settings in tables:
+        for key, condition, _engine, _rows, ci_rows, _settings in tables:
             shown = ", ".join(f"`{k}={v!r}`" for k, v in evaluation.CONDITIONS[condition].items()) or "no overrides"
-            parts += [f"**{condition}** ({shown})", interval_table(ci_rows, markdown),
+            parts += [f"**{key}** ({shown})", interval_table(ci_rows, markdown),
                       "Per scenario, RMS orientation / RMS height mm (F: fell):", scenario_table(
-                          scenario_rows[condition], markdown)]
+                          scenario_rows[key], markdown)]
+        if len(engines) > 1:
+            parts += ["Engines side by side:", engine_table(tables, conditions, markdown)]
         args.markdown.parent.mkdir(parents=True, exist_ok=True)
         args.markdown.write_text("\n\n".join(parts) + "\n")
+    if len(engines) > 1:
+        print()
+        print("== engines side by side (cut: against the first row in the same engine; kept: MuJoCo cut / rapier cut)")
+        print(engine_table(tables, conditions))
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(report, indent=2))
     dt = float(loaded[-1][3].get("control_dt", a1posture.ENV_KWARGS["control_dt"]))

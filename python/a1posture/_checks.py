@@ -37,6 +37,7 @@ EXTRAS: dict[str, tuple[str, ...]] = {
     "render": ("imageio>=2.30", "imageio-ffmpeg>=0.4", "matplotlib>=3.7", "pygame>=2.1.3", "moviepy>=1.0"),
     "training": ("stable-baselines3>=2.3", "torch", "tensorboard", "tqdm", "rich", "pyyaml", "matplotlib>=3.7"),
     "onnx": ("onnx>=1.14", "onnxruntime>=1.16"),
+    "mujoco": ("mujoco>=3.1",),
     "rllib": ("ray[rllib]>=2.50", "torch", "pyyaml", "tqdm", "matplotlib>=3.7"),
 }
 

@@ -1,0 +1,230 @@
+"""The A1 in MuJoCo (a1posture.mujoco): its sensor record, its conditions, its fidelity against
+the rapier env on F1-F3, and the evaluation set run in it."""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from a1posture import fidelity as F
+from a1posture.kinematics import nominal_posture
+
+mujoco = pytest.importorskip("mujoco", reason="the mujoco extra is not installed (pip install 'mujoco>=3.1')")
+
+from a1posture.mujoco import (  # noqa: E402
+    CONTACT,
+    PHYSICS_DT,
+    SENSOR_KEYS,
+    Conditions,
+    MujocoWorld,
+    load_mujoco,
+)
+
+DATA = Path(__file__).resolve().parent / "data"
+ROOT = Path(__file__).resolve().parents[1]
+STAND = np.tile([0.0, 0.83, -1.66], 4)
+
+
+@pytest.fixture(scope="module")
+def world():
+    return MujocoWorld()
+
+
+def replay(world, ref):
+    """The reference's joint targets at its gains from its start state, in `world`."""
+    world.reset(0, posture=(0.0, 0.0, 0.0, float(ref["base_height"])), joint_pos=ref["start_joint_pos"])
+    pos, quat = [], []
+    for target in ref["joint_targets"].astype(np.float64):
+        world.step(target, float(ref["kp"]), float(ref["kd"]))
+        truth = world.truth()
+        pos.append(truth["base_pos"])
+        quat.append(truth["base_quat"])
+    return {"base_pos": np.array(pos), "base_quat": np.array(quat)}
+
+
+@pytest.mark.parametrize("name", ["f1", "f2", "f3"])
+def test_world_fed_the_rapier_targets_is_within_every_fidelity_tolerance_of_the_rapier_env(world, name):
+    """The fidelity scenarios' joint targets, fed to the default rapier simulator and to the
+    MuJoCo world: the two trajectories are within WORKLOAD.md's tolerances of each other, and
+    the world is within them of the converged MuJoCo reference (dt 0.0005)."""
+    ref = F.load_reference(DATA / f"mujoco_{name}.npz")
+    ours = replay(world, ref)
+    rapier = F.replay(ref)
+    against_rapier = F.compare(ours, {**rapier, "control_dt": ref["control_dt"]})
+    assert against_rapier.within(), f"{name} MuJoCo world vs rapier: {against_rapier}"
+    against_reference = F.compare(ours, ref)
+    assert against_reference.within(), f"{name} MuJoCo world vs its converged reference: {against_reference}"
+
+
+def test_the_world_runs_the_reference_contact_setting_at_its_physics_step(world):
+    m = world.model
+    assert m.opt.timestep == PHYSICS_DT == 0.0025
+    assert m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC and m.opt.impratio == CONTACT["impratio"] == 100.0
+    assert m.opt.noslip_iterations == 20
+    np.testing.assert_allclose(m.geom_solref, np.tile([0.005, 1.0], (m.ngeom, 1)))
+    assert world.substeps == 8
+    np.testing.assert_allclose(world.torque_limits, np.tile([20.0, 55.0, 55.0], 4))
+
+
+def test_sensor_record_has_exactly_the_declared_keys_shapes_and_frames(world):
+    s = world.reset(3)
+    assert tuple(s) == SENSOR_KEYS
+    shapes = {"imu_quat": (4,), "gyro": (3,), "accel": (3,), "q": (12,), "dq": (12,), "foot_contact": (4,)}
+    for k, shape in shapes.items():
+        assert s[k].shape == shape, k
+    assert s["foot_contact"].dtype == bool
+    for _ in range(50):
+        s = world.step(world.truth()["joint_pos"] * 0 + STAND)
+    truth = world.truth()
+    np.testing.assert_allclose(np.linalg.norm(s["imu_quat"]), 1.0, atol=1e-12)
+    np.testing.assert_allclose(s["imu_quat"], truth["base_quat"])
+    np.testing.assert_allclose(s["gyro"], truth["base_ang_vel"], atol=1e-9)  # trunk frame
+    np.testing.assert_allclose(s["q"], truth["joint_pos"])
+    # Standing still: the specific force is gravity's reaction, +9.81 along the world's up,
+    # seen in the trunk frame.
+    w, x, y, z = truth["base_quat"]
+    up_in_trunk = np.array([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)])
+    np.testing.assert_allclose(s["accel"], 9.81 * up_in_trunk, atol=0.3)
+    assert s["foot_contact"].all()
+    assert 0.26 < truth["base_pos"][2] < 0.29
+
+
+def test_conditions_change_the_robot_as_the_rapier_env_does(world):
+    m = world.model
+    nominal = float(np.sum(m.body_mass))
+    world.reset(0, Conditions(payload_mass=3.0, payload_position=(0.05, -0.05, 0.057), friction=0.4,
+                              torque_limit_scale=0.5, joint_friction=0.1))
+    assert np.sum(m.body_mass) == pytest.approx(nominal + 3.0)
+    assert (m.geom_friction[:, 0] == 0.4).all()
+    np.testing.assert_allclose(m.actuator_forcerange[:, 1], 0.5 * np.tile([20.0, 55.0, 55.0], 4))
+    np.testing.assert_allclose(m.dof_frictionloss[6:], 0.1)
+    world.reset(0)
+    assert np.sum(m.body_mass) == pytest.approx(nominal)
+    assert (m.geom_friction[:, 0] == 1.0).all()
+
+
+def test_encoder_bias_shifts_the_measured_angle_and_the_pd_holds_the_measured_angle(world):
+    bias = np.full(12, 0.01)
+    s = world.reset(0, Conditions(encoder_bias=bias))
+    np.testing.assert_allclose(s["q"] - world.truth()["joint_pos"], bias)
+    for _ in range(25):
+        world.step(STAND)
+    np.testing.assert_allclose(world.data.ctrl, STAND - bias)
+
+
+def test_latency_delays_the_targets_by_whole_physics_steps(world):
+    for latency, steps in ((0.0, 0), (0.005, 2), (0.01, 4), (0.03, 12)):
+        world.reset(0, Conditions(latency=latency))
+        start = world.data.ctrl.copy()
+        target = STAND + 0.05
+        world.step(target)
+        if steps >= world.substeps:
+            np.testing.assert_array_equal(world.data.ctrl, start)
+            world.step(target)
+        np.testing.assert_allclose(world.data.ctrl, target)
+        assert world._latency_steps == steps
+
+
+def test_push_kicks_the_whole_robot(world):
+    world.reset(0)
+    for _ in range(10):
+        world.step(STAND)
+    before = world.truth()["base_lin_vel"]
+    world.push([0.5, 0.0, 0.0])
+    world.step(STAND)
+    assert world.truth()["base_lin_vel"][0] - before[0] > 0.2
+
+
+def test_drawn_pushes_come_at_their_interval(world):
+    world.reset(5, Conditions(push_velocity=(0.5, 0.5), push_interval=(0.2, 0.2)))
+    speeds = []
+    for _ in range(30):
+        world.step(STAND)
+        speeds.append(np.linalg.norm(world.truth()["base_lin_vel"][:2]))
+    assert max(speeds) > 0.2
+
+
+def test_sensor_noise_stays_within_its_scale(world):
+    c = Conditions(noise_gyro=0.2, noise_q=0.01, noise_dq=1.5, noise_tilt=0.05, noise_yaw=0.01)
+    world.reset(1, c)
+    for _ in range(20):
+        s = world.step(STAND)
+        truth = world.truth()
+        assert np.abs(s["q"] - truth["joint_pos"]).max() <= 0.01
+        assert np.abs(s["gyro"] - truth["base_ang_vel"]).max() <= 0.2 + 1e-9
+        assert 0 < np.abs(s["dq"] - truth["joint_vel"]).max() <= 1.5
+        angle = 2 * np.arccos(min(1.0, abs(float(np.dot(s["imu_quat"], truth["base_quat"])))))
+        assert angle <= np.sqrt(2 * 0.05**2 + 0.01**2) + 1e-9
+
+
+def test_bad_input_is_a_clear_error(world):
+    with pytest.raises(ValueError, match="joint_targets: expected shape"):
+        world.step(np.zeros(11))
+    with pytest.raises(ValueError, match="joint_targets: expected finite"):
+        world.step(np.full(12, np.nan))
+    with pytest.raises(ValueError, match="seed"):
+        world.reset(-1)
+    with pytest.raises(ValueError, match="control_dt"):
+        MujocoWorld(control_dt=0.021)
+    with pytest.raises(ValueError, match="noise_distribution"):
+        world.reset(0, Conditions(noise_distribution="laplace"))
+    with pytest.raises(ValueError, match="link_mass_scale"):
+        world.reset(0, Conditions(link_mass_scale=np.ones(3)))
+
+
+def test_missing_mujoco_names_the_extra(monkeypatch):
+    monkeypatch.setitem(sys.modules, "mujoco", None)
+    with pytest.raises(ImportError, match="'mujoco' extra"):
+        load_mujoco()
+
+
+def test_conditions_from_a_rapier_episode_take_its_draws():
+    from a1posture import A1PostureEnv
+
+    env = A1PostureEnv(residual=True, randomize="robust")
+    env.reset(seed=7)
+    params = env.episode_parameters()
+    c = Conditions.from_episode(params, env.config)
+    assert c.friction == pytest.approx(float(np.asarray(params["friction"]).reshape(-1)[0]))
+    assert c.payload_mass == pytest.approx(float(np.asarray(params["payload_mass"]).reshape(-1)[0]))
+    np.testing.assert_allclose(c.encoder_bias, np.asarray(params["encoder_bias"]))
+    np.testing.assert_allclose(c.gain_scale, np.asarray(params["gain_scale"]))
+    assert c.noise_q == env.config["noise_joint_pos"] and c.push_velocity == (0.0, 0.5)
+    assert Conditions.from_episode(params, env.config, pushes=False).push_velocity == (0.0, 0.0)
+
+
+def test_mirror_controller_targets_equal_the_env_map_and_the_residual_stands_in_mujoco(world):
+    """The shipped residual driven by the MuJoCo world's sensors on two evaluation
+    episodes: its joint targets equal the rapier env's map for the same actions and commands
+    (float rounding), the height estimate is within a few mm of the truth, and it tracks
+    better than the IK controller."""
+    from a1posture import evaluation
+    from a1posture.mujoco_evaluation import evaluate_mujoco
+    from a1posture.policies import load_policy
+
+    policy = load_policy(ROOT / "training" / "checkpoints" / "residual_ppo")
+    schedules = {k: v for k, v in evaluation.evaluation_set(2).items() if k in ("combined", "random_12345")}
+    kwargs = evaluation.deployment_kwargs(policy.env_kwargs)
+    res, _, report = evaluate_mujoco(policy, kwargs, schedules, world=world)
+    base, _, base_report = evaluate_mujoco(None, {"residual": True}, schedules, world=world)
+    assert report["max_target_error"] < 1e-6 and report["incomplete"] == []
+    assert base_report["height_estimate_rms_mm"] < 5.0
+    assert not any(m.fell for m in res + base)
+    assert len(res) == 2 and all(m.steps == 500 for m in res)
+    r, b = evaluation.summarize(res), evaluation.summarize(base)
+    assert r["rms_height_mm"] < 0.6 * b["rms_height_mm"]
+    assert r["rms_orientation_deg"] < b["rms_orientation_deg"]
+
+
+def test_baseline_in_mujoco_meets_the_rapier_baseline_on_a_hold():
+    """The IK controller holding the nominal posture: the PD sag is the same physics in both
+    engines, so the height error agrees to a few mm."""
+    from a1posture import evaluation
+    from a1posture.mujoco_evaluation import evaluate_mujoco
+
+    schedules = {"hold": evaluation.named_scenarios()["hold"][:150]}
+    kwargs = {"residual": True}
+    rapier, _ = evaluation.evaluate(None, kwargs, schedules)
+    ours, _, _ = evaluate_mujoco(None, kwargs, schedules)
+    assert abs(rapier[0].rms_height_mm - ours[0].rms_height_mm) < 3.0
+    assert nominal_posture()[3] > 0.2
