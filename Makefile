@@ -11,6 +11,8 @@ OSTAMP  := $(VENV)/.installed-onnx
 MSTAMP  := $(VENV)/.installed-mujoco
 POLICY  ?= training/checkpoints/residual_ppo
 EXTRAS  ?= test,render,dev
+# Random episodes of the rapier-beside-MuJoCo part of `make run` (besides the 9 named ones).
+MUJOCO_EPISODES ?= 8
 CARGO_TEST ?= cargo test --release --workspace --exclude a1posture-python
 REQS    := $(VPY) tools/requirements.py
 # The wheel's own venv for RLlib: the built wheel and its rllib + test extras only, installed
@@ -43,9 +45,11 @@ $(VENV)/.installed-%: pyproject.toml tools/requirements.py | $(STAMP)
 build: $(STAMP)  ## build the extension in release mode into the venv
 	VIRTUAL_ENV=$(abspath $(VENV)) PATH=$(abspath $(VENV))/bin:$$PATH $(VENV)/bin/maturin develop --release --quiet
 
-run: build  ## build, then evaluate the IK controller (filter on and off) and the shipped residuals, nominal and robust
+run: build $(MSTAMP)  ## build, evaluate the IK controller (filter on and off) and the shipped residuals, nominal and robust; then the IK controller and the shipped residual in rapier and MuJoCo side by side
 	$(VPY) training/evaluate.py --policy baseline --policy baseline-nofilter --policy $(POLICY) \
 	    --policy training/checkpoints/residual_ppo_nominal --conditions nominal robust $(RUN_ARGS)
+	$(VPY) training/evaluate.py --engine rapier mujoco --policy baseline --policy $(POLICY) \
+	    --episodes $(MUJOCO_EPISODES) --conditions nominal --json runs/eval/engines.json --plot runs/eval/engines.png
 
 test: vendor-check test-rust test-python test-rllib  ## every test: the vendor check, cargo tests, pytest, then RLlib from the wheel
 

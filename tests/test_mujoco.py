@@ -228,3 +228,45 @@ def test_baseline_in_mujoco_meets_the_rapier_baseline_on_a_hold():
     ours, _, _ = evaluate_mujoco(None, kwargs, schedules)
     assert abs(rapier[0].rms_height_mm - ours[0].rms_height_mm) < 3.0
     assert nominal_posture()[3] > 0.2
+
+
+def test_onnx_file_runs_in_mujoco_with_the_targets_of_its_checkpoint(world):
+    """The exported model and its metadata alone drive the MuJoCo world: the same episode as
+    the checkpoint it was exported from, to the ONNX graph's rounding."""
+    pytest.importorskip("onnxruntime", reason="the onnx extra is not installed")
+    from a1posture import evaluation
+    from a1posture.mirror_controller import MirrorController
+    from a1posture.mujoco_evaluation import command_streams, run_episode
+    from a1posture.onnx_export import resolved_env_kwargs
+
+    path = ROOT / "training" / "checkpoints" / "residual_ppo"
+    onnx_ctrl = MirrorController.from_onnx(path / "policy.onnx")
+    ctrl = MirrorController.from_policy(path)
+    assert onnx_ctrl.env_kwargs == ctrl.env_kwargs
+    schedules = {"steps": evaluation.named_scenarios()["steps"][:120]}
+    stream = command_streams(ctrl.env_kwargs, schedules, 0)[0]
+    config = resolved_env_kwargs(ctrl.env_kwargs)
+    limits = {k: float(config[k]) for k in ("max_tilt", "min_base_height", "max_base_speed")}
+    a, ta = run_episode(world, onnx_ctrl, stream, Conditions(), 0, limits)
+    b, tb = run_episode(world, ctrl, stream, Conditions(), 0, limits)
+    assert a.steps == b.steps == 120 and onnx_ctrl.max_target_error < 1e-6
+    np.testing.assert_allclose(ta["posture"], tb["posture"], atol=1e-4)
+
+
+def test_evaluate_cli_puts_the_engines_side_by_side(tmp_path, capsys):
+    from _scripts import import_script
+
+    evaluate = import_script("training", "evaluate")
+    args = ["--engine", "rapier", "mujoco", "--policy", "baseline", "--episodes", "0",
+            "--json", str(tmp_path / "e.json"), "--plot", str(tmp_path / "e.png")]
+    assert evaluate.main(args) == 0
+    out = capsys.readouterr().out
+    assert "== condition nominal: the policy's env kwargs; engine MuJoCo" in out
+    assert "engines side by side" in out and "RMS orient° rapier / MuJoCo" in out
+    import json
+
+    report = json.loads((tmp_path / "e.json").read_text())
+    assert report["nominal [MuJoCo]"]["IK baseline"]["engine"] == "mujoco"
+    assert len(report["nominal [rapier]"]["IK baseline"]["episodes"]) == 9
+    with pytest.raises(SystemExit):
+        evaluate.main(["--engine", "mujoco", "--video", str(tmp_path / "v.gif")])

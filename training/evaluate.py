@@ -3,8 +3,9 @@
     python training/evaluate.py --policy baseline
     python training/evaluate.py --policy baseline --policy training/checkpoints/residual_ppo
 
-`baseline` is the analytic IK controller (the zero action of the residual env). Any other
-value is a checkpoint (its directory, policy.json or model.zip) loaded with
+`baseline` is the analytic IK controller (the zero action of the residual env). A path ending
+in `.onnx` is an exported model (`training/export_onnx.py`), run with ONNX Runtime in the env
+of its metadata. Any other value is a checkpoint (its directory, policy.json or model.zip) loaded with
 `a1posture.policies.load_policy`, run in the env it was trained in less what only shaped its
 training (`a1posture.evaluation.deployment_kwargs`: reward weights, randomisation, training
 episode starts), so every policy meets the same robot under each condition; or a plain
@@ -91,6 +92,11 @@ def load(spec: str, env_args: dict | None = None):
     if spec in BASELINES:
         label, kwargs = BASELINES[spec]
         return label, None, dict(kwargs)
+    if spec.endswith(".onnx"):
+        from a1posture.onnx_export import OnnxPolicy
+
+        policy = OnnxPolicy(spec)
+        return f"{Path(spec).parent.name}.onnx", policy, evaluation.deployment_kwargs(policy.env_kwargs)
     from a1posture.policies import is_plain_sb3_zip, load_policy
 
     policy = load_policy(spec, env_kwargs=dict(env_args or {})) if is_plain_sb3_zip(spec) else load_policy(spec)

@@ -146,17 +146,11 @@ class MirrorController:
     @classmethod
     def from_onnx(cls, path: str | Path, **env_kwargs: Any) -> MirrorController:
         """From an exported ONNX model and its metadata alone (needs onnxruntime)."""
-        import json
+        from .onnx_export import OnnxPolicy
 
-        from ._checks import require
-        from .evaluation import deployment_kwargs
-
-        ort = require("onnxruntime", "onnx", "MirrorController.from_onnx")
-        session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
-        meta = {k: json.loads(v) for k, v in session.get_modelmeta().custom_metadata_map.items()}
-        kw = {**deployment_kwargs(meta["env_kwargs"]), **env_kwargs}
-        act = lambda obs: session.run(["action"], {"observation": obs[None].astype(np.float32)})[0][0]
-        return cls(act, kw, Path(path).parent.name)
+        ctrl = cls.from_policy(OnnxPolicy(path), **env_kwargs)
+        ctrl.label = f"{Path(path).parent.name}.onnx"
+        return ctrl
 
     # ----------------------------------------------------------------- stepping
     def reset(self, sensors: Any, command: Any) -> None:

@@ -31,6 +31,7 @@ from ._checks import require
 __all__ = [
     "METADATA_KEYS",
     "ONNX_FORMAT",
+    "OnnxPolicy",
     "OPSET",
     "build_model",
     "check_observations",
@@ -308,6 +309,27 @@ def run_onnx(model: Any, observations: Any) -> np.ndarray:
         model = ort.InferenceSession(str(model), providers=["CPUExecutionProvider"])
     obs = np.asarray(observations, np.float32).reshape(-1, _native.OBS_DIM)
     return model.run(["action"], {"observation": obs})[0]
+
+
+class OnnxPolicy:
+    """An exported model run with ONNX Runtime, with SB3's `predict` and the `env_kwargs` of
+    its metadata: what `evaluation.evaluate` and the controllers take as a policy."""
+
+    def __init__(self, path: str | Path):
+        ort = require("onnxruntime", "onnx", "running an ONNX policy")
+        self.path = Path(path)
+        self.session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+        self.metadata = {k: json.loads(v) for k, v in self.session.get_modelmeta().custom_metadata_map.items()}
+        if self.metadata.get("format") != ONNX_FORMAT:
+            raise ValueError(f"{path}: expected metadata format {ONNX_FORMAT!r}, got {self.metadata.get('format')!r}")
+        self.env_kwargs = dict(self.metadata["env_kwargs_given"])
+
+    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[np.ndarray, None]:
+        """Actions (N, action_dim) for observations (N, OBS_DIM), or (action_dim,) for one."""
+        obs = np.asarray(observation, np.float32)
+        actions = run_onnx(self.session, obs)
+        return (actions[0] if obs.ndim == 1 else actions), None
 
 
 def max_difference(model: Any, policy: Any, observations: Any) -> float:
