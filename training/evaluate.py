@@ -459,8 +459,9 @@ def main(argv: list[str] | None = None) -> int:
         if engine == "mujoco":
             for label, entry in report[key].items():
                 m = entry["mujoco"]
-                print(f"{label} in MuJoCo: trunk-height estimate RMS error {m['height_estimate_rms_mm']:.2f} mm, "
-                      f"joint targets within {m['max_target_error']:.1g} rad of the env's map"
+                check = m["max_target_error"]
+                print(f"{label} in MuJoCo: trunk-height estimate RMS error {m['height_estimate_rms_mm']:.2f} mm"
+                      + ("" if check is None else f", joint targets within {check:.1g} rad of the env's map")
                       + (f"; episodes the IK could not finish in rapier: {m['incomplete']}" if m["incomplete"] else ""))
         print(settings_lines(settings))
         if len(rows) > 1:

@@ -153,10 +153,10 @@ class MirrorController:
         return ctrl
 
     # ----------------------------------------------------------------- stepping
-    def reset(self, sensors: Any, command: Any) -> None:
+    def reset(self, sensors: Any, command: Any) -> np.ndarray:
         """Starts an episode: the command filter at the projected `command` (roll, pitch,
-        yaw, height), the action filter at its start state."""
-        check_sensors(sensors)
+        yaw, height), the action filter at its start state; returns the observation."""
+        s = check_sensors(sensors)
         c = float_array("command", command, (4,))
         obs, _ = self._env.reset(seed=0, options={"command_schedule": c[None]})
         self._env.set_command(*c)
@@ -165,6 +165,15 @@ class MirrorController:
             self.applied = np.r_[obs[_SEGMENTS["prev_posture_action"]].astype(np.float64), self.applied]
         self._pending = None
         self.max_target_error = 0.0
+        self.command = np.asarray(self._env._native.command(), dtype=np.float64)
+        self.observation = self._observation(s, self._env.observation())
+        self.action = np.zeros(self.action_dim, np.float32)
+        return self.observation
+
+    @property
+    def height(self) -> float:
+        """The trunk height estimated from the last sensors, m."""
+        return self.height_estimate
 
     def step(self, sensors: Any, command: Any) -> np.ndarray:
         """Joint targets (12,) rad for this control step, from the sensors read now and the

@@ -85,20 +85,21 @@ def command_streams(env_kwargs: dict[str, Any], schedules: dict[str, np.ndarray 
 def run_episode(world: MujocoWorld, controller: Any, stream: dict[str, Any], conditions: Conditions,
                 seed: int, limits: dict[str, float]) -> tuple[EpisodeMetrics, dict[str, np.ndarray]]:
     """One episode of a `command_streams` entry in `world` under `controller`; returns its
-    metrics and per-step records (`posture`, `command`, `command_goal`, `height_estimate`)."""
+    metrics and per-step records (`posture`, `command`, `command_goal`, `height_error`: the
+    controller's height estimate minus the true height of the state it read)."""
     raw, goal = stream["command_raw"], stream["command_goal"]
     sensors = world.reset(seed, conditions, posture=goal[0])
     controller.reset(sensors, raw[0])
     keys = ("posture", "command", "foot_slip", "torque", "height_error")
     rec: dict[str, list] = {k: [] for k in keys}
     fell = False
-    estimate = getattr(controller, "height_estimate", None)
+    estimate = getattr(controller, "height", None)
     for k in range(len(raw)):
         if stream["pushed"][k]:
             world.push(stream["push_velocity"][k])
         targets = controller.step(sensors, raw[k])
         if estimate is not None:
-            rec["height_error"].append(controller.height_estimate - world.data.qpos[2])
+            rec["height_error"].append(controller.height - world.data.qpos[2])
         sensors = world.step(targets, controller.kp, controller.kd)
         truth = world.truth()
         rpy = quat_to_rpy(truth["base_quat"])
@@ -135,7 +136,8 @@ def evaluate_mujoco(policy: Any, env_kwargs: dict[str, Any] | None = None,
     condition's). Returns the metrics per episode, the per-step trace of the episode named
     `record`, and a report: `height_estimate_rms_mm` (the controller's trunk-height estimate
     against the truth, RMS over every step of every episode), `max_target_error` (largest
-    difference of the controller's joint targets from the rapier env's map, rad) and
+    difference of the controller's joint targets from the rapier env's map, rad, when the
+    controller checks it; else None) and
     `incomplete` (episodes whose command stream the zero action could not finish in rapier)."""
     kwargs = dict(env_kwargs or {})
     dt = float(kwargs.get("control_dt", evaluation.DT))
@@ -147,13 +149,15 @@ def evaluate_mujoco(policy: Any, env_kwargs: dict[str, Any] | None = None,
     # The controller's settings: the env's, less what belongs to the world (randomisation).
     side = {k: v for k, v in kwargs.items() if spec.setting(k).group not in ("randomization", "reward")}
     controller = Controller.from_policy("baseline" if policy is None else policy, **side)
-    metrics, trace, errors, worst = [], {}, [], 0.0
+    metrics, trace, errors = [], {}, []
+    worst: float | None = None
     for i, stream in enumerate(streams):
         conditions = Conditions.from_episode(stream["parameters"], config, pushes=False)
         m, tr = run_episode(world, controller, stream, conditions, seed + i, limits)
         metrics.append(m)
         errors.append(tr["height_error"])
-        worst = max(worst, float(getattr(controller, "max_target_error", 0.0)))
+        if hasattr(controller, "max_target_error"):
+            worst = max(worst or 0.0, float(controller.max_target_error))
         if stream["name"] == record:
             trace = {k: tr[k] for k in ("posture", "command", "command_goal")}
     err = np.concatenate(errors) if errors else np.zeros(0)
