@@ -8,8 +8,11 @@ TSTAMP  := $(VENV)/.installed-training
 RSTAMP  := $(VENV)/.installed-rl
 BSTAMP  := $(VENV)/.installed-bench
 OSTAMP  := $(VENV)/.installed-onnx
+MSTAMP  := $(VENV)/.installed-mujoco
 POLICY  ?= training/checkpoints/residual_ppo
 EXTRAS  ?= test,render,dev
+# Random episodes of the rapier-beside-MuJoCo part of `make run` (besides the 9 named ones).
+MUJOCO_EPISODES ?= 8
 CARGO_TEST ?= cargo test --release --workspace --exclude a1posture-python
 REQS    := $(VPY) tools/requirements.py
 # The wheel's own venv for RLlib: the built wheel and its rllib + test extras only, installed
@@ -42,9 +45,11 @@ $(VENV)/.installed-%: pyproject.toml tools/requirements.py | $(STAMP)
 build: $(STAMP)  ## build the extension in release mode into the venv
 	VIRTUAL_ENV=$(abspath $(VENV)) PATH=$(abspath $(VENV))/bin:$$PATH $(VENV)/bin/maturin develop --release --quiet
 
-run: build  ## build, then evaluate the IK controller, the feedback controller and the shipped residuals, nominal and robust
+run: build $(MSTAMP)  ## build, evaluate the IK controller, the feedback controller and the shipped residuals, nominal and robust; then the IK controller, the feedback controller and the shipped residual in rapier and MuJoCo side by side
 	$(VPY) training/evaluate.py --policy baseline --policy feedback --policy $(POLICY) \
 	    --policy training/checkpoints/residual_ppo_nominal --conditions nominal robust $(RUN_ARGS)
+	$(VPY) training/evaluate.py --engine rapier mujoco --policy baseline --policy feedback --policy $(POLICY) \
+	    --episodes $(MUJOCO_EPISODES) --conditions nominal --json runs/eval/engines.json --plot runs/eval/engines.png
 
 test: vendor-check test-rust test-python test-rllib  ## every test: the vendor check, cargo tests, pytest, then RLlib from the wheel
 
@@ -54,7 +59,7 @@ test-rust:  ## Rust unit and property tests of the core
 vendor-check:  ## vendor/rapier3d = the crates.io release + vendor/*.patch (fetches it with cargo)
 	$(PY) tools/vendor_check.py
 
-test-python: build xvfb $(TSTAMP) $(RSTAMP) $(OSTAMP)  ## pytest suites (with the training extra, the rl extra's torchrl and skrl, and the onnx extra)
+test-python: build xvfb $(TSTAMP) $(RSTAMP) $(OSTAMP) $(MSTAMP)  ## pytest suites (with the training extra, the rl extra's torchrl and skrl, the onnx and the mujoco extras)
 	$(VPY) -m pytest -q tests
 
 wheel: $(STAMP)  ## the abi3 wheel (maturin build --release) into dist/
