@@ -28,13 +28,14 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+# training/ first on the path: its train, train_rllib and common (not benchmarks/common)
 sys.path.insert(0, str(ROOT / "training"))
 
 
 def load_cfg() -> dict:
     import train
 
-    return train.load_config(ROOT / "training" / "configs" / "residual_ppo.yaml")
+    return train.common.load_config(ROOT / "training" / "configs" / "residual_ppo.yaml")
 
 
 def bench_sb3(cfg: dict, warmup: int, updates: int, threads: int) -> dict:

@@ -2,27 +2,22 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
+from _scripts import import_script
 from a1posture import evaluation
 from a1posture.evaluation import CONDITIONS
 from a1posture.vector import A1PostureVectorEnv
 
-ROOT = Path(__file__).resolve().parents[1]
 SHORT = 40  # control steps per test episode
 
 
 @pytest.fixture(scope="module")
 def evaluate_script():
-    spec = importlib.util.spec_from_file_location("evaluate_conditions_script", ROOT / "training" / "evaluate.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return import_script("training", "evaluate")
 
 
 def _short(name: str = "steps", n: int = SHORT) -> np.ndarray:

@@ -3,13 +3,13 @@ it changes what actions or observations mean, and shown in the comparison table.
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import shutil
 import warnings
 from pathlib import Path
 
 import pytest
+from _scripts import import_script
 from a1posture import evaluation
 from a1posture.evaluation import CONDITIONS, env_mismatch, non_default_settings
 from a1posture.policies import IKBaseline
@@ -55,10 +55,7 @@ def test_evaluate_does_not_warn_for_intended_overrides_or_its_own_env():
 
 @pytest.fixture
 def evaluate_script():
-    spec = importlib.util.spec_from_file_location("evaluate_script", ROOT / "training" / "evaluate.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module.main
+    return import_script("training", "evaluate").main
 
 
 def run(main, tmp_path, *args) -> int:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import importlib.util
+import importlib
 import sys
 from pathlib import Path
 
@@ -10,6 +10,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import tomllib
+from _scripts import import_script
 from a1posture._checks import EXTRAS, missing_extra, require
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -84,9 +85,7 @@ def test_rllib_configs_without_ray(monkeypatch):
 
 
 def test_evaluate_checks_matplotlib_before_printing_its_table(monkeypatch, capsys, tmp_path):
-    spec = importlib.util.spec_from_file_location("evaluate_script", ROOT / "training" / "evaluate.py")
-    evaluate = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(evaluate)
+    evaluate = import_script("training", "evaluate")
     block(monkeypatch, "matplotlib")
     monkeypatch.setattr(evaluate.evaluation, "evaluate", lambda *a, **k: pytest.fail("evaluated before the check"))
     with pytest.raises(ImportError, match=MESSAGE.format(dist="matplotlib", extra="render")):
@@ -102,9 +101,7 @@ def test_onnx_export_without_onnx(monkeypatch, tmp_path):
     with pytest.raises(ImportError, match="ONNX export " + MESSAGE.format(dist="onnx", extra="onnx")):
         TrainedPolicy(layers, {"residual": True}).to_onnx(tmp_path / "p.onnx")
     TrainedPolicy(layers, {"residual": True}).save(tmp_path / "ckpt")
-    spec = importlib.util.spec_from_file_location("export_onnx_script", ROOT / "training" / "export_onnx.py")
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
+    script = import_script("training", "export_onnx")
     with pytest.raises(SystemExit, match="export_onnx.py: ONNX export " + MESSAGE.format(dist="onnx", extra="onnx")):
         script.main([str(tmp_path / "ckpt")])
 

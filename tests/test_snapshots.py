@@ -94,13 +94,13 @@ def test_a_pickled_env_replays_the_branch_in_a_fresh_interpreter(tmp_path):
     script = textwrap.dedent(
         f"""
         import pickle, sys
-        sys.path.insert(0, {str(Path(__file__).parent)!r})
-        from test_snapshots import branch
+        from test_snapshots import branch  # the child runs in tests/
         env = pickle.loads(open({str(tmp_path / "env.pkl")!r}, "rb").read())
         sys.stdout.buffer.write(branch(env, 2))
         """
     )
-    out = subprocess.run([sys.executable, "-c", script], capture_output=True, check=True, timeout=300)
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, check=True, timeout=300,
+                         cwd=Path(__file__).parent)
     assert out.stdout == expected
 
 

@@ -139,14 +139,14 @@ def test_train_smoke_then_evaluate(tmp_path):
     # zero action in the training env
     from a1posture.policies import load_policy
 
-    train = _train_module()
-    cfg = train.load_config(ROOT / "training/configs/residual_ppo.yaml")
+    common = _common()
+    cfg = common.load_config(ROOT / "training/configs/residual_ppo.yaml")
     first = dict(zip(rows[0].split(","), rows[1].split(",")))
-    base = evaluation.summarize(evaluation.evaluate(None, evaluation.deployment_kwargs(train.env_kwargs_of(cfg)),
+    base = evaluation.summarize(evaluation.evaluate(None, evaluation.deployment_kwargs(common.env_kwargs_of(cfg)),
                                                     evaluation.evaluation_set(1, 777), seed=777)[0])
     assert float(first["rms_height_mm"]) == pytest.approx(base["rms_height_mm"], rel=1e-9)
     policy = load_policy(out)
-    assert policy.env_kwargs == train.env_kwargs_of(cfg)
+    assert policy.env_kwargs == common.env_kwargs_of(cfg)
     assert policy.env_kwargs["residual"] is True
     env = gym.make("A1Posture-v0", **policy.env_kwargs)
     o, _ = env.reset(seed=0)
@@ -167,21 +167,21 @@ def test_train_smoke_then_evaluate(tmp_path):
     assert png.stat().st_size > 0
 
 
-def _train_module():
-    return import_script("training", "train")
+def _common():
+    return import_script("training", "common")
 
 
 def test_config_overrides_are_checked():
     pytest.importorskip("yaml")
-    train = _train_module()
-    cfg = train.load_config(ROOT / "training/configs/residual_ppo.yaml", ["ppo.n_steps=64", "env.w_height=2.5"])
+    common = _common()
+    cfg = common.load_config(ROOT / "training/configs/residual_ppo.yaml", ["ppo.n_steps=64", "env.w_height=2.5"])
     assert cfg["ppo"]["n_steps"] == 64 and cfg["env"]["w_height"] == 2.5 and cfg["env"]["residual"] is True
     with pytest.raises(KeyError, match="n_stepz"):
-        train.load_config(ROOT / "training/configs/residual_ppo.yaml", ["ppo.n_stepz=64"])
+        common.load_config(ROOT / "training/configs/residual_ppo.yaml", ["ppo.n_stepz=64"])
     with pytest.raises(ValueError, match="eval.select: expected 'last' or 'best', got 'bset'"):
-        train.load_config(ROOT / "training/configs/residual_ppo.yaml", ["eval.select=bset"])
+        common.load_config(ROOT / "training/configs/residual_ppo.yaml", ["eval.select=bset"])
     for name in ("residual_ppo", "scratch_ppo"):
-        c = train.load_config(ROOT / f"training/configs/{name}.yaml")
+        c = common.load_config(ROOT / f"training/configs/{name}.yaml")
         assert c["env"]["residual"] is (name == "residual_ppo")
         assert set(c["env"]) <= set(a1posture.ENV_KWARGS)
 
@@ -208,8 +208,8 @@ def test_select_best_ships_the_best_quick_evaluation(tmp_path):
     info = json.loads((out / "train_info.json").read_text())
     with (out / "learning_curve.csv").open() as f:
         rows = [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
-    train = _train_module()
-    scores = [train.validation_score(row, rows[0]) for row in rows]  # step 0 included
+    common = _common()
+    scores = [common.validation_score(row, rows[0]) for row in rows]  # step 0 included
     best = rows[int(np.argmin(scores))]
     assert info["selected"]["by"] == "validation_score"
     assert info["selected"]["timesteps"] == best["timesteps"]
@@ -222,8 +222,8 @@ def test_select_best_ships_the_best_quick_evaluation(tmp_path):
     policy = load_policy(out)
     assert policy.metadata["selected_at_timesteps"] == best["timesteps"]
     # and re-evaluating it on the validation set reproduces the row it was selected by
-    cfg = train.load_config(ROOT / "training/configs/residual_ppo.yaml", ["eval.random_episodes=1"])
-    again = train.quick_eval(policy, policy.env_kwargs, cfg["eval"])
+    cfg = common.load_config(ROOT / "training/configs/residual_ppo.yaml", ["eval.random_episodes=1"])
+    again = common.quick_eval(policy, policy.env_kwargs, cfg["eval"])
     assert again["rms_orientation_deg"] == pytest.approx(best["rms_orientation_deg"], rel=1e-6)
 
 
@@ -259,15 +259,15 @@ def test_step_0_is_a_candidate_for_best(tmp_path):
 
 
 def test_output_goes_to_runs_unless_shipping(tmp_path, capsys):
-    train = _train_module()
-    shipped_cfg = train.load_config(ROOT / "training/configs/residual_ppo.yaml", [])
+    common = _common()
+    shipped_cfg = common.load_config(ROOT / "training/configs/residual_ppo.yaml", [])
     assert shipped_cfg["out"] == "training/checkpoints/residual_ppo"
-    assert train.output_dir(shipped_cfg, None, ship=False) == Path("runs/residual_ppo")
+    assert common.output_dir(shipped_cfg, None, ship=False) == Path("runs/residual_ppo")
     assert "pass --ship to update it" in capsys.readouterr().err
-    assert train.output_dir(shipped_cfg, None, ship=True) == ROOT / "training/checkpoints/residual_ppo"
+    assert common.output_dir(shipped_cfg, None, ship=True) == ROOT / "training/checkpoints/residual_ppo"
     inside = ROOT / "training/checkpoints/x"
-    assert train.output_dir(shipped_cfg, inside, ship=False) == Path("runs/residual_ppo")
-    assert train.output_dir(shipped_cfg, tmp_path / "ck", ship=False) == tmp_path / "ck"
-    assert train.output_dir(dict(shipped_cfg, out=None), None, ship=False) == Path("runs/residual_ppo")
-    sac = train.load_config(ROOT / "training/configs/residual_sac.yaml", [])
-    assert train.output_dir(sac, None, ship=False) == Path(sac["out"])
+    assert common.output_dir(shipped_cfg, inside, ship=False) == Path("runs/residual_ppo")
+    assert common.output_dir(shipped_cfg, tmp_path / "ck", ship=False) == tmp_path / "ck"
+    assert common.output_dir(dict(shipped_cfg, out=None), None, ship=False) == Path("runs/residual_ppo")
+    sac = common.load_config(ROOT / "training/configs/residual_sac.yaml", [])
+    assert common.output_dir(sac, None, ship=False) == Path(sac["out"])

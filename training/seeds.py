@@ -22,10 +22,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "training"))
-
-import train  # noqa: E402
+import common
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -39,14 +36,14 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if len(set(args.seeds)) != len(args.seeds):
         ap.error(f"--seeds: expected distinct seeds, got {args.seeds}")
-    cfg = train.load_config(args.config, args.set)
+    cfg = common.load_config(args.config, args.set)
     dirs = {s: args.runs / f"{cfg['name']}_seed{s}" for s in args.seeds}
     for seed, out in dirs.items():
         if args.skip_train:
             if not (out / "train_info.json").is_file():
                 ap.error(f"--skip-train: no finished run in {out}")
             continue
-        cmd = [sys.executable, str(ROOT / "training" / "train.py"), "--config", str(args.config),
+        cmd = [sys.executable, str(common.ROOT / "training" / "train.py"), "--config", str(args.config),
                "--seed", str(seed), "--out", str(out), "--no-progress"]
         for kv in args.set:
             cmd += ["--set", kv]
@@ -56,10 +53,10 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     for seed, out in dirs.items():
         info = json.loads((out / "train_info.json").read_text())
-        curve = train.read_curve(out / "learning_curve.csv")
+        curve = common.read_curve(out / "learning_curve.csv")
         final = info["selected"].get("quick_eval", info["final_quick_eval"])
         rows.append({"seed": seed, "dir": out, "info": info, "final": final,
-                     "score": train.validation_score(final, curve[0])})
+                     "score": common.validation_score(final, curve[0])})
     print(f"{'seed':>4}  {'timesteps':>9}  {'wall s':>6}  {'orient °':>8}  {'height mm':>9}  {'slip mm':>7}  "
           f"{'falls':>5}  {'score':>6}")
     for r in rows:
@@ -71,12 +68,12 @@ def main(argv: list[str] | None = None) -> int:
     median = ranked[(len(ranked) - 1) // 2]
     print(f"median seed by validation score: {median['seed']} ({median['dir']})")
     plot = args.runs / f"{cfg['name']}_seeds.png"
-    base = train.read_curve(rows[0]["dir"] / "learning_curve.csv")[0]
-    train.plot_curves([r["dir"] / "learning_curve.csv" for r in rows], plot,
+    base = common.read_curve(rows[0]["dir"] / "learning_curve.csv")[0]
+    common.plot_curves([r["dir"] / "learning_curve.csv" for r in rows], plot,
                       [f"seed {r['seed']}" for r in rows], base)
     print(f"wrote {plot}")
     if args.ship:
-        dest = train.output_dir(cfg, None, ship=True)
+        dest = common.output_dir(cfg, None, ship=True)
         dest.mkdir(parents=True, exist_ok=True)
         for item in median["dir"].iterdir():
             if item.is_file():

@@ -28,7 +28,6 @@ with `--num-cpus` (default: all cores).
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import os
@@ -39,11 +38,10 @@ import time
 from pathlib import Path
 from typing import Any
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import train as sb3_train  # noqa: E402  (the shared config, evaluation and plotting)
+import common
 
-#: rllib-only config keys (beside train.py's), with their defaults.
-RLLIB_DEFAULTS: dict[str, Any] = {"num_env_runners": 2}
+#: The config keys of train.py and the rllib-only ones, with their defaults.
+DEFAULTS: dict[str, Any] = {**common.DEFAULTS, "rllib": {"num_env_runners": 2}}
 
 
 def ppo_config_of(cfg: dict[str, Any], num_env_runners: int):
@@ -60,7 +58,7 @@ def ppo_config_of(cfg: dict[str, Any], num_env_runners: int):
     if a.get("target_kl") is not None:
         raise ValueError("ppo.target_kl: not supported with RLlib (its PPO has a KL penalty instead)")
     return ppo_config(
-        sb3_train.env_kwargs_of(cfg),
+        common.env_kwargs_of(cfg),
         num_env_runners=int(num_env_runners),
         num_envs_per_env_runner=cfg["num_envs"] // runners,
         num_threads_per_env_runner=1,
@@ -98,12 +96,11 @@ def train(cfg: dict[str, Any], out: Path, progress: bool = True) -> dict[str, An
     (out / "config.yaml").write_text(yaml.safe_dump(cfg, sort_keys=False))
     config = ppo_config_of(cfg, runners)
     algo = config.build_algo()
-    env_kwargs = sb3_train.env_kwargs_of(cfg)
+    env_kwargs = common.env_kwargs_of(cfg)
     total, budget, every = int(cfg["total_timesteps"]), cfg["budget_seconds"], int(cfg["eval"]["every"])
     select_best = cfg["eval"]["select"] == "best"
     curve_path = out / "learning_curve.csv"
-    with curve_path.open("w", newline="") as f:
-        csv.DictWriter(f, sb3_train.CURVE_FIELDS).writeheader()
+    common.start_curve(curve_path)
     rows: list[dict[str, Any]] = []
     best: tuple[float, dict[str, Any]] | None = None
     best_dir = out / "logs" / "best"
@@ -115,17 +112,15 @@ def train(cfg: dict[str, Any], out: Path, progress: bool = True) -> dict[str, An
         nonlocal best
         t0 = time.perf_counter()
         policy = trained_policy(algo, {"name": cfg["name"], "seed": seed, "timesteps": steps})
-        s = sb3_train.quick_eval(policy, env_kwargs, cfg["eval"])
+        s = common.quick_eval(policy, env_kwargs, cfg["eval"])
         dt = time.perf_counter() - t0
         clock["eval"] += dt
-        row = {"timesteps": steps, "wall_seconds": round(time.perf_counter() - t_start, 2),
-               "train_ep_return": returns[-1] if returns else float("nan"), "train_ep_length": float("nan"),
-               **{k: s[k] for k in sb3_train.CURVE_FIELDS if k in s}, "eval_seconds": round(dt, 2)}
+        row = common.curve_row(steps, time.perf_counter() - t_start, s, dt,
+                               train_ep_return=returns[-1] if returns else float("nan"))
         rows.append(row)
-        with curve_path.open("a", newline="") as f:
-            csv.DictWriter(f, sb3_train.CURVE_FIELDS).writerow(row)
+        common.append_curve(curve_path, row)
         if select_best:
-            score = sb3_train.validation_score(row, rows[0])
+            score = common.validation_score(row, rows[0])
             if best is None or score < best[0]:
                 best = (score, row)
                 policy.save(best_dir)
@@ -210,14 +205,11 @@ def train(cfg: dict[str, Any], out: Path, progress: bool = True) -> dict[str, An
     algo.save_to_path(str(ck.resolve()))
     (out / "train_info.json").write_text(json.dumps(info, indent=2) + "\n")
     try:
-        sb3_train.plot_curves([curve_path], out / "learning_curve.png", [f"{cfg['name']} (RLlib)"], rows[0])
+        common.plot_curves([curve_path], out / "learning_curve.png", [f"{cfg['name']} (RLlib)"], rows[0])
     except ImportError:
         pass
     algo.stop()
-    print(f"done: {steps} timesteps in {wall:.0f} s ({info['timesteps_per_second']:.0f} timesteps/s excluding "
-          f"{clock['eval']:.0f} s of evaluation); quick eval: RMS orientation {rows[-1]['rms_orientation_deg']:.2f} deg "
-          f"(start {rows[0]['rms_orientation_deg']:.2f}), RMS height {rows[-1]['rms_height_mm']:.1f} mm "
-          f"(start {rows[0]['rms_height_mm']:.1f}), falls {rows[-1]['fall_rate']:.0%}", file=sys.stderr)
+    print(common.final_message(steps, wall, info["timesteps_per_second"], clock["eval"], rows), file=sys.stderr)
     print(f"wrote {out} (load with a1posture.policies.load_policy; RLlib checkpoint in {ck})", file=sys.stderr)
     return info
 
@@ -241,14 +233,13 @@ def main(argv: list[str] | None = None) -> int:
         import ray
     except ImportError:
         ap.error("ray is not installed: pip install 'a1posture[rllib]'")
-    sb3_train.DEFAULTS.setdefault("rllib", dict(RLLIB_DEFAULTS))
-    cfg = sb3_train.config_from_args(ap, args)
+    cfg = common.config_from_args(ap, args, DEFAULTS)
     if args.num_env_runners is not None:
         if args.num_env_runners < 0:
             ap.error(f"--num-env-runners: expected >= 0, got {args.num_env_runners}")
         cfg["rllib"]["num_env_runners"] = args.num_env_runners
     out = args.out or Path("runs") / f"{cfg['name']}_rllib"
-    if out.resolve().is_relative_to(sb3_train.SHIPPED.resolve()):
+    if out.resolve().is_relative_to(common.SHIPPED.resolve()):
         ap.error(f"--out: {out} is inside the shipped checkpoints; choose another directory")
     if args.address:
         ray.init(address=args.address)
