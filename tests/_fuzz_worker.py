@@ -119,7 +119,7 @@ def case_sim(joint_model, base_height, joint_pos, targets):
 
 
 def case_render(width, height, view):
-    frame = env()._native.render(width, height, view)
+    frame = env()._native.render(0, width, height, view)
     assert frame.shape == (height, width, 3), frame.shape
     return []
 

@@ -1,4 +1,4 @@
-"""The repository's script modules (benchmarks/, training/), imported by the tests."""
+"""The repository's script modules (benchmarks/, tools/, training/), imported by the tests."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pathlib import Path
 from types import ModuleType
 
 REPO = Path(__file__).resolve().parents[1]
-FOLDERS = ("benchmarks", "training")
+FOLDERS = ("benchmarks", "tools", "training")
 # Each folder's modules by their bare names: benchmarks/common.py and training/common.py are
 # both `common` to their scripts, so only one folder's modules are in sys.modules at a time.
 _LOADED: dict[str, dict[str, ModuleType]] = {f: {} for f in FOLDERS}

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _scripts import import_script
 from a1posture import ENV_KWARGS, demo
 from a1posture.kinematics import AXES, feasible_range, nominal_posture, posture_ik, posture_limits
 
@@ -174,7 +175,7 @@ def test_window_needs_a_display(monkeypatch):
 
 
 def test_stills_and_bench(tmp_path):
-    paths = demo.write_stills(tmp_path, settle=0.2)
+    paths = import_script("tools", "doc_images").write_stills(tmp_path, settle=0.2)
     from PIL import Image
 
     frame = np.asarray(Image.open(paths[0]).convert("RGB"))
@@ -187,7 +188,7 @@ def test_stills_and_bench(tmp_path):
             assert ((tile[..., 0] - tile[..., 2]) > 40).sum() > 1000
         else:
             assert orange_pixels(tile) > 1000, view
-    r = demo.bench_frames(3, 64, 48, views=("follow",))
+    r = import_script("benchmarks", "render_frames").bench_frames(3, 64, 48, views=("follow",))
     assert r["follow"]["frames"] == 3 and r["follow"]["median_ms"] > 0
 
 

@@ -115,3 +115,15 @@ def test_evaluate_script_runs_a_plain_sb3_zip_in_the_env_of_env(evaluate_script,
         warnings.simplefilter("error")  # --env is the zip's own env: no mismatch
         assert run(evaluate_script, tmp_path, "--policy", str(tmp_path / "ppo.zip"), "--env", "residual=True") == 0
     assert "  ppo  residual=True\n" in capsys.readouterr().out
+
+
+def test_interface_settings_are_declared_and_only_the_action_and_observation_ones():
+    from a1posture import spec
+    from a1posture.evaluation import interface_settings
+
+    groups = {s.name: s.group for s in spec.SETTINGS}
+    names = interface_settings()
+    assert set(names) <= set(groups)
+    assert {"residual", "action_scale", "action_head", "posture_integral"} <= set(names)
+    # a substring match once took nominal_fraction ("fraction" holds "action") for one
+    assert not any(groups[n] in ("randomization", "reward", "render") for n in names)

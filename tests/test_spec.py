@@ -81,7 +81,7 @@ def test_observation_structure_follows_the_declared_segments():
         obs, _, _, _, info = env.step(a)
         assert obs[seg["height"]][0] == pytest.approx(info["posture"][3], abs=1e-6)
         np.testing.assert_allclose(obs[seg["prev_action"]], a)
-        np.testing.assert_allclose(obs[seg["command"]], env.unwrapped._native.command(), atol=1e-6)
+        np.testing.assert_allclose(obs[seg["command"]], env.unwrapped._native.command()[0], atol=1e-6)
     assert A1PostureVectorEnv(2).observation_structure == structure
 
 

@@ -3,7 +3,6 @@
     python -m a1posture.demo                              # a window (needs a display)
     python -m a1posture.demo --script --seconds 20        # the window, sliders moved by the script
     python -m a1posture.demo --headless --out runs/demo --gif runs/demo/demo.gif
-    python -m a1posture.demo --stills docs                # docs/frame.png and docs/views.png
 
 The report's slider demo let a slider ask for a pose the legs cannot reach and the robot fell.
 Here no slider can leave the feasible set: whenever one slider moves, every slider's range is
@@ -47,11 +46,9 @@ __all__ = [
     "LiveRobot",
     "SliderDemo",
     "SliderModel",
-    "bench_frames",
     "main",
     "run_headless",
     "run_window",
-    "write_stills",
 ]
 
 #: The demo's control step: the env's declared default `control_dt`.
@@ -595,60 +592,8 @@ def _screenshot(demo: SliderDemo, path: Path) -> str:
     return f"savefig of the figure ({reason})"
 
 
-def write_stills(out: str | Path, posture=(0.18, -0.2, 0.3, 0.25), settle: float = 2.0) -> list[Path]:
-    """docs images: frame.png (640x480, follow view) and views.png (the six views, 2x3), of the
-    robot holding `posture` under the IK controller after `settle` seconds."""
-    from PIL import Image
-
-    from .video import overlay
-
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    robot = LiveRobot(width=640, height=480)
-    target = SliderModel().set_all(posture)
-    for _ in range(round(settle / DT)):
-        robot.step(target)
-    frame_path = out / "frame.png"
-    Image.fromarray(robot.frame("follow", 640, 480)).save(frame_path)
-    tiles = [overlay(robot.frame(v, 400, 300), [v], size=16) for v in VIEWS]
-    grid = np.concatenate([np.concatenate(tiles[:3], axis=1), np.concatenate(tiles[3:], axis=1)], axis=0)
-    views_path = out / "views.png"
-    Image.fromarray(grid).save(views_path)
-    robot.close()
-    return [frame_path, views_path]
-
-
-def bench_frames(frames: int = 200, width: int = 640, height: int = 480, views=VIEWS) -> dict[str, dict[str, float]]:
-    """Times `env.render()` of `A1Posture-v0` (rgb_array) per view: the IK controller runs the
-    'combined' evaluation episode and one frame is timed after each control step (the step
-    itself is not timed). Returns {view: {median_ms, p10_ms, p90_ms, frames}}."""
-    import gymnasium as gym
-
-    from .evaluation import named_scenarios
-
-    schedule = named_scenarios()["combined"]
-    out = {}
-    for view in views:
-        env = gym.make("A1Posture-v0", residual=True, render_mode="rgb_array", render_width=width,
-                       render_height=height, camera_view=view)
-        env.reset(seed=0, options={"command_schedule": schedule})
-        env.render()  # warm-up: buffers and meshes
-        times = []
-        for _ in range(frames):
-            _, _, term, trunc, _ = env.step(np.zeros(12, np.float32))
-            if term or trunc:
-                env.reset(seed=0, options={"command_schedule": schedule})
-            t0 = time.perf_counter()
-            env.render()
-            times.append(time.perf_counter() - t0)
-        env.close()
-        ms = 1000.0 * np.array(times)
-        out[view] = {"median_ms": float(np.median(ms)), "p10_ms": float(np.percentile(ms, 10)),
-                     "p90_ms": float(np.percentile(ms, 90)), "frames": frames}
-    return out
-
-
-def _size(text: str) -> tuple[int, int]:
+def frame_size(text: str) -> tuple[int, int]:
+    """`WxH` (each 16-4096) as (width, height); argparse's type for a frame size."""
     try:
         w, h = (int(v) for v in text.lower().split("x"))
     except ValueError:
@@ -669,28 +614,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--gif", type=Path, default=None, help="headless: also write the frames as a GIF (half size)")
     ap.add_argument("--every", type=int, default=5, help="headless: one frame every n control steps (default 5: 10 fps)")
     ap.add_argument("--view", choices=VIEWS, default="follow", help="camera view (default follow)")
-    ap.add_argument("--size", type=_size, default=(480, 360), help="rendered robot size WxH (default 480x360)")
+    ap.add_argument("--size", type=frame_size, default=(480, 360), help="rendered robot size WxH (default 480x360)")
     ap.add_argument("--screenshot", type=Path, default=None, help="window: save a screenshot when --seconds ends")
-    ap.add_argument("--stills", type=Path, default=None, metavar="DIR", help="write DIR/frame.png and DIR/views.png and exit")
-    ap.add_argument("--bench", type=int, default=None, metavar="N",
-                    help="time N frames of env.render() per view at --size (default 480x360; try 640x480) and exit")
     args = ap.parse_args(argv)
     if args.seconds is not None and not (np.isfinite(args.seconds) and args.seconds > 0):
         ap.error(f"--seconds: expected a number > 0, got {args.seconds}")
     if args.every < 1:
         ap.error(f"--every: expected >= 1, got {args.every}")
-    if args.stills is not None:
-        for p in write_stills(args.stills):
-            print(f"wrote {p}")
-        return 0
     w, h = args.size
-    if args.bench is not None:
-        if args.bench < 1:
-            ap.error(f"--bench: expected >= 1 frames, got {args.bench}")
-        print(f"env.render() at {w}x{h}, {args.bench} frames per view (ms): median  p10  p90")
-        for view, r in bench_frames(args.bench, w, h).items():
-            print(f"  {view:<7} {r['median_ms']:6.2f} {r['p10_ms']:5.2f} {r['p90_ms']:5.2f}")
-        return 0
     if args.headless:
         if args.screenshot is not None:
             ap.error("--screenshot needs the window; in --headless use --out/--gif")

@@ -189,7 +189,8 @@ class A1PostureEnv(gym.Env):
         # Under gym.make the episode length is TimeLimit's; the env itself only truncates when
         # told to here.
         native_kwargs = dict(kwargs, max_episode_steps=0 if max_episode_steps is None else max_episode_steps)
-        self._native = _native.NativeEnv(model_text(model_path), **native_kwargs)
+        # The native batch, of one env here, on one thread, seeded by reset.
+        self._native = _native.NativeVecEnv(model_text(model_path), 1, 1, 0, **native_kwargs)
         self.config: dict[str, Any] = dict(self._native.config())
         self.metadata = dict(self.metadata, render_fps=render_fps(self.config["control_dt"]))
         self.action_space = gym.spaces.Box(-1.0, 1.0, (self._native.action_dim,), np.float32)
@@ -223,37 +224,37 @@ class A1PostureEnv(gym.Env):
             # Unseeded first reset: draw a seed from Gymnasium's generator, like other envs.
             native_seed = int(self.np_random.integers(0, 2**63 - 1))
         self._seeded = True
-        obs = self._native.reset(native_seed, schedule)
-        return obs, {"command": self._native.command(), **self._native.episode_parameters()}
+        obs = self._native.reset_one(0, schedule, native_seed)
+        return obs, {"command": self._native.command()[0], **self._native.episode_parameters(0)}
 
     def episode_parameters(self) -> dict[str, Any]:
         """This episode's randomised values (`spec.EPISODE_INFO`), also in the reset info."""
-        return self._native.episode_parameters()
+        return self._native.episode_parameters(0)
 
     def observation_clean(self) -> np.ndarray:
         """The current observation without noise or encoder bias, (OBS_DIM,)."""
-        return self._native.observation_clean()
+        return self._native.observation_clean()[0]
 
     def set_command(self, roll: float, pitch: float, yaw: float, height: float) -> dict[str, Any]:
         """Tracks this posture (rad, rad, rad, m) from the next step on, until changed or the
         episode ends. Returns `{"command": projected (4,), "command_clamped": bool}`; a command
         outside the feasible set is projected onto it."""
-        projected, clamped = self._native.set_command(command_vector(roll, pitch, yaw, height))
-        return {"command": projected, "command_clamped": bool(clamped)}
+        projected, clamped = self._native.set_command(command_vector(roll, pitch, yaw, height)[None])
+        return {"command": projected[0], "command_clamped": bool(clamped[0])}
 
     def observation(self) -> np.ndarray:
         """The current observation (after the last step, reset or `set_command`), (OBS_DIM,)."""
-        return self._native.observation()
+        return self._native.obs()[0]
 
     def step(self, action):
         a = _check_action(action, self.action_space.shape)
-        obs, reward, terminated, truncated, info = self._native.step(a)
-        info.update(self._native.episode_parameters())
-        return obs, float(reward), bool(terminated), bool(truncated), info
+        obs, reward, terminated, truncated, info, _ = self._native.step(a[None], False, None, True)
+        info.update(self._native.episode_parameters(0))
+        return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), info
 
     def ik_targets(self) -> np.ndarray:
         """The analytic IK controller's joint targets for the current command, (12,)."""
-        return self._native.ik_targets()
+        return self._native.ik_targets()[0]
 
     def get_state(self) -> _native.EnvState:
         """A snapshot of the whole simulation and task state: the rapier world, the actuator
@@ -265,19 +266,19 @@ class A1PostureEnv(gym.Env):
         snapshot is independent of the env (stepping on does not change it) and pickles as
         bytes.
         """
-        return self._native.get_state()
+        return self._native.get_state(0)
 
     def set_state(self, state: _native.EnvState) -> None:
         """Restores a snapshot of `get_state`; `observation()` is then the observation at the
         snapshot. A snapshot of an env with other settings or another model raises
         ValueError and changes nothing."""
-        self._native.set_state(state)
+        self._native.set_state(0, state)
 
     def __getstate__(self) -> dict[str, Any]:
         # Pickling and copy.deepcopy rebuild the env from its arguments, then restore its state.
         return {
             "kwargs": self._init_kwargs,
-            "state": self._native.get_state(),
+            "state": self._native.get_state(0),
             "seeded": hasattr(self, "_seeded"),
             "np_random": self._np_random,
             "np_random_seed": self._np_random_seed,
@@ -285,7 +286,7 @@ class A1PostureEnv(gym.Env):
 
     def __setstate__(self, d: dict[str, Any]) -> None:
         self.__init__(**d["kwargs"])
-        self._native.set_state(d["state"])
+        self._native.set_state(0, d["state"])
         if d["seeded"]:
             self._seeded = True
         self._np_random = d["np_random"]
@@ -314,7 +315,7 @@ class A1PostureEnv(gym.Env):
 
         Views: follow (3/4 chase), side, front, rear, top, bottom (through the floor).
         """
-        return self._native.render(width, height, view, distance)
+        return self._native.render(0, width, height, view, distance)
 
     def close(self):
         if self._window is not None:
@@ -323,12 +324,12 @@ class A1PostureEnv(gym.Env):
 
     def link_poses(self) -> np.ndarray:
         """World poses of the 13 links, (13, 7) rows of (x, y, z, qw, qx, qy, qz)."""
-        return self._native.link_poses()
+        return self._native.link_poses(0)
 
     @property
     def elapsed_steps(self) -> int:
         """Control steps taken in this episode."""
-        return self._native.elapsed_steps
+        return self._native.elapsed_steps()[0]
 
 
 def _generated_doc(template: str) -> str:

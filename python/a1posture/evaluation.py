@@ -458,19 +458,22 @@ def to_json(metrics: list[EpisodeMetrics]) -> list[dict[str, Any]]:
 _UNCOMPARED_GROUPS = ("render", "reward")
 
 
-#: Words in the name of a setting that changes what an action or an observation means.
-_INTERFACE_WORDS = ("residual", "action", "obs", "head", "posture_scale", "posture_integral")
+#: The settings that change what an action or an observation means.
+_INTERFACE_SETTINGS = (
+    "residual", "action_scale", "action_filter", "action_head",
+    "posture_scale_roll", "posture_scale_pitch", "posture_scale_yaw", "posture_scale_height", "posture_integral",
+)
 
 
 def interface_settings() -> tuple[str, ...]:
     """The settings that change what an action or an observation means (`residual`, the
-    action and observation settings, an action head): a policy run under other values of
-    these acts on another interface than the one it learnt."""
-    return tuple(
-        s.name for s in spec.SETTINGS
-        if s.group not in _UNCOMPARED_GROUPS
-        and (s.group in ("action", "observation") or any(w in s.name for w in _INTERFACE_WORDS))
-    )
+    action scale, filter and head, the posture head's scales and integrator): a policy run
+    under other values of these acts on another interface than the one it learnt."""
+    declared = {s.name for s in spec.SETTINGS}
+    missing = [n for n in _INTERFACE_SETTINGS if n not in declared]
+    if missing:
+        raise RuntimeError(f"interface settings not declared by the env: {missing}")
+    return _INTERFACE_SETTINGS
 
 
 def _resolved(env_kwargs: dict[str, Any] | None) -> dict[str, Any]:

@@ -14,13 +14,7 @@ __all__ = ["IMPULSE_JOINTS", "Simulator"]
 #: that holds every fidelity tolerance (docs/physics.md): ``Simulator(**IMPULSE_JOINTS)``, or
 #: ``gym.make("A1Posture-v0", **IMPULSE_JOINTS)``. The default is one rapier multibody with
 #: its motors in its dynamics, 2.6x cheaper a step.
-IMPULSE_JOINTS = {
-    "joint_model": "impulse",
-    "solver_iterations": 8,
-    "pgs_iterations": 16,
-    "contact_frequency": 200.0,
-    "contact_prediction": 0.02,
-}
+IMPULSE_JOINTS: dict[str, object] = dict(_native.IMPULSE_JOINTS)  # SimConfig::impulse_joints() in the core
 
 
 def _short(value) -> str:

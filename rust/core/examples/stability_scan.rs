@@ -163,8 +163,8 @@ fn main() {
 
     let model = Model::a1();
     let kin = Kinematics::new(model.leg_geometry());
-    let mkin = kin.clone().with_model_stability(&model, f64::NEG_INFINITY);
-    let skin = kin.clone().with_model_stability(&model, margin);
+    let mkin = kin.clone().with_stability(model.mass_model(), f64::NEG_INFINITY);
+    let skin = kin.clone().with_stability(model.mass_model(), margin);
     let nominal = kin.nominal_posture();
     println!(
         "nominal margin {:.4} m, CoM {:?}; box with margin {margin} {}",
@@ -197,7 +197,7 @@ fn main() {
         "\nmargin | targets changed | max |change| roll pitch yaw (rad) height (m) | mean max-axis change"
     );
     for m in [0.0, 0.01, 0.015, 0.02, 0.025, 0.03, 0.04, 0.05] {
-        let k = kin.clone().with_model_stability(&model, m);
+        let k = kin.clone().with_stability(model.mass_model(), m);
         let mut changed = 0;
         let mut max = [0.0f64; 4];
         let mut sum = 0.0;

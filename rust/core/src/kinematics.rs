@@ -366,8 +366,8 @@ pub struct LinkMass {
 /// The chain is the URDF's: trunk → hip (rotates about x) → thigh (about y) →
 /// calf (about y), each link frame at its joint, `child = parent *
 /// Translation(origin) * Rotation(axis * q)` as in the simulator. The joint
-/// axes are those [`LegGeometry`] assumes; [`crate::model::Model::mass_model`]
-/// reads the rest from the model file.
+/// axes are those [`LegGeometry`] assumes; `Model::mass_model` (model.rs) reads the rest
+/// from the model file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MassModel {
     /// The trunk link (frame at the trunk centre).
@@ -576,13 +576,6 @@ impl Kinematics {
         self.stability = Some(Stability::new(masses, margin, &self.nominal_feet));
         self.limits = self.measure_box();
         self
-    }
-
-    /// [`Kinematics::with_stability`] with the masses of `model`
-    /// ([`crate::model::Model::mass_model`]); the usual call is
-    /// `Kinematics::new(model.leg_geometry()).with_model_stability(&model, margin)`.
-    pub fn with_model_stability(self, model: &crate::model::Model, margin: f64) -> Self {
-        self.with_stability(model.mass_model(), margin)
     }
 
     /// This model (with a stability check attached) also requiring the trunk box, of
@@ -1162,19 +1155,19 @@ mod tests {
     /// The A1 with the mass model attached but no stability requirement.
     fn mass_kin() -> &'static Kinematics {
         static K: OnceLock<Kinematics> = OnceLock::new();
-        K.get_or_init(|| Kinematics::a1().with_model_stability(&crate::model::Model::a1(), f64::NEG_INFINITY))
+        K.get_or_init(|| Kinematics::a1().with_stability(crate::model::Model::a1().mass_model(), f64::NEG_INFINITY))
     }
 
     /// The A1 requiring a stability margin of [`TEST_MARGIN`].
     fn stable_kin() -> &'static Kinematics {
         static K: OnceLock<Kinematics> = OnceLock::new();
-        K.get_or_init(|| Kinematics::a1().with_model_stability(&crate::model::Model::a1(), TEST_MARGIN))
+        K.get_or_init(|| Kinematics::a1().with_stability(crate::model::Model::a1().mass_model(), TEST_MARGIN))
     }
 
     /// The A1 requiring a stability margin of 0.
     fn zero_margin_kin() -> &'static Kinematics {
         static K: OnceLock<Kinematics> = OnceLock::new();
-        K.get_or_init(|| Kinematics::a1().with_model_stability(&crate::model::Model::a1(), 0.0))
+        K.get_or_init(|| Kinematics::a1().with_stability(crate::model::Model::a1().mass_model(), 0.0))
     }
 
     /// Whole-robot CoM computed as the simulator places its bodies: link poses
@@ -1759,7 +1752,7 @@ mod tests {
         assert_eq!(stable_kin().limits, kin().limits);
         assert_eq!(
             Kinematics::a1()
-                .with_model_stability(&crate::model::Model::a1(), DEFAULT_STABILITY_MARGIN)
+                .with_stability(crate::model::Model::a1().mass_model(), DEFAULT_STABILITY_MARGIN)
                 .limits,
             kin().limits
         );
@@ -1828,7 +1821,7 @@ mod tests {
 
     #[test]
     fn an_impossible_margin_leaves_only_the_nominal_fallback() {
-        let k = Kinematics::a1().with_model_stability(&crate::model::Model::a1(), 0.5);
+        let k = Kinematics::a1().with_stability(crate::model::Model::a1().mass_model(), 0.5);
         let n = k.nominal_posture();
         assert!(!k.is_feasible(&n));
         let (p, changed) = k.project(&Posture::new(0.2, 0.1, 0.0, 0.25));

@@ -8,7 +8,7 @@
 
 use crate::model::Model;
 use crate::spec::{float, range, Group, InfoField, Kind, Range, Read, Value};
-use rand::Rng;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
@@ -42,56 +42,6 @@ crate::choice_setting!(NoiseDistribution {
     NoiseDistribution::Uniform => "uniform",
     NoiseDistribution::Gaussian => "gaussian",
 });
-
-crate::settings! {
-    /// Randomisation of the robot, the floor, the actuators, the sensors and pushes.
-    pub struct RandomizeConfig [Group::Randomization] {
-        nested {}
-        /// Preset the other randomisation settings start from (given ones override it).
-        randomize: Preset = Preset::Nominal, Kind::Choice(Preset::NAMES), "";
-        /// Scale of the ground and robot friction coefficient `friction`.
-        friction_scale: Range = Range::fixed(1.0), range(0.0, 10.0), "";
-        /// Payload mass on top of the trunk (negative: mass taken off the trunk).
-        payload_mass: Range = Range::fixed(0.0), range(-2.0, 20.0), "kg";
-        /// Payload position off the trunk's centre, x and y each drawn from this range.
-        payload_offset: Range = Range::fixed(0.0), range(-0.2, 0.2), "m";
-        /// Scale of each link's mass and inertia (drawn per link).
-        link_mass_scale: Range = Range::fixed(1.0), range(0.1, 10.0), "";
-        /// Scale of the PD gains kp and kd, motor strength (drawn per joint).
-        gain_scale: Range = Range::fixed(1.0), range(0.0, 10.0), "";
-        /// Scale of the joint torque limits (drawn per joint).
-        torque_limit_scale: Range = Range::fixed(1.0), range(0.01, 10.0), "";
-        /// Joint damping added to kd (drawn per joint).
-        joint_damping: Range = Range::fixed(0.0), range(0.0, 10.0), "N·m·s/rad";
-        /// Coulomb friction torque of each joint (drawn per joint).
-        joint_friction: Range = Range::fixed(0.0), range(0.0, 10.0), "N·m";
-        /// Encoder bias: measured joint angle minus true (drawn per joint).
-        encoder_bias: Range = Range::fixed(0.0), range(-0.5, 0.5), "rad";
-        /// Delay before joint targets act, rounded to solver substeps (physics_dt / solver_iterations).
-        latency: Range = Range::fixed(0.0), range(0.0, 0.2), "s";
-        /// Horizontal velocity kick of the whole robot at each push.
-        push_velocity: Range = Range::fixed(0.0), range(0.0, 10.0), "m/s";
-        /// Time between pushes, drawn anew after each push.
-        push_interval: Range = Range { lo: 3.0, hi: 6.0 }, range(0.02, 1000.0), "s";
-        /// Distribution of the observation noise: uniform in ±scale or Gaussian with σ = scale.
-        noise_distribution: NoiseDistribution = NoiseDistribution::Uniform, Kind::Choice(NoiseDistribution::NAMES), "";
-        /// Noise scale of the observed gravity direction.
-        noise_gravity: f64 = 0.0, float(0.0, 1.0), "";
-        /// Noise scale of the observed yaw error.
-        noise_yaw_error: f64 = 0.0, float(0.0, 1.0), "rad";
-        /// Noise scale of the observed trunk angular velocity.
-        noise_angular_velocity: f64 = 0.0, float(0.0, 10.0), "rad/s";
-        /// Noise scale of the observed trunk height.
-        noise_height: f64 = 0.0, float(0.0, 0.2), "m";
-        /// Noise scale of the observed joint angles (on top of the encoder bias).
-        noise_joint_pos: f64 = 0.0, float(0.0, 1.0), "rad";
-        /// Noise scale of the observed joint velocities.
-        noise_joint_vel: f64 = 0.0, float(0.0, 20.0), "rad/s";
-        /// Share of episodes run as the nominal robot (no drawn values, noise, latency or
-        /// pushes) among the randomised ones: a training mixture.
-        nominal_fraction: f64 = 0.0, float(0.0, 1.0), "";
-    }
-}
 
 /// The `robust` preset: payload 0–3 kg within ±5 cm, floor friction ×0.4–1.25, link masses
 /// ×0.9–1.1, gains ×0.8–1.2, torque limits ×0.9–1.1, up to 0.1 N·m·s/rad more damping,
@@ -143,55 +93,226 @@ impl Preset {
     }
 }
 
+/// Declares the randomised quantities, each once: its setting (a range) and the episode
+/// value drawn from it (its type, default, unit, info doc and how it is drawn, from
+/// uniform numbers `u()` of a stream of its own). From the list come [`RandomizeConfig`] (with
+/// the settings that are not drawn per episode, given after `then`), [`EpisodeParams`], its
+/// default, [`EpisodeParams::draw`] and [`EPISODE_INFO`]. Each quantity's stream is named for
+/// it, so adding, removing or reordering quantities changes no other draw.
+macro_rules! randomized {
+    (
+        $(
+            $(#[doc = $sdoc:literal])+
+            $setting:ident : Range = $sdefault:expr, $skind:expr, $sunit:literal;
+            => $(#[doc = $fdoc:literal])+
+            $field:ident : $fty:ty = $fdefault:expr, $funit:literal, $info:literal,
+                |$c:ident, $x:ident, $u:ident| $draw:expr;
+        )*
+        then { $($rest:tt)* }
+    ) => {
+        crate::settings! {
+            /// Randomisation of the robot, the floor, the actuators, the sensors and pushes.
+            pub struct RandomizeConfig [Group::Randomization] {
+                nested {}
+                /// Preset the other randomisation settings start from (given ones override it).
+                randomize: Preset = Preset::Nominal, Kind::Choice(Preset::NAMES), "";
+                $($(#[doc = $sdoc])+ $setting: Range = $sdefault, $skind, $sunit;)*
+                $($rest)*
+            }
+        }
+
+        /// The values drawn for one episode.
+        #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+        pub struct EpisodeParams {
+            $($(#[doc = $fdoc])+ pub $field: $fty,)*
+            /// Latency in solver substeps (`latency` in whole substeps).
+            pub latency_substeps: usize,
+            /// Whether `nominal_fraction` made this a nominal episode: the values above are then
+            /// the nominal ones, and the episode has no observation noise and no pushes.
+            pub nominal_episode: [bool; 1],
+        }
+
+        impl Default for EpisodeParams {
+            fn default() -> Self {
+                EpisodeParams {
+                    $($field: $fdefault,)*
+                    latency_substeps: 0,
+                    nominal_episode: [false],
+                }
+            }
+        }
+
+        impl EpisodeParams {
+            /// Every declared quantity drawn from its own stream of `base`.
+            fn draw_each(c: &RandomizeConfig, x: &DrawContext, base: u64) -> Self {
+                EpisodeParams {
+                    $($field: {
+                        #[allow(unused_variables)]
+                        let ($c, $x) = (c, x);
+                        let mut stream = sub_stream(base, stringify!($field));
+                        #[allow(unused_mut)]
+                        let mut $u = move || stream.random::<f64>();
+                        $draw
+                    },)*
+                    latency_substeps: 0,
+                    nominal_episode: [false],
+                }
+            }
+        }
+
+        /// The episode's drawn values, reported in the reset info (and by
+        /// `episode_parameters()`).
+        pub const EPISODE_INFO: &[InfoField<EpisodeParams>] = &[
+            $(InfoField {
+                name: stringify!($field),
+                size: <$fty as Values>::LEN,
+                unit: $funit,
+                doc: $info,
+                read: Read::Float(|p| Values::as_slice(&p.$field)),
+            },)*
+            InfoField {
+                name: "nominal_episode",
+                size: 1,
+                unit: "",
+                doc: "a nominal episode of the nominal_fraction mixture (nothing drawn, no noise or pushes)",
+                read: Read::Bool(|p| &p.nominal_episode),
+            },
+        ];
+    };
+}
+
+/// What a draw may use besides its setting: the nominal friction coefficient and the solver
+/// substep (s).
+pub struct DrawContext {
+    pub friction: f64,
+    pub substep: f64,
+}
+
+/// An episode value as the flat slice the info reports: one number or an array.
+pub trait Values {
+    const LEN: usize;
+    fn as_slice(&self) -> &[f64];
+}
+
+impl Values for f64 {
+    const LEN: usize = 1;
+    fn as_slice(&self) -> &[f64] {
+        std::slice::from_ref(self)
+    }
+}
+
+impl<const N: usize> Values for [f64; N] {
+    const LEN: usize = N;
+    fn as_slice(&self) -> &[f64] {
+        self
+    }
+}
+
+/// The stream of `base` named `name` (FNV-1a of the name as ChaCha's stream number).
+fn sub_stream(base: u64, name: &str) -> ChaCha8Rng {
+    let stream = name
+        .bytes()
+        .fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3));
+    let mut rng = ChaCha8Rng::seed_from_u64(base);
+    rng.set_stream(stream);
+    rng
+}
+
 /// Number of links of the A1 model (the trunk and 12 leg links).
 pub const NUM_LINKS: usize = 13;
 
-/// The values drawn for one episode.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct EpisodeParams {
-    /// Friction coefficient of ground and robot.
-    pub friction: f64,
-    /// Payload mass, kg.
-    pub payload_mass: f64,
-    /// Payload position in the trunk frame, m.
-    pub payload_position: [f64; 3],
-    /// Mass and inertia scale of each link ([`Model::links`] order).
-    pub link_mass_scale: [f64; NUM_LINKS],
-    /// PD gain scale per joint.
-    pub gain_scale: [f64; 12],
-    /// Torque-limit scale per joint.
-    pub torque_limit_scale: [f64; 12],
-    /// Added joint damping, N·m·s/rad.
-    pub joint_damping: [f64; 12],
-    /// Joint Coulomb friction, N·m.
-    pub joint_friction: [f64; 12],
-    /// Encoder bias, rad.
-    pub encoder_bias: [f64; 12],
-    /// Latency in solver substeps.
-    pub latency_substeps: usize,
-    /// The latency in seconds (`latency_substeps` × the solver substep).
-    pub latency: [f64; 1],
-    /// Whether `nominal_fraction` made this a nominal episode: the values above are then the
-    /// nominal ones, and the episode has no observation noise and no pushes.
-    pub nominal_episode: [bool; 1],
+randomized! {
+    /// Scale of the ground and robot friction coefficient `friction`.
+    friction_scale: Range = Range::fixed(1.0), range(0.0, 10.0), "";
+    => /// Friction coefficient of ground and robot.
+    friction: f64 = 1.0, "", "friction coefficient of ground and robot",
+        |c, x, u| x.friction * c.friction_scale.at(u());
+
+    /// Payload mass on top of the trunk (negative: mass taken off the trunk).
+    payload_mass: Range = Range::fixed(0.0), range(-2.0, 20.0), "kg";
+    => /// Payload mass, kg.
+    payload_mass: f64 = 0.0, "kg", "payload mass on the trunk", |c, x, u| c.payload_mass.at(u());
+
+    /// Payload position off the trunk's centre, x and y each drawn from this range.
+    payload_offset: Range = Range::fixed(0.0), range(-0.2, 0.2), "m";
+    => /// Payload position in the trunk frame, m.
+    payload_position: [f64; 3] = [0.0; 3], "m", "payload centre in the trunk frame",
+        |c, x, u| [c.payload_offset.at(u()), c.payload_offset.at(u()), PAYLOAD_HEIGHT];
+
+    /// Scale of each link's mass and inertia (drawn per link).
+    link_mass_scale: Range = Range::fixed(1.0), range(0.1, 10.0), "";
+    => /// Mass and inertia scale of each link ([`Model::links`] order).
+    link_mass_scale: [f64; NUM_LINKS] = [1.0; NUM_LINKS], "", "mass and inertia scale of each link (trunk first)",
+        |c, x, u| std::array::from_fn(|_| c.link_mass_scale.at(u()));
+
+    /// Scale of the PD gains kp and kd, motor strength (drawn per joint).
+    gain_scale: Range = Range::fixed(1.0), range(0.0, 10.0), "";
+    => /// PD gain scale per joint.
+    gain_scale: [f64; 12] = [1.0; 12], "", "PD gain scale of each joint",
+        |c, x, u| std::array::from_fn(|_| c.gain_scale.at(u()));
+
+    /// Scale of the joint torque limits (drawn per joint).
+    torque_limit_scale: Range = Range::fixed(1.0), range(0.01, 10.0), "";
+    => /// Torque-limit scale per joint.
+    torque_limit_scale: [f64; 12] = [1.0; 12], "", "torque-limit scale of each joint",
+        |c, x, u| std::array::from_fn(|_| c.torque_limit_scale.at(u()));
+
+    /// Joint damping added to kd (drawn per joint).
+    joint_damping: Range = Range::fixed(0.0), range(0.0, 10.0), "N·m·s/rad";
+    => /// Added joint damping, N·m·s/rad.
+    joint_damping: [f64; 12] = [0.0; 12], "N·m·s/rad", "damping added to kd at each joint",
+        |c, x, u| std::array::from_fn(|_| c.joint_damping.at(u()));
+
+    /// Coulomb friction torque of each joint (drawn per joint).
+    joint_friction: Range = Range::fixed(0.0), range(0.0, 10.0), "N·m";
+    => /// Joint Coulomb friction, N·m.
+    joint_friction: [f64; 12] = [0.0; 12], "N·m", "Coulomb friction torque of each joint",
+        |c, x, u| std::array::from_fn(|_| c.joint_friction.at(u()));
+
+    /// Encoder bias: measured joint angle minus true (drawn per joint).
+    encoder_bias: Range = Range::fixed(0.0), range(-0.5, 0.5), "rad";
+    => /// Encoder bias, rad.
+    encoder_bias: [f64; 12] = [0.0; 12], "rad", "measured minus true angle of each joint",
+        |c, x, u| std::array::from_fn(|_| c.encoder_bias.at(u()));
+
+    /// Delay before joint targets act, rounded to solver substeps (physics_dt / solver_iterations).
+    latency: Range = Range::fixed(0.0), range(0.0, 0.2), "s";
+    => /// The latency in seconds, whole solver substeps.
+    latency: [f64; 1] = [0.0], "s", "delay before joint targets act (whole solver substeps)",
+        |c, x, u| [latency_substeps(c.latency, x.substep, u()) as f64 * x.substep];
+
+    then {
+        /// Horizontal velocity kick of the whole robot at each push.
+        push_velocity: Range = Range::fixed(0.0), range(0.0, 10.0), "m/s";
+        /// Time between pushes, drawn anew after each push.
+        push_interval: Range = Range { lo: 3.0, hi: 6.0 }, range(0.02, 1000.0), "s";
+        /// Distribution of the observation noise: uniform in ±scale or Gaussian with σ = scale.
+        noise_distribution: NoiseDistribution = NoiseDistribution::Uniform, Kind::Choice(NoiseDistribution::NAMES), "";
+        /// Noise scale of the observed gravity direction.
+        noise_gravity: f64 = 0.0, float(0.0, 1.0), "";
+        /// Noise scale of the observed yaw error.
+        noise_yaw_error: f64 = 0.0, float(0.0, 1.0), "rad";
+        /// Noise scale of the observed trunk angular velocity.
+        noise_angular_velocity: f64 = 0.0, float(0.0, 10.0), "rad/s";
+        /// Noise scale of the observed trunk height.
+        noise_height: f64 = 0.0, float(0.0, 0.2), "m";
+        /// Noise scale of the observed joint angles (on top of the encoder bias).
+        noise_joint_pos: f64 = 0.0, float(0.0, 1.0), "rad";
+        /// Noise scale of the observed joint velocities.
+        noise_joint_vel: f64 = 0.0, float(0.0, 20.0), "rad/s";
+        /// Share of episodes run as the nominal robot (no drawn values, noise, latency or
+        /// pushes) among the randomised ones: a training mixture.
+        nominal_fraction: f64 = 0.0, float(0.0, 1.0), "";
+    }
 }
 
-impl Default for EpisodeParams {
-    fn default() -> Self {
-        EpisodeParams {
-            friction: 1.0,
-            payload_mass: 0.0,
-            payload_position: [0.0; 3],
-            link_mass_scale: [1.0; NUM_LINKS],
-            gain_scale: [1.0; 12],
-            torque_limit_scale: [1.0; 12],
-            joint_damping: [0.0; 12],
-            joint_friction: [0.0; 12],
-            encoder_bias: [0.0; 12],
-            latency_substeps: 0,
-            latency: [0.0],
-            nominal_episode: [false],
-        }
+/// Whole solver substeps of a latency in `range`, uniform over those in it (`pick` in [0, 1)).
+fn latency_substeps(range: Range, substep: f64, pick: f64) -> usize {
+    let (lo, hi) = ((range.lo / substep).round() as usize, (range.hi / substep).round() as usize);
+    if hi > lo {
+        (lo + (pick * (hi - lo + 1) as f64) as usize).min(hi)
+    } else {
+        lo
     }
 }
 
@@ -203,51 +324,22 @@ pub const PAYLOAD_SIZE: f64 = 0.1;
 
 impl EpisodeParams {
     /// Draws one episode's values. `friction` is the nominal coefficient, `substep` the
-    /// solver substep in seconds. Every value is drawn whatever its range, in a fixed order;
-    /// with a `nominal_fraction`, one more draw then decides whether the episode is nominal.
+    /// solver substep in seconds. `rng` gives one number, the base of each quantity's own
+    /// stream; every quantity is drawn whatever its range, and with a `nominal_fraction`
+    /// a stream of its own decides whether the episode is nominal.
     pub fn draw(c: &RandomizeConfig, friction: f64, substep: f64, rng: &mut ChaCha8Rng) -> Self {
-        let mut u = || rng.random::<f64>();
-        let nominal_friction = friction;
-        let friction = friction * c.friction_scale.at(u());
-        let payload_mass = c.payload_mass.at(u());
-        let payload_position = [c.payload_offset.at(u()), c.payload_offset.at(u()), PAYLOAD_HEIGHT];
-        let link_mass_scale = std::array::from_fn(|_| c.link_mass_scale.at(u()));
-        let gain_scale = std::array::from_fn(|_| c.gain_scale.at(u()));
-        let torque_limit_scale = std::array::from_fn(|_| c.torque_limit_scale.at(u()));
-        let joint_damping = std::array::from_fn(|_| c.joint_damping.at(u()));
-        let joint_friction = std::array::from_fn(|_| c.joint_friction.at(u()));
-        let encoder_bias = std::array::from_fn(|_| c.encoder_bias.at(u()));
-        // Whole substeps, uniform over those in the range.
-        let (lo, hi) = (
-            (c.latency.lo / substep).round() as usize,
-            (c.latency.hi / substep).round() as usize,
-        );
-        let pick = u();
-        let latency_substeps = if hi > lo {
-            (lo + (pick * (hi - lo + 1) as f64) as usize).min(hi)
-        } else {
-            lo
-        };
-        if c.nominal_fraction > 0.0 && u() < c.nominal_fraction {
+        let base: u64 = rng.random();
+        let params = Self::draw_each(c, &DrawContext { friction, substep }, base);
+        if c.nominal_fraction > 0.0 && sub_stream(base, "nominal_episode").random::<f64>() < c.nominal_fraction {
             return EpisodeParams {
-                friction: nominal_friction,
+                friction,
                 nominal_episode: [true],
                 ..EpisodeParams::default()
             };
         }
         EpisodeParams {
-            friction,
-            payload_mass,
-            payload_position,
-            link_mass_scale,
-            gain_scale,
-            torque_limit_scale,
-            joint_damping,
-            joint_friction,
-            encoder_bias,
-            latency_substeps,
-            latency: [latency_substeps as f64 * substep],
-            nominal_episode: [false],
+            latency_substeps: (params.latency[0] / substep).round() as usize,
+            ..params
         }
     }
 
@@ -285,87 +377,6 @@ impl EpisodeParams {
         m
     }
 }
-
-/// The episode's drawn values, reported in the reset info (and by `episode_parameters()`).
-pub const EPISODE_INFO: &[InfoField<EpisodeParams>] = &[
-    InfoField {
-        name: "friction",
-        size: 1,
-        unit: "",
-        doc: "friction coefficient of ground and robot",
-        read: Read::Float(|p| std::slice::from_ref(&p.friction)),
-    },
-    InfoField {
-        name: "payload_mass",
-        size: 1,
-        unit: "kg",
-        doc: "payload mass on the trunk",
-        read: Read::Float(|p| std::slice::from_ref(&p.payload_mass)),
-    },
-    InfoField {
-        name: "payload_position",
-        size: 3,
-        unit: "m",
-        doc: "payload centre in the trunk frame",
-        read: Read::Float(|p| &p.payload_position),
-    },
-    InfoField {
-        name: "link_mass_scale",
-        size: NUM_LINKS,
-        unit: "",
-        doc: "mass and inertia scale of each link (trunk first)",
-        read: Read::Float(|p| &p.link_mass_scale),
-    },
-    InfoField {
-        name: "gain_scale",
-        size: 12,
-        unit: "",
-        doc: "PD gain scale of each joint",
-        read: Read::Float(|p| &p.gain_scale),
-    },
-    InfoField {
-        name: "torque_limit_scale",
-        size: 12,
-        unit: "",
-        doc: "torque-limit scale of each joint",
-        read: Read::Float(|p| &p.torque_limit_scale),
-    },
-    InfoField {
-        name: "joint_damping",
-        size: 12,
-        unit: "N·m·s/rad",
-        doc: "damping added to kd at each joint",
-        read: Read::Float(|p| &p.joint_damping),
-    },
-    InfoField {
-        name: "joint_friction",
-        size: 12,
-        unit: "N·m",
-        doc: "Coulomb friction torque of each joint",
-        read: Read::Float(|p| &p.joint_friction),
-    },
-    InfoField {
-        name: "encoder_bias",
-        size: 12,
-        unit: "rad",
-        doc: "measured minus true angle of each joint",
-        read: Read::Float(|p| &p.encoder_bias),
-    },
-    InfoField {
-        name: "latency",
-        size: 1,
-        unit: "s",
-        doc: "delay before joint targets act (whole solver substeps)",
-        read: Read::Float(|p| &p.latency),
-    },
-    InfoField {
-        name: "nominal_episode",
-        size: 1,
-        unit: "",
-        doc: "a nominal episode of the nominal_fraction mixture (nothing drawn, no noise or pushes)",
-        read: Read::Bool(|p| &p.nominal_episode),
-    },
-];
 
 /// One draw of observation noise: uniform in ±1 or standard normal.
 pub fn unit_noise(dist: NoiseDistribution, rng: &mut ChaCha8Rng) -> f64 {

@@ -20,6 +20,8 @@
 //! camera is below the floor (the `Bottom` view) the floor is instead blended
 //! over the finished image as translucent glass so the feet stay visible.
 
+use crate::error::{Error, Result};
+use crate::spec::{float, int, Group, Kind};
 use serde::{Deserialize, Serialize};
 use std::f32::consts::PI;
 use std::fmt;
@@ -222,10 +224,10 @@ pub struct Camera {
 impl Camera {
     /// Checks the image size alone, so a caller can refuse a size before allocating the
     /// `width * height * 3` bytes of output.
-    pub fn check_size(&self) -> Result<(), RenderError> {
+    pub fn check_size(&self) -> Result<()> {
         let (width, height) = (self.width, self.height);
         if width == 0 || height == 0 || width > MAX_DIMENSION || height > MAX_DIMENSION {
-            return Err(RenderError::InvalidDimensions { width, height });
+            return Err(invalid_dimensions(width, height));
         }
         Ok(())
     }
@@ -244,78 +246,30 @@ impl Default for Camera {
     }
 }
 
-/// Why [`Renderer::render`] refused to draw. Nothing is written to the
-/// output buffer when an error is returned.
-#[derive(Debug, Clone, PartialEq)]
-pub enum RenderError {
-    /// The output buffer length is not `width * height * 3`.
-    BufferSize {
-        /// Bytes required by the camera's image size.
-        expected: usize,
-        /// Bytes in the buffer that was passed.
-        actual: usize,
-        /// Camera width in pixels.
-        width: usize,
-        /// Camera height in pixels.
-        height: usize,
-    },
-    /// Width or height is zero or larger than [`MAX_DIMENSION`].
-    InvalidDimensions {
-        /// Requested width in pixels.
-        width: usize,
-        /// Requested height in pixels.
-        height: usize,
-    },
-    /// A camera parameter is non-finite or out of range.
-    InvalidCamera {
-        /// Name of the offending [`Camera`] field.
-        field: &'static str,
-        /// The value that was passed.
-        value: f32,
-        /// What would have been accepted.
-        expected: &'static str,
-    },
-    /// The camera target has a NaN or infinite coordinate (e.g. the
-    /// simulation diverged).
-    NonFiniteTarget {
-        /// The target that was passed, as `[x, y, z]`.
-        target: [f32; 3],
-    },
-}
-
-impl fmt::Display for RenderError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            RenderError::BufferSize {
-                expected,
-                actual,
-                width,
-                height,
-            } => write!(
-                f,
-                "output buffer holds {actual} bytes but a {width}x{height} RGB image needs \
-                 {expected} (height * width * 3)"
-            ),
-            RenderError::InvalidDimensions { width, height } => write!(
-                f,
-                "image size {width}x{height} is invalid: width and height must each be \
-                 between 1 and {MAX_DIMENSION} pixels"
-            ),
-            RenderError::InvalidCamera {
-                field,
-                value,
-                expected,
-            } => write!(f, "camera {field} is {value}, expected {expected}"),
-            RenderError::NonFiniteTarget { target } => write!(
-                f,
-                "camera target {target:?} is not finite; expected finite world coordinates \
-                 in metres"
-            ),
-        }
+// The frame size and camera of the env's `render()`, declared as the env's other settings are.
+crate::settings! {
+    /// Frame size and camera of `render()`.
+    pub struct RenderConfig [Group::Render] {
+        nested {}
+        /// Width of rendered frames.
+        render_width: usize = 640, int(16, 4096), "px";
+        /// Height of rendered frames.
+        render_height: usize = 480, int(16, 4096), "px";
+        /// Camera of rendered frames.
+        camera_view: View = View::Follow, Kind::Choice(View::NAMES), "";
+        /// Distance of the camera from the trunk.
+        camera_distance: f64 = 1.2, float(0.2, 20.0), "m";
     }
 }
 
-impl std::error::Error for RenderError {}
+/// An image size outside 1..=[`MAX_DIMENSION`] pixels.
+fn invalid_dimensions(width: usize, height: usize) -> Error {
+    Error::OutOfRange {
+        name: "image size".into(),
+        expected: format!("width and height each between 1 and {MAX_DIMENSION} pixels"),
+        got: format!("{width}x{height}"),
+    }
+}
 
 /// Unit mesh: positions double as the sample points of the unit shape, with
 /// per-vertex normals (split at box edges and cylinder rims so those stay
@@ -652,7 +606,7 @@ impl Renderer {
         target: Point3<f32>,
         primitives: &[Primitive],
         out: &mut [u8],
-    ) -> Result<(), RenderError> {
+    ) -> Result<()> {
         validate(camera, &target, out.len())?;
         let pixels = camera.width * camera.height;
         if self.depth.len() != pixels {
@@ -706,35 +660,38 @@ impl Renderer {
     }
 }
 
-fn validate(camera: &Camera, target: &Point3<f32>, out_len: usize) -> Result<(), RenderError> {
+fn validate(camera: &Camera, target: &Point3<f32>, out_len: usize) -> Result<()> {
     let (width, height) = (camera.width, camera.height);
     camera.check_size()?;
+    let invalid = |field: &str, value: f32, expected: &str| Error::OutOfRange {
+        name: format!("camera {field}"),
+        expected: expected.into(),
+        got: value.to_string(),
+    };
     if !(camera.distance.is_finite() && camera.distance > 0.0) {
-        return Err(RenderError::InvalidCamera {
-            field: "distance",
-            value: camera.distance,
-            expected: "a finite distance > 0 in metres",
-        });
+        return Err(invalid("distance", camera.distance, "a finite distance > 0 in metres"));
     }
     if !(camera.fov_y_deg.is_finite() && camera.fov_y_deg > 0.0 && camera.fov_y_deg < 180.0) {
-        return Err(RenderError::InvalidCamera {
-            field: "fov_y_deg",
-            value: camera.fov_y_deg,
-            expected: "a finite angle strictly between 0 and 180 degrees",
-        });
+        return Err(invalid(
+            "fov_y_deg",
+            camera.fov_y_deg,
+            "a finite angle strictly between 0 and 180 degrees",
+        ));
     }
     if !target.coords.iter().all(|v| v.is_finite()) {
-        return Err(RenderError::NonFiniteTarget {
-            target: [target.x, target.y, target.z],
-        });
+        // The target is the trunk: a non-finite one is a diverged simulation.
+        return Err(Error::Physics(format!(
+            "camera target {:?} is not finite (the simulation diverged); expected finite world \
+             coordinates in metres",
+            [target.x, target.y, target.z]
+        )));
     }
     let expected = width * height * 3;
     if out_len != expected {
-        return Err(RenderError::BufferSize {
-            expected,
-            actual: out_len,
-            width,
-            height,
+        return Err(Error::Shape {
+            name: "output buffer".into(),
+            expected: format!("{expected} bytes (a {width}x{height} RGB image, height * width * 3)"),
+            got: format!("{out_len} bytes"),
         });
     }
     Ok(())
@@ -1498,15 +1455,7 @@ mod tests {
         let target = Point3::new(0.0, 0.0, 0.3);
         let mut short = vec![7u8; 100];
         let err = r.render(&cam, target, &[], &mut short).unwrap_err();
-        assert_eq!(
-            err,
-            RenderError::BufferSize {
-                expected: 160 * 120 * 3,
-                actual: 100,
-                width: 160,
-                height: 120
-            }
-        );
+        assert!(matches!(err, Error::Shape { .. }), "{err}");
         let msg = err.to_string();
         assert!(msg.contains("57600") && msg.contains("100"), "{msg}");
         assert!(short.iter().all(|&b| b == 7), "buffer touched on error");
@@ -1520,7 +1469,7 @@ mod tests {
             };
             assert_eq!(
                 r.render(&bad, target, &[], &mut out),
-                Err(RenderError::InvalidDimensions { width: w, height: h })
+                Err(invalid_dimensions(w, h))
             );
         }
         for bad in [
@@ -1535,12 +1484,12 @@ mod tests {
             },
         ] {
             let err = r.render(&bad, target, &[], &mut out).unwrap_err();
-            assert!(matches!(err, RenderError::InvalidCamera { .. }), "{err}");
+            assert!(matches!(err, Error::OutOfRange { .. }), "{err}");
         }
         let err = r
             .render(&cam, Point3::new(f32::NAN, 0.0, 0.0), &[], &mut out)
             .unwrap_err();
-        assert!(matches!(err, RenderError::NonFiniteTarget { .. }), "{err}");
+        assert!(matches!(err, Error::Physics(_)), "a diverged trunk is physics: {err}");
         let _: &dyn std::error::Error = &err;
     }
 

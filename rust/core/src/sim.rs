@@ -20,12 +20,10 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
 use serde::{Deserialize, Serialize};
 
-/// Standing joint pose (hip, thigh, calf) of the W1 workload.
-pub const STANDING_LEG: [f64; 3] = [0.0, 0.83, -1.66];
-
-/// The standing pose for all twelve joints.
+/// The standing pose ([`kinematics::STANDING_POSE`](crate::kinematics::STANDING_POSE)) for
+/// all twelve joints.
 pub fn standing_pose() -> [f64; 12] {
-    std::array::from_fn(|i| STANDING_LEG[i % 3])
+    std::array::from_fn(|i| crate::kinematics::STANDING_POSE[i % 3])
 }
 
 /// How the twelve joints are simulated.
@@ -34,7 +32,6 @@ pub enum JointModel {
     /// Reduced coordinates: one rapier multibody, the joints exact by construction.
     Multibody,
     /// Thirteen free rigid bodies held together by impulse-joint constraints.
-    #[default]
     Impulse,
     /// Our own reduced-coordinate solver ([`crate::articulated`]): the mass matrix factored
     /// once per substep with the PD damping folded in, rows only for contacts and limits.
@@ -43,6 +40,8 @@ pub enum JointModel {
     /// One rapier multibody whose motors act in its dynamics (`Multibody::set_implicit_motors`,
     /// a vendored patch): the PD damping folded into the augmented mass, one Cholesky
     /// factorisation per substep, solver rows only for contacts and limits. rapier steps it.
+    /// The declared default (`SimConfig`'s `joint_model`).
+    #[default]
     MultibodyImplicit,
 }
 
@@ -1126,6 +1125,12 @@ mod tests {
             &standing_pose(),
         )
         .unwrap()
+    }
+
+    #[test]
+    fn joint_model_default_is_the_declared_default() {
+        assert_eq!(JointModel::default(), SimConfig::default().joint_model);
+        assert_eq!(JointModel::default(), JointModel::MultibodyImplicit);
     }
 
     #[test]

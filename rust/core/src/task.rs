@@ -12,9 +12,10 @@ use crate::model::Model;
 use crate::randomize::{unit_noise, EpisodeParams, RandomizeConfig};
 use crate::sim::{standing_pose, Actuators, Robot, RobotState, SimConfig};
 use crate::spec::{
-    float, float_above, int, obs_dim, range, Group, InfoField, Kind, ObsSegment, Range, Read, RenderConfig,
-    RewardTerm, Settings,
+    float, float_above, int, obs_dim, range, Group, InfoField, Kind, ObsSegment, Range, Read, RewardTerm,
+    Settings,
 };
+use crate::render::RenderConfig;
 use nalgebra::{Quaternion, Rotation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -194,6 +195,11 @@ crate::settings! {
         /// Largest height acceleration of the filtered command.
         command_accel_height: f64 = 0.3, float_above(0.0, 10000.0), "m/s²";
     }
+}
+
+/// Every env setting: physics, reward, render and task, in declaration order.
+pub fn all_settings() -> Vec<&'static crate::spec::Setting> {
+    TaskConfig::settings()
 }
 
 impl TaskConfig {
@@ -1477,7 +1483,7 @@ pub fn absolute_action(q: &[f64; 12], lower: &[f64; 12], upper: &[f64; 12], scal
 /// `stability_margin` and `ground_clearance` for the trunk's collision box and the knees.
 pub fn task_kinematics(model: &Model, config: &TaskConfig) -> Kinematics {
     Kinematics::new(model.leg_geometry())
-        .with_model_stability(model, config.stability_margin)
+        .with_stability(model.mass_model(), config.stability_margin)
         .with_ground_clearance(config.ground_clearance, trunk_half_extents(model))
 }
 

@@ -1,4 +1,5 @@
-//! `NativeEnv` and `NativeVecEnv`: the posture task, one env or a batch stepped in parallel.
+//! `NativeVecEnv`: the posture task, a batch of envs stepped in parallel; the native half of
+//! both `A1PostureVectorEnv` and (as a batch of one) `A1PostureEnv`.
 
 use crate::render::FrameMaker;
 use crate::spec::{config_dict, episode_dict, info_dict, task_config};
@@ -6,7 +7,7 @@ use crate::{guarded, index_arg, int_arg, seed_arg, threads_arg, to_py};
 use a1posture_core::batch::EnvBatch;
 use a1posture_core::model::Model;
 use a1posture_core::snapshot::EnvSnapshot;
-use a1posture_core::spec::RenderConfig;
+use a1posture_core::render::RenderConfig;
 use a1posture_core::task::OBS_DIM;
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
@@ -25,17 +26,6 @@ fn schedule_rows(schedule: Option<PyReadonlyArrayDyn<'_, f64>>) -> PyResult<Opti
     Ok(Some(
         a.rows().into_iter().map(|r| [r[0], r[1], r[2], r[3]]).collect(),
     ))
-}
-
-fn command_row(c: &PyReadonlyArrayDyn<'_, f64>) -> PyResult<[f64; 4]> {
-    let shape = c.shape().to_vec();
-    if shape != [4] {
-        return Err(PyValueError::new_err(format!(
-            "command: expected shape (4,) of (roll, pitch, yaw, height), got {shape:?}"
-        )));
-    }
-    let v: Vec<f64> = c.as_array().iter().copied().collect();
-    Ok([v[0], v[1], v[2], v[3]])
 }
 
 /// The camera of a frame: the env's render settings, overridden where given.
@@ -131,190 +121,6 @@ impl EnvState {
     }
 }
 
-/// One posture-tracking env (the native half of `A1PostureEnv`).
-#[pyclass(module = "a1posture._native")]
-pub struct NativeEnv {
-    batch: EnvBatch,
-    frames: FrameMaker,
-}
-
-#[pymethods]
-impl NativeEnv {
-    #[new]
-    #[pyo3(signature = (model_urdf, **kwargs))]
-    fn new(model_urdf: &str, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-        guarded(|| {
-            let config = task_config("A1PostureEnv", kwargs)?;
-            let model = Model::from_urdf_str(model_urdf).map_err(to_py)?;
-            Ok(Self {
-                batch: EnvBatch::new(&model, config, 1, Some(1), 0).map_err(to_py)?,
-                frames: FrameMaker::default(),
-            })
-        })
-    }
-
-    /// The settings in force, as env kwargs.
-    fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        config_dict(py, self.batch.envs()[0].config())
-    }
-
-    /// Starts an episode and returns its first observation (float32, (OBS_DIM,)).
-    #[pyo3(signature = (seed=None, command_schedule=None))]
-    fn reset<'py>(
-        &mut self,
-        py: Python<'py>,
-        seed: Option<Bound<'py, PyAny>>,
-        command_schedule: Option<PyReadonlyArrayDyn<'_, f64>>,
-    ) -> PyResult<Bound<'py, PyArray1<f32>>> {
-        guarded(|| {
-            let seed = seed_arg(seed.as_ref())?;
-            let schedule = schedule_rows(command_schedule)?;
-            let env = self.batch.env_mut(0);
-            py.detach(|| env.reset(seed, schedule)).map_err(to_py)?;
-            let mut obs = vec![0.0f32; OBS_DIM];
-            self.batch.envs()[0].write_observation(&mut obs);
-            Ok(PyArray1::from_vec(py, obs))
-        })
-    }
-
-    /// Length of the action vector: 12, or 16 with the posture head.
-    #[getter]
-    fn action_dim(&self) -> usize {
-        self.batch.action_dim()
-    }
-
-    /// Applies an (action_dim,) float64 action; returns (obs, reward, terminated, truncated, info).
-    #[allow(clippy::type_complexity)]
-    fn step<'py>(
-        &mut self,
-        py: Python<'py>,
-        action: PyReadonlyArray1<'_, f64>,
-    ) -> PyResult<(Bound<'py, PyArray1<f32>>, f64, bool, bool, Bound<'py, PyDict>)> {
-        guarded(|| {
-            let a: Vec<f64> = action.as_array().iter().copied().collect();
-            let dim = self.batch.action_dim();
-            if a.len() != dim {
-                return Err(PyValueError::new_err(format!(
-                    "action: expected shape ({dim},), got ({},)",
-                    a.len()
-                )));
-            }
-            let batch = &mut self.batch;
-            py.detach(|| batch.step(&a, false, None, None)).map_err(to_py)?;
-            let info = info_dict(py, &self.batch.infos, true)?;
-            Ok((
-                PyArray1::from_slice(py, &self.batch.obs),
-                self.batch.rewards[0],
-                self.batch.terminated[0],
-                self.batch.truncated[0],
-                info,
-            ))
-        })
-    }
-
-    /// The IK controller's joint targets for the current command, (12,).
-    fn ik_targets<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        PyArray1::from_slice(py, &self.batch.envs()[0].ik_targets())
-    }
-
-    /// A snapshot of the whole state, world and task.
-    fn get_state(&self) -> EnvState {
-        let env = &self.batch.envs()[0];
-        EnvState {
-            snapshot: env.snapshot(),
-        }
-    }
-
-    /// Restores a snapshot of `get_state`; one of an env with other settings is refused
-    /// (ValueError) and changes nothing.
-    fn set_state(&mut self, state: PyRef<'_, EnvState>) -> PyResult<()> {
-        guarded(|| {
-            let env = self.batch.env_mut(0);
-            env.restore(&state.snapshot).map_err(to_py)?;
-            self.batch.refresh_observation(0);
-            Ok(())
-        })
-    }
-
-    /// Tracks `command` (roll, pitch, yaw, height) from the next step on; returns it
-    /// projected onto the feasible set and whether it was clamped.
-    fn set_command<'py>(
-        &mut self,
-        py: Python<'py>,
-        command: PyReadonlyArrayDyn<'_, f64>,
-    ) -> PyResult<(Bound<'py, PyArray1<f64>>, bool)> {
-        guarded(|| {
-            let c = command_row(&command)?;
-            let (p, clamped) = self.batch.env_mut(0).set_command(c).map_err(to_py)?;
-            self.batch.refresh_observation(0);
-            Ok((PyArray1::from_slice(py, &p), clamped))
-        })
-    }
-
-    /// The command the next step tracks, after projection, (4,).
-    fn command<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        PyArray1::from_slice(py, &self.batch.envs()[0].command())
-    }
-
-    /// The observation after the last step, reset or command change, (OBS_DIM,).
-    fn observation<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
-        PyArray1::from_slice(py, &self.batch.obs)
-    }
-
-    /// The same observation without noise or encoder bias, (OBS_DIM,).
-    fn observation_clean<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
-        let mut obs = vec![0.0f32; OBS_DIM];
-        self.batch.envs()[0].write_clean_observation(&mut obs);
-        PyArray1::from_vec(py, obs)
-    }
-
-    /// This episode's randomised values (friction, payload, link masses, gains, torque
-    /// limits, joint damping and friction, encoder bias, latency) as a dict.
-    fn episode_parameters<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        guarded(|| episode_dict(py, &[*self.batch.envs()[0].episode_params()], true))
-    }
-
-    /// Control steps taken in this episode.
-    #[getter]
-    fn elapsed_steps(&self) -> usize {
-        self.batch.envs()[0].elapsed_steps()
-    }
-
-    /// Steps after which this episode truncates (None: never).
-    #[getter]
-    fn episode_steps(&self) -> Option<usize> {
-        self.batch.envs()[0].episode_steps()
-    }
-
-    /// World poses of the 13 links as (13, 7) rows of (x, y, z, qw, qx, qy, qz).
-    fn link_poses<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        guarded(|| link_pose_rows(py, &self.batch, 0))
-    }
-
-    /// An RGB frame (height, width, 3) uint8 from the software renderer; settings not given
-    /// come from the env's render settings.
-    #[pyo3(signature = (width=None, height=None, view=None, distance=None))]
-    fn render<'py>(
-        &mut self,
-        py: Python<'py>,
-        width: Option<Bound<'py, PyAny>>,
-        height: Option<Bound<'py, PyAny>>,
-        view: Option<&str>,
-        distance: Option<f64>,
-    ) -> PyResult<Bound<'py, PyAny>> {
-        guarded(|| {
-            let camera = camera(
-                &self.batch.envs()[0].config().render,
-                width.as_ref(),
-                height.as_ref(),
-                view,
-                distance,
-            )?;
-            self.frames.frame(py, self.batch.envs()[0].robot(), &camera)
-        })
-    }
-}
-
 fn link_pose_rows<'py>(py: Python<'py>, batch: &EnvBatch, env: usize) -> PyResult<Bound<'py, PyAny>> {
     let robot = batch
         .envs()
@@ -333,7 +139,8 @@ fn link_pose_rows<'py>(py: Python<'py>, batch: &EnvBatch, env: usize) -> PyResul
     Ok(PyArray1::from_vec(py, flat).reshape([poses.len(), 7])?.into_any())
 }
 
-/// A batch of posture-tracking envs stepped in parallel (the native half of the vector envs).
+/// A batch of posture-tracking envs stepped in parallel (the native half of the vector envs,
+/// and with one env of `A1PostureEnv`).
 #[pyclass(module = "a1posture._native")]
 pub struct NativeVecEnv {
     batch: EnvBatch,
@@ -422,16 +229,18 @@ impl NativeVecEnv {
     }
 
     /// Steps every env with actions (N, action_dim) float64. With `autoreset`, envs that ended are reset
-    /// in the same call and their last observations are returned as `final_obs`.
+    /// in the same call and their last observations are returned as `final_obs`. `squeeze`
+    /// (a batch of one env only): the info holds that env's values, scalars as Python scalars.
     /// Returns (obs, rewards, terminated, truncated, info, final_obs or None).
     #[allow(clippy::type_complexity)]
-    #[pyo3(signature = (actions, autoreset, active=None))]
+    #[pyo3(signature = (actions, autoreset, active=None, squeeze=false))]
     fn step<'py>(
         &mut self,
         py: Python<'py>,
         actions: PyReadonlyArrayDyn<'_, f64>,
         autoreset: bool,
         active: Option<PyReadonlyArray1<'_, bool>>,
+        squeeze: bool,
     ) -> PyResult<(
         Bound<'py, PyAny>,
         Bound<'py, PyArray1<f64>>,
@@ -442,6 +251,11 @@ impl NativeVecEnv {
     )> {
         guarded(|| {
             let n = self.batch.len();
+            if squeeze && n != 1 {
+                return Err(PyValueError::new_err(format!(
+                    "squeeze: expected a batch of one env, got {n} envs"
+                )));
+            }
             let a = action_rows("actions", &actions, n, self.batch.action_dim())?;
             let batch = &mut self.batch;
             let final_obs = &mut self.final_obs;
@@ -455,7 +269,7 @@ impl NativeVecEnv {
                 )
             })
             .map_err(to_py)?;
-            let info = info_dict(py, &self.batch.infos, false)?;
+            let info = info_dict(py, &self.batch.infos, squeeze)?;
             let final_obs = if autoreset {
                 Some(
                     PyArray1::from_slice(py, &self.final_obs)
@@ -523,10 +337,21 @@ impl NativeVecEnv {
         })
     }
 
-    /// Each env's episode values as a dict of arrays with leading dimension N.
-    fn episode_parameters<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+    /// Each env's episode values as a dict of arrays with leading dimension N; with `index`,
+    /// that env's alone (scalars as Python floats).
+    #[pyo3(signature = (index=None))]
+    fn episode_parameters<'py>(
+        &self,
+        py: Python<'py>,
+        index: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
         guarded(|| {
-            let params: Vec<_> = self.batch.envs().iter().map(|e| *e.episode_params()).collect();
+            let envs = self.batch.envs();
+            if let Some(index) = index {
+                let env = &envs[index_arg("index", index, envs.len())?];
+                return episode_dict(py, &[*env.episode_params()], true);
+            }
+            let params: Vec<_> = envs.iter().map(|e| *e.episode_params()).collect();
             episode_dict(py, &params, false)
         })
     }
@@ -547,6 +372,11 @@ impl NativeVecEnv {
     /// Steps after which each env's episode truncates (None: never).
     fn episode_steps(&self) -> Vec<Option<usize>> {
         self.batch.envs().iter().map(|e| e.episode_steps()).collect()
+    }
+
+    /// Control steps taken in each env's episode.
+    fn elapsed_steps(&self) -> Vec<usize> {
+        self.batch.envs().iter().map(|e| e.elapsed_steps()).collect()
     }
 
     /// A snapshot of env `index`'s whole state, world and task.
@@ -583,7 +413,7 @@ impl NativeVecEnv {
             let seed = seed_arg(seed.as_ref())?;
             let schedule = schedule_rows(command_schedule)?;
             let env = self.batch.env_mut(index);
-            env.reset(seed, schedule).map_err(to_py)?;
+            py.detach(|| env.reset(seed, schedule)).map_err(to_py)?;
             let mut out = vec![0.0f32; OBS_DIM];
             env.write_observation(&mut out);
             self.batch.obs[index * OBS_DIM..(index + 1) * OBS_DIM].copy_from_slice(&out);

@@ -8,14 +8,34 @@ use numpy::{PyArray1, PyReadonlyArray1};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-fn multiple_of(name: &str, v: &[f64], k: usize) -> PyResult<usize> {
-    if !v.len().is_multiple_of(k) {
+/// `f` of each `K`-value row of the flat array `flat` (called `name` in errors), in order.
+fn map_rows<const K: usize, R>(name: &str, flat: &[f64], f: impl FnMut([f64; K]) -> R) -> PyResult<Vec<R>> {
+    if !flat.len().is_multiple_of(K) {
         return Err(PyValueError::new_err(format!(
-            "{name}: expected a multiple of {k} values, got {}",
-            v.len()
+            "{name}: expected a multiple of {K} values, got {}",
+            flat.len()
         )));
     }
-    Ok(v.len() / k)
+    Ok(flat
+        .chunks_exact(K)
+        .map(|row| row.try_into().expect("K values"))
+        .map(f)
+        .collect())
+}
+
+/// Rows of (values, flags) as one flat float array and one flat flag array.
+fn flat_pairs<const N: usize, F: Copy, const M: usize>(
+    py: Python<'_>,
+    rows: Vec<([f64; N], [F; M])>,
+) -> (Bound<'_, PyArray1<f64>>, Bound<'_, PyArray1<F>>)
+where
+    F: numpy::Element,
+{
+    let (values, flags): (Vec<_>, Vec<_>) = rows.into_iter().unzip();
+    (
+        PyArray1::from_vec(py, values.concat()),
+        PyArray1::from_vec(py, flags.concat()),
+    )
 }
 
 /// Analytic kinematics of one model; every method takes and returns flat float64 arrays.
@@ -33,12 +53,9 @@ impl Kinematics {
         f: fn(&Core, &Posture) -> Option<f64>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         guarded(|| {
-            let p = postures.as_slice()?;
-            multiple_of("postures", p, 4)?;
-            let out = p
-                .chunks_exact(4)
-                .map(|row| f(&self.kin, &Posture::from_array(row.try_into().expect("4"))).unwrap_or(f64::NAN))
-                .collect();
+            let out = map_rows("postures", postures.as_slice()?, |row| {
+                f(&self.kin, &Posture::from_array(row)).unwrap_or(f64::NAN)
+            })?;
             Ok(PyArray1::from_vec(py, out))
         })
     }
@@ -69,9 +86,9 @@ impl Kinematics {
             let kin = Core::new(model.leg_geometry());
             let kin = match (stability_margin, ground_clearance) {
                 (None, None) => kin,
-                (m, None) => kin.with_model_stability(&model, m.unwrap_or(f64::NEG_INFINITY)),
+                (m, None) => kin.with_stability(model.mass_model(), m.unwrap_or(f64::NEG_INFINITY)),
                 (m, Some(c)) => kin
-                    .with_model_stability(&model, m.unwrap_or(f64::NEG_INFINITY))
+                    .with_stability(model.mass_model(), m.unwrap_or(f64::NEG_INFINITY))
                     .with_ground_clearance(c, a1posture_core::task::trunk_half_extents(&model)),
             };
             Ok(Self { kin })
@@ -111,17 +128,16 @@ impl Kinematics {
         q: PyReadonlyArray1<'_, f64>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         guarded(|| {
-            let q = q.as_slice()?;
-            multiple_of("q", q, 12)?;
-            let mut out = vec![0.0; q.len()];
-            for (qi, oi) in q.chunks_exact(12).zip(out.chunks_exact_mut(12)) {
+            let rows = map_rows("q", q.as_slice()?, |q: [f64; 12]| {
+                let mut out = [0.0; 12];
                 for leg in Leg::ALL {
                     let k = 3 * leg.index();
-                    let p = self.kin.leg_fk(leg, [qi[k], qi[k + 1], qi[k + 2]]);
-                    oi[k..k + 3].copy_from_slice(p.as_slice());
+                    let p = self.kin.leg_fk(leg, [q[k], q[k + 1], q[k + 2]]);
+                    out[k..k + 3].copy_from_slice(p.as_slice());
                 }
-            }
-            Ok(PyArray1::from_vec(py, out))
+                out
+            })?;
+            Ok(PyArray1::from_vec(py, rows.concat()))
         })
     }
 
@@ -133,19 +149,17 @@ impl Kinematics {
         p: PyReadonlyArray1<'_, f64>,
     ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<bool>>)> {
         guarded(|| {
-            let p = p.as_slice()?;
-            let n = multiple_of("p", p, 12)?;
-            let mut q = vec![0.0; p.len()];
-            let mut ok = vec![false; 4 * n];
-            for (i, (pi, qi)) in p.chunks_exact(12).zip(q.chunks_exact_mut(12)).enumerate() {
+            let rows = map_rows("p", p.as_slice()?, |p: [f64; 12]| {
+                let (mut q, mut ok) = ([0.0; 12], [false; 4]);
                 for leg in Leg::ALL {
                     let k = 3 * leg.index();
-                    let (angles, reachable) = self.kin.leg_ik(leg, Vector3::new(pi[k], pi[k + 1], pi[k + 2]));
-                    qi[k..k + 3].copy_from_slice(&angles);
-                    ok[4 * i + leg.index()] = reachable;
+                    let (angles, reachable) = self.kin.leg_ik(leg, Vector3::new(p[k], p[k + 1], p[k + 2]));
+                    q[k..k + 3].copy_from_slice(&angles);
+                    ok[leg.index()] = reachable;
                 }
-            }
-            Ok((PyArray1::from_vec(py, q), PyArray1::from_vec(py, ok)))
+                (q, ok)
+            })?;
+            Ok(flat_pairs(py, rows))
         })
     }
 
@@ -157,18 +171,11 @@ impl Kinematics {
         postures: PyReadonlyArray1<'_, f64>,
     ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<bool>>)> {
         guarded(|| {
-            let p = postures.as_slice()?;
-            let n = multiple_of("postures", p, 4)?;
-            let mut q = Vec::with_capacity(12 * n);
-            let mut ok = Vec::with_capacity(n);
-            for row in p.chunks_exact(4) {
-                let (angles, feasible) = self
-                    .kin
-                    .posture_ik(&Posture::from_array(row.try_into().expect("4")));
-                q.extend_from_slice(&angles);
-                ok.push(feasible);
-            }
-            Ok((PyArray1::from_vec(py, q), PyArray1::from_vec(py, ok)))
+            let rows = map_rows("postures", postures.as_slice()?, |row| {
+                let (angles, feasible) = self.kin.posture_ik(&Posture::from_array(row));
+                (angles, [feasible])
+            })?;
+            Ok(flat_pairs(py, rows))
         })
     }
 
@@ -180,16 +187,11 @@ impl Kinematics {
         postures: PyReadonlyArray1<'_, f64>,
     ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<bool>>)> {
         guarded(|| {
-            let p = postures.as_slice()?;
-            let n = multiple_of("postures", p, 4)?;
-            let mut out = Vec::with_capacity(4 * n);
-            let mut clamped = Vec::with_capacity(n);
-            for row in p.chunks_exact(4) {
-                let (q, c) = self.kin.project(&Posture::from_array(row.try_into().expect("4")));
-                out.extend_from_slice(&q.to_array());
-                clamped.push(c);
-            }
-            Ok((PyArray1::from_vec(py, out), PyArray1::from_vec(py, clamped)))
+            let rows = map_rows("postures", postures.as_slice()?, |row| {
+                let (q, clamped) = self.kin.project(&Posture::from_array(row));
+                (q.to_array(), [clamped])
+            })?;
+            Ok(flat_pairs(py, rows))
         })
     }
 
@@ -205,19 +207,14 @@ impl Kinematics {
         guarded(|| {
             let axis = PostureAxis::from_index(axis)
                 .ok_or_else(|| PyValueError::new_err(format!("axis: expected 0..=3, got {axis}")))?;
-            let p = postures.as_slice()?;
-            let n = multiple_of("postures", p, 4)?;
-            let mut lo = Vec::with_capacity(n);
-            let mut hi = Vec::with_capacity(n);
-            for row in p.chunks_exact(4) {
-                let r = self
+            let rows = map_rows("postures", postures.as_slice()?, |row| {
+                let (lo, hi) = self
                     .kin
-                    .feasible_range(axis, &Posture::from_array(row.try_into().expect("4")));
-                let (a, b) = r.unwrap_or((f64::NAN, f64::NAN));
-                lo.push(a);
-                hi.push(b);
-            }
-            Ok((PyArray1::from_vec(py, lo), PyArray1::from_vec(py, hi)))
+                    .feasible_range(axis, &Posture::from_array(row))
+                    .unwrap_or((f64::NAN, f64::NAN));
+                ([lo], [hi])
+            })?;
+            Ok(flat_pairs(py, rows))
         })
     }
 

@@ -141,6 +141,10 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("JOINT_NAMES", a1posture_core::model::JOINT_NAMES.to_vec())?;
     m.add("MODEL_URDF", a1posture_core::model::A1_URDF)?;
     m.add("STANDING_POSE", a1posture_core::sim::standing_pose().to_vec())?;
+    m.add(
+        "IMPULSE_JOINTS",
+        spec::changed_settings(m.py(), &a1posture_core::sim::SimConfig::impulse_joints())?,
+    )?;
     let a1 = a1posture_core::model::Model::a1();
     m.add(
         "JOINT_LOWER",
@@ -151,7 +155,6 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
         a1.joints.iter().map(|j| j.upper).collect::<Vec<_>>(),
     )?;
     m.add_class::<sim::Simulator>()?;
-    m.add_class::<env::NativeEnv>()?;
     m.add_class::<env::NativeVecEnv>()?;
     m.add_class::<env::EnvState>()?;
     kinematics::register(m)?;

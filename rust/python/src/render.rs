@@ -1,11 +1,10 @@
 //! Frames of a robot from the core's software renderer, as (H, W, 3) uint8 arrays.
 
-use a1posture_core::render::{Camera, Primitive, Renderer};
+use crate::to_py;
+use a1posture_core::render::{Camera, Primitive, RenderConfig, Renderer};
 use a1posture_core::sim::Robot;
-use a1posture_core::spec::RenderConfig;
 use nalgebra::Point3;
 use numpy::{PyArray1, PyArrayMethods};
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 /// A renderer with its reusable primitive list.
@@ -33,16 +32,14 @@ impl FrameMaker {
             ..Camera::default()
         };
         // The settings' ranges already bound the size; checked again before allocating.
-        camera
-            .check_size()
-            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        camera.check_size().map_err(to_py)?;
         robot.render_primitives(&mut self.primitives);
         let t = robot.state().base_pos;
         let target = Point3::new(t[0] as f32, t[1] as f32, t[2] as f32);
         let mut out = vec![0u8; width * height * 3];
         let (renderer, primitives) = (&mut self.renderer, &self.primitives);
         py.detach(|| renderer.render(&camera, target, primitives, &mut out))
-            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+            .map_err(to_py)?;
         Ok(PyArray1::from_vec(py, out)
             .reshape([height, width, 3])?
             .into_any())

@@ -3,8 +3,8 @@
 
 use crate::to_py;
 use a1posture_core::randomize::{EpisodeParams, EPISODE_INFO};
-use a1posture_core::spec::{all_settings, Dtype, InfoField, Kind, Read, Setting, Settings, Value};
-use a1posture_core::task::{StepInfo, TaskConfig, INFO, OBSERVATION, REWARD};
+use a1posture_core::spec::{Dtype, InfoField, Kind, Read, Setting, Settings, Value};
+use a1posture_core::task::{all_settings, StepInfo, TaskConfig, INFO, OBSERVATION, REWARD};
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
@@ -136,6 +136,18 @@ pub fn config_dict<'py, S: Settings>(py: Python<'py>, config: &S) -> PyResult<Bo
     let d = PyDict::new(py);
     for s in S::settings() {
         d.set_item(s.name, to_object(py, &config.get(s.name).expect("declared"))?)?;
+    }
+    Ok(d)
+}
+
+/// The settings of `config` that differ from their defaults, as a dict of kwargs.
+pub fn changed_settings<'py, S: Settings + Default>(py: Python<'py>, config: &S) -> PyResult<Bound<'py, PyDict>> {
+    let (d, defaults) = (PyDict::new(py), S::default());
+    for s in S::settings() {
+        let v = config.get(s.name).expect("declared");
+        if defaults.get(s.name) != Some(v.clone()) {
+            d.set_item(s.name, to_object(py, &v)?)?;
+        }
     }
     Ok(d)
 }
