@@ -97,29 +97,60 @@ def step_cost() -> dict[str, float]:
     return {name: r["instructions_per_step"] / 1e6 for name, r in rows.items()}
 
 
-def figures(select) -> list[tuple[str, str]]:
-    """(where, figure) of every `x.xx M` on the lines of README and docs that `select` keeps."""
+KEYWORDS = {"default": "default", "impulse": "impulse_joints", "articulated": "articulated"}
+#: Table rows (their first cell) that state one of the three settings' step cost.
+ROWS = {"impulse 8 × 16": "impulse_joints", "impulse joints (`IMPULSE_JOINTS`)": "impulse_joints",
+        "articulated 4 × 8": "articulated", "articulated 4 × 8 (§6)": "articulated",
+        "4 × 4, 100 Hz (default)": "default"}
+
+
+def statements(page: Path) -> tuple[list[tuple[str, str]], list[tuple[str, str]]]:
+    """(where, text) of each table row and of each prose sentence of `page`."""
+    rows, sentences, para, start = [], [], [], 0
+    for n, line in enumerate([*text(page).splitlines(), ""], 1):
+        if line.startswith("|"):
+            rows.append((f"{page.name}:{n}", line))
+        elif line.strip():
+            start = start if para else n
+            para.append(line)
+            continue
+        if para:
+            joined = " ".join(para)
+            sentences += [(f"{page.name}:{start}", x) for x in re.split(r"(?<=[.;])\s+(?=[A-Z(`])", joined)]
+            para = []
+    return rows, sentences
+
+
+def step_cost_claims() -> list[tuple[str, str, str]]:
+    """(where, setting, figure) of every stated step cost of the default, the impulse joints
+    and the articulated solver: a table row named in ROWS, or an `x.xx M` in a sentence about
+    instructions whose nearest setting word (within 80 characters) names the setting."""
     out = []
     for page in PAGES:
-        for n, line in enumerate(text(page).splitlines(), 1):
-            if select(line):
-                out += [(f"{page.name}:{n}", m) for m in FIGURE.findall(line)]
+        rows, sentences = statements(page)
+        for where, row in rows:
+            setting = ROWS.get(row.split("|")[1].strip().strip("*"))
+            out += [(where, setting, f) for f in FIGURE.findall(row)] if setting else []
+        for where, s in sentences:
+            if "instruction" not in s or "upstream" in s:
+                continue
+            for m in FIGURE.finditer(s):
+                near = [(abs(k.start() - m.start()), KEYWORDS[k[0]]) for k in re.finditer("|".join(KEYWORDS), s)]
+                near = [d for d in near if d[0] <= 80]
+                if near:
+                    out.append((where, min(near)[1], m[1]))
     return out
 
 
 def test_the_step_costs_in_the_docs_are_the_measured_ones(step_cost):
-    def default(line):
-        return "M instructions" in line and "default" in line and "impulse" not in line
+    claims = step_cost_claims()
+    for name in step_cost:
+        assert any(setting == name for _, setting, _ in claims), f"no {name} step cost found in the docs"
+    wrong = [(where, setting, f) for where, setting, f in claims if f != f"{step_cost[setting]:.2f}"]
+    assert not wrong, f"step_cost.json has {step_cost}; the docs say (where, setting, M instructions) {wrong}"
 
-    def impulse(line):
-        return "impulse" in line and "M" in line and "upstream" not in line
 
-    def articulated(line):
-        return "articulated" in line and "4 × 8" in line or "with the articulated solver" in line
-
-    for name, select in (("default", default), ("impulse_joints", impulse), ("articulated", articulated)):
-        found = figures(select)
-        assert found, f"no {name} step cost found in the docs"
-        want = f"{step_cost[name]:.2f}"
-        wrong = [(where, f) for where, f in found if f != want]
-        assert not wrong, f"{name}: step_cost.json has {want} M instructions, the docs say {wrong}"
+def test_the_one_env_call_time_in_the_docs_is_the_measured_one():
+    measured = json.loads(text(ROOT / "benchmarks" / "results" / "step_cost.json"))["rows"]["default"]["call_us"]
+    stated = re.search(r"`Simulator\.step` call took (\d+) µs", text(ROOT / "docs" / "performance.md"))
+    assert stated and int(stated[1]) == round(measured), (stated and stated[1], measured)

@@ -1155,7 +1155,9 @@ mod tests {
     /// The A1 with the mass model attached but no stability requirement.
     fn mass_kin() -> &'static Kinematics {
         static K: OnceLock<Kinematics> = OnceLock::new();
-        K.get_or_init(|| Kinematics::a1().with_stability(crate::model::Model::a1().mass_model(), f64::NEG_INFINITY))
+        K.get_or_init(|| {
+            Kinematics::a1().with_stability(crate::model::Model::a1().mass_model(), f64::NEG_INFINITY)
+        })
     }
 
     /// The A1 requiring a stability margin of [`TEST_MARGIN`].

@@ -210,9 +210,9 @@ impl<const N: usize> Values for [f64; N] {
 
 /// The stream of `base` named `name` (FNV-1a of the name as ChaCha's stream number).
 fn sub_stream(base: u64, name: &str) -> ChaCha8Rng {
-    let stream = name
-        .bytes()
-        .fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3));
+    let stream = name.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
+    });
     let mut rng = ChaCha8Rng::seed_from_u64(base);
     rng.set_stream(stream);
     rng
@@ -308,7 +308,10 @@ randomized! {
 
 /// Whole solver substeps of a latency in `range`, uniform over those in it (`pick` in [0, 1)).
 fn latency_substeps(range: Range, substep: f64, pick: f64) -> usize {
-    let (lo, hi) = ((range.lo / substep).round() as usize, (range.hi / substep).round() as usize);
+    let (lo, hi) = (
+        (range.lo / substep).round() as usize,
+        (range.hi / substep).round() as usize,
+    );
     if hi > lo {
         (lo + (pick * (hi - lo + 1) as f64) as usize).min(hi)
     } else {
@@ -330,7 +333,9 @@ impl EpisodeParams {
     pub fn draw(c: &RandomizeConfig, friction: f64, substep: f64, rng: &mut ChaCha8Rng) -> Self {
         let base: u64 = rng.random();
         let params = Self::draw_each(c, &DrawContext { friction, substep }, base);
-        if c.nominal_fraction > 0.0 && sub_stream(base, "nominal_episode").random::<f64>() < c.nominal_fraction {
+        if c.nominal_fraction > 0.0
+            && sub_stream(base, "nominal_episode").random::<f64>() < c.nominal_fraction
+        {
             return EpisodeParams {
                 friction,
                 nominal_episode: [true],

@@ -669,7 +669,11 @@ fn validate(camera: &Camera, target: &Point3<f32>, out_len: usize) -> Result<()>
         got: value.to_string(),
     };
     if !(camera.distance.is_finite() && camera.distance > 0.0) {
-        return Err(invalid("distance", camera.distance, "a finite distance > 0 in metres"));
+        return Err(invalid(
+            "distance",
+            camera.distance,
+            "a finite distance > 0 in metres",
+        ));
     }
     if !(camera.fov_y_deg.is_finite() && camera.fov_y_deg > 0.0 && camera.fov_y_deg < 180.0) {
         return Err(invalid(
@@ -1489,7 +1493,10 @@ mod tests {
         let err = r
             .render(&cam, Point3::new(f32::NAN, 0.0, 0.0), &[], &mut out)
             .unwrap_err();
-        assert!(matches!(err, Error::Physics(_)), "a diverged trunk is physics: {err}");
+        assert!(
+            matches!(err, Error::Physics(_)),
+            "a diverged trunk is physics: {err}"
+        );
         let _: &dyn std::error::Error = &err;
     }
 

@@ -10,12 +10,12 @@ use crate::error::{check_finite, Error, Result};
 use crate::kinematics::{roll_pitch_yaw, Kinematics, Leg, Posture, PostureAxis};
 use crate::model::Model;
 use crate::randomize::{unit_noise, EpisodeParams, RandomizeConfig};
+use crate::render::RenderConfig;
 use crate::sim::{standing_pose, Actuators, Robot, RobotState, SimConfig};
 use crate::spec::{
     float, float_above, int, obs_dim, range, Group, InfoField, Kind, ObsSegment, Range, Read, RewardTerm,
     Settings,
 };
-use crate::render::RenderConfig;
 use nalgebra::{Quaternion, Rotation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -560,15 +560,24 @@ fn each_quantity_draws_from_its_own_stream_whatever_else_is_declared() {
     assert!(!p.nominal_episode[0]);
     assert_eq!(p.friction, 1.1729494789051718);
     assert_eq!(p.payload_mass, 2.9494334241582703);
-    assert_eq!(p.payload_position, [-0.041067296962831235, 0.028099079223393456, 0.057]);
+    assert_eq!(
+        p.payload_position,
+        [-0.041067296962831235, 0.028099079223393456, 0.057]
+    );
     assert_eq!(p.link_mass_scale[0], 0.9058425933642589);
     assert_eq!(p.link_mass_scale[12], 1.0389761919711338);
-    assert_eq!(p.gain_scale[..3], [0.9559809734920489, 1.0006177637736973, 0.8041067970930109]);
+    assert_eq!(
+        p.gain_scale[..3],
+        [0.9559809734920489, 1.0006177637736973, 0.8041067970930109]
+    );
     assert_eq!(p.torque_limit_scale[11], 0.9351970101455044);
     assert_eq!(p.joint_damping[0], 0.009070321876146948);
     assert_eq!(p.joint_friction[8], 0.00040090218880348697);
     assert_eq!(p.encoder_bias[11], -0.0016758511360229194);
     assert_eq!(p.latency, [0.0]);
     e.reset(Some(8), None).unwrap();
-    assert!(e.episode_params().nominal_episode[0], "seed 8 draws a nominal episode of the mixture");
+    assert!(
+        e.episode_params().nominal_episode[0],
+        "seed 8 draws a nominal episode of the mixture"
+    );
 }

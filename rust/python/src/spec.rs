@@ -141,7 +141,10 @@ pub fn config_dict<'py, S: Settings>(py: Python<'py>, config: &S) -> PyResult<Bo
 }
 
 /// The settings of `config` that differ from their defaults, as a dict of kwargs.
-pub fn changed_settings<'py, S: Settings + Default>(py: Python<'py>, config: &S) -> PyResult<Bound<'py, PyDict>> {
+pub fn changed_settings<'py, S: Settings + Default>(
+    py: Python<'py>,
+    config: &S,
+) -> PyResult<Bound<'py, PyDict>> {
     let (d, defaults) = (PyDict::new(py), S::default());
     for s in S::settings() {
         let v = config.get(s.name).expect("declared");
