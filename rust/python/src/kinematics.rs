@@ -24,13 +24,10 @@ fn map_rows<const K: usize, R>(name: &str, flat: &[f64], f: impl FnMut([f64; K])
 }
 
 /// Rows of (values, flags) as one flat float array and one flat flag array.
-fn flat_pairs<const N: usize, F: Copy, const M: usize>(
+fn flat_pairs<const N: usize, F: Copy + numpy::Element, const M: usize>(
     py: Python<'_>,
     rows: Vec<([f64; N], [F; M])>,
-) -> (Bound<'_, PyArray1<f64>>, Bound<'_, PyArray1<F>>)
-where
-    F: numpy::Element,
-{
+) -> (Bound<'_, PyArray1<f64>>, Bound<'_, PyArray1<F>>) {
     let (values, flags): (Vec<_>, Vec<_>) = rows.into_iter().unzip();
     (
         PyArray1::from_vec(py, values.concat()),
