@@ -228,6 +228,13 @@ randomized! {
     friction: f64 = 1.0, "", "friction coefficient of ground and robot",
         |c, x, u| x.friction * c.friction_scale.at(u());
 
+    /// Scale of each foot's friction coefficient on top of the episode's `friction` (drawn per
+    /// foot): a worn or wet foot pad.
+    foot_friction_scale: Range = Range::fixed(1.0), range(0.0, 1.0), "";
+    => /// Friction scale of each foot (FR, FL, RR, RL).
+    foot_friction_scale: [f64; 4] = [1.0; 4], "", "friction scale of each foot (FR, FL, RR, RL)",
+        |c, x, u| std::array::from_fn(|_| c.foot_friction_scale.at(u()));
+
     /// Payload mass on top of the trunk (negative: mass taken off the trunk).
     payload_mass: Range = Range::fixed(0.0), range(-2.0, 20.0), "kg";
     => /// Payload mass, kg.

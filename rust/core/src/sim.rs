@@ -1045,6 +1045,26 @@ impl Robot {
             .collect()
     }
 
+    /// Sets each foot collider's friction coefficient (FR, FL, RR, RL); a foot's contact with
+    /// the ground takes the smaller of the foot's and the ground's. The articulated solver has
+    /// one coefficient for every contact and refuses it.
+    pub fn set_foot_friction(&mut self, friction: [f64; 4]) -> Result<()> {
+        if self.config.joint_model == JointModel::Articulated {
+            return Err(Error::OutOfRange {
+                name: "foot_friction_scale".into(),
+                expected: "1 with joint_model=\"articulated\" (its contacts share one friction coefficient)"
+                    .into(),
+                got: format!("{friction:?} (friction per foot)"),
+            });
+        }
+        for (&foot, f) in self.feet.iter().zip(friction) {
+            let collider = &mut self.world.colliders[foot];
+            collider.set_friction(f as f32);
+            collider.set_friction_combine_rule(CoefficientCombineRule::Min);
+        }
+        Ok(())
+    }
+
     /// World positions of the four foot-sphere centres (FR, FL, RR, RL).
     pub fn foot_positions(&self) -> [Vector3<f64>; 4] {
         let poses = self.link_poses();

@@ -1124,7 +1124,10 @@ impl Env {
         )));
         // A fresh world each episode keeps episodes bit-identical whatever came before.
         let model = model.as_ref().unwrap_or(&self.model);
-        let robot = Robot::with_actuators(model, &sim, [0.0, 0.0, start.height], rot, &q, &actuators)?;
+        let mut robot = Robot::with_actuators(model, &sim, [0.0, 0.0, start.height], rot, &q, &actuators)?;
+        if params.foot_friction_scale != [1.0; 4] {
+            robot.set_foot_friction(params.foot_friction_scale.map(|s| sim.friction * s))?;
+        }
         self.robot = robot;
         self.kin = kin;
         self.rng = rng;

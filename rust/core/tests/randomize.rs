@@ -581,3 +581,28 @@ fn each_quantity_draws_from_its_own_stream_whatever_else_is_declared() {
         "seed 8 draws a nominal episode of the mixture"
     );
 }
+
+/// A foot with less friction slides more: the per-foot scale acts on that foot's contact.
+#[test]
+fn foot_friction_scale_acts_on_each_foot() {
+    let slip = |scale: f64| -> f64 {
+        let mut e = env(&[
+            ("foot_friction_scale", range(scale, scale)),
+            ("payload_mass", range(4.0, 4.0)),
+        ]);
+        let infos = hold(&mut e, 3, 100);
+        assert_eq!(e.episode_params().foot_friction_scale, [scale; 4]);
+        infos.iter().map(|i| i.foot_slip.iter().sum::<f64>()).sum()
+    };
+    let (nominal, slippery) = (slip(1.0), slip(0.02));
+    assert!(
+        slippery > nominal,
+        "slip {slippery} at friction scale 0.02, {nominal} at 1"
+    );
+    let mut articulated = env(&[
+        ("joint_model", Value::Str("articulated".into())),
+        ("foot_friction_scale", range(0.5, 0.5)),
+    ]);
+    let err = articulated.reset(Some(0), None).unwrap_err().to_string();
+    assert!(err.contains("foot_friction_scale"), "{err}");
+}
