@@ -3,13 +3,13 @@ it changes what actions or observations mean, and shown in the comparison table.
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import shutil
 import warnings
 from pathlib import Path
 
 import pytest
+from _scripts import import_script
 from a1posture import evaluation
 from a1posture.evaluation import CONDITIONS, env_mismatch, non_default_settings
 from a1posture.policies import IKBaseline
@@ -55,10 +55,7 @@ def test_evaluate_does_not_warn_for_intended_overrides_or_its_own_env():
 
 @pytest.fixture
 def evaluate_script():
-    spec = importlib.util.spec_from_file_location("evaluate_script", ROOT / "training" / "evaluate.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module.main
+    return import_script("training", "evaluate").main
 
 
 def run(main, tmp_path, *args) -> int:
@@ -118,3 +115,15 @@ def test_evaluate_script_runs_a_plain_sb3_zip_in_the_env_of_env(evaluate_script,
         warnings.simplefilter("error")  # --env is the zip's own env: no mismatch
         assert run(evaluate_script, tmp_path, "--policy", str(tmp_path / "ppo.zip"), "--env", "residual=True") == 0
     assert "  ppo  residual=True\n" in capsys.readouterr().out
+
+
+def test_interface_settings_are_declared_and_only_the_action_and_observation_ones():
+    from a1posture import spec
+    from a1posture.evaluation import interface_settings
+
+    groups = {s.name: s.group for s in spec.SETTINGS}
+    names = interface_settings()
+    assert set(names) <= set(groups)
+    assert {"residual", "action_scale", "action_head", "posture_integral"} <= set(names)
+    # a substring match once took nominal_fraction ("fraction" holds "action") for one
+    assert not any(groups[n] in ("randomization", "reward", "render") for n in names)

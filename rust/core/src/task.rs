@@ -10,10 +10,11 @@ use crate::error::{check_finite, Error, Result};
 use crate::kinematics::{roll_pitch_yaw, Kinematics, Leg, Posture, PostureAxis};
 use crate::model::Model;
 use crate::randomize::{unit_noise, EpisodeParams, RandomizeConfig};
+use crate::render::RenderConfig;
 use crate::sim::{standing_pose, Actuators, Robot, RobotState, SimConfig};
 use crate::spec::{
-    float, float_above, int, obs_dim, range, Group, InfoField, Kind, ObsSegment, Range, Read, RenderConfig,
-    RewardTerm, Settings,
+    float, float_above, int, obs_dim, range, Group, InfoField, Kind, ObsSegment, Range, Read, RewardTerm,
+    Settings,
 };
 use nalgebra::{Quaternion, Rotation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
@@ -194,6 +195,11 @@ crate::settings! {
         /// Largest height acceleration of the filtered command.
         command_accel_height: f64 = 0.3, float_above(0.0, 10000.0), "m/s²";
     }
+}
+
+/// Every env setting: physics, reward, render and task, in declaration order.
+pub fn all_settings() -> Vec<&'static crate::spec::Setting> {
+    TaskConfig::settings()
 }
 
 impl TaskConfig {
@@ -1118,7 +1124,10 @@ impl Env {
         )));
         // A fresh world each episode keeps episodes bit-identical whatever came before.
         let model = model.as_ref().unwrap_or(&self.model);
-        let robot = Robot::with_actuators(model, &sim, [0.0, 0.0, start.height], rot, &q, &actuators)?;
+        let mut robot = Robot::with_actuators(model, &sim, [0.0, 0.0, start.height], rot, &q, &actuators)?;
+        if params.foot_friction_scale != [1.0; 4] {
+            robot.set_foot_friction(params.foot_friction_scale.map(|s| sim.friction * s))?;
+        }
         self.robot = robot;
         self.kin = kin;
         self.rng = rng;
@@ -1477,7 +1486,7 @@ pub fn absolute_action(q: &[f64; 12], lower: &[f64; 12], upper: &[f64; 12], scal
 /// `stability_margin` and `ground_clearance` for the trunk's collision box and the knees.
 pub fn task_kinematics(model: &Model, config: &TaskConfig) -> Kinematics {
     Kinematics::new(model.leg_geometry())
-        .with_model_stability(model, config.stability_margin)
+        .with_stability(model.mass_model(), config.stability_margin)
         .with_ground_clearance(config.ground_clearance, trunk_half_extents(model))
 }
 
