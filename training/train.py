@@ -46,6 +46,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import checkpointing
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -357,6 +358,8 @@ def make_callback(cfg: dict[str, Any], venv, curve_path: Path, logdir: Path, t_s
             return row
 
         def _on_training_start(self) -> None:
+            if self.rows:  # resumed from a checkpoint: its schedule and curve go on
+                return
             self.evaluate_now()  # step 0: the untrained policy (zero residual = IK baseline)
             self.next_eval = every
 
@@ -376,9 +379,10 @@ def make_callback(cfg: dict[str, Any], venv, curve_path: Path, logdir: Path, t_s
                     self.next_eval += every
             if self.num_timesteps >= self.next_ck:
                 d = logdir / "checkpoints" / f"step_{self.num_timesteps:09d}"
-                self.policy().save(d)
                 while self.next_ck <= self.num_timesteps:
                     self.next_ck += ck_every
+                checkpointing.save(d, self.model, _find_vecnormalize(venv), self.policy(), self,
+                                   time.perf_counter() - t_start)
             return True
 
     return EvalAndCheckpoint()
@@ -432,7 +436,7 @@ def plot_curves(csvs: list[Path], out: Path, labels: list[str] | None = None, ba
 
 
 # -------------------------------------------------------------------------------- main
-def train(cfg: dict[str, Any], out: Path, logdir: Path, progress: bool = True) -> dict[str, Any]:
+def train(cfg: dict[str, Any], out: Path, logdir: Path, progress: bool = True, resume: bool = False) -> dict[str, Any]:
     import torch
     import yaml
     from a1posture.policies import TrainedPolicy
@@ -458,14 +462,19 @@ def train(cfg: dict[str, Any], out: Path, logdir: Path, progress: bool = True) -
             print("progress bar needs tqdm and rich; training without it", file=sys.stderr)
             progress = False
 
-    venv = make_env(cfg, seed)
-    model = make_model(cfg, venv, seed, tb_dir)
-    t_start = time.perf_counter()
-    cb = make_callback(cfg, venv, out / "learning_curve.csv", logdir, t_start)
     total = int(cfg["total_timesteps"])
+    if resume:
+        model, venv, cb, t_start = checkpointing.resume(cfg, logdir, out / "learning_curve.csv", make_env,
+                                                        make_callback)
+    else:
+        venv = make_env(cfg, seed)
+        model = make_model(cfg, venv, seed, tb_dir)
+        t_start = time.perf_counter()
+        cb = make_callback(cfg, venv, out / "learning_curve.csv", logdir, t_start)
     print(f"training {cfg['name']}: {cfg['algo'].upper()} seed {seed}, {total} timesteps, "
           f"{cfg['num_envs']} envs x {cfg['num_threads']} threads, env {env_kwargs_of(cfg)}", file=sys.stderr)
-    model.learn(total_timesteps=total, callback=cb, progress_bar=progress, tb_log_name=cfg["name"])
+    model.learn(total_timesteps=total - model.num_timesteps, callback=cb, progress_bar=progress,
+                tb_log_name=cfg["name"], reset_num_timesteps=not resume)
     wall_train = time.perf_counter() - t_start
     cb.evaluate_now()
     wall = time.perf_counter() - t_start
@@ -596,6 +605,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="override any config entry, e.g. --set ppo.n_steps=64 --set env.w_height=2")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ap.add_argument("--resume", type=Path, metavar="RUN",
+                    help="continue the run whose output directory is RUN from its last periodic checkpoint "
+                         "(its config.yaml; --timesteps may raise the total)")
     ap.add_argument("--plot-curves", nargs="+", type=Path, metavar="CSV",
                     help="instead of training: plot these learning_curve.csv files into --plot-out")
     ap.add_argument("--labels", nargs="+", help="labels of --plot-curves")
@@ -610,8 +622,12 @@ def main(argv: list[str] | None = None) -> int:
         plot_curves(args.plot_curves, args.plot_out, args.labels, base)
         print(f"wrote {args.plot_out}")
         return 0
+    if args.resume is not None:
+        cfg = checkpointing.run_config(args.resume, args.timesteps)
+        train(cfg, Path(cfg["out"]), Path(cfg["logdir"]), progress=not args.no_progress, resume=True)
+        return 0
     if args.config is None:
-        ap.error("--config is required (or --plot-curves)")
+        ap.error("--config is required (or --plot-curves, --resume)")
     if not args.config.is_file():
         ap.error(f"--config: no such file {args.config}")
     cfg = config_from_args(ap, args)

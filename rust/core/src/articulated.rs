@@ -9,6 +9,7 @@
 //! Gauss-Seidel problem on their own rows only (Coulomb friction on the circle cone). The
 //! joints themselves need no rows: they hold by construction.
 
+use crate::actuator;
 use crate::model::{Geometry, Model};
 use nalgebra::{Isometry3, Matrix3, SMatrix, SVector, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
@@ -67,6 +68,8 @@ pub struct Params {
     pub kp: [f64; 12],
     /// Joint damping per joint, N·m·s/rad.
     pub kd: [f64; 12],
+    /// Motor velocity limit per joint for the torque–speed curve (`None`: none), rad/s.
+    pub max_velocity: [Option<f64>; 12],
     /// Substep length, s.
     pub h: f64,
     /// PGS sweeps over the contact and limit rows per substep.
@@ -292,8 +295,8 @@ impl Articulated {
             }
         }
 
-        // PD torques: spring on the measured angle, damping implicit; a clipped torque is a
-        // constant force (no implicit damping on that joint).
+        // PD torques (crate::actuator): spring on the measured angle, damping implicit and at
+        // least kp h, a torque past the torque-speed bound that bound.
         let mut nu = VecN::zeros();
         for k in 0..3 {
             nu[k] = self.base_vel[k];
@@ -302,14 +305,18 @@ impl Articulated {
         let mut force = -bias;
         for i in 0..12 {
             nu[6 + i] = self.qd[i];
-            let spring = p.kp[i] * (targets[i] - self.q[i]);
-            let tau = spring - p.kd[i] * self.qd[i];
-            if tau.abs() > self.efforts[i] {
-                force[6 + i] += tau.clamp(-self.efforts[i], self.efforts[i]);
-            } else {
-                force[6 + i] += tau;
-                m[(6 + i, 6 + i)] += h * p.kd[i];
-            }
+            let (tau, diagonal) = actuator::implicit_pd(
+                p.kp[i],
+                p.kd[i],
+                targets[i],
+                self.q[i],
+                self.qd[i],
+                h,
+                self.efforts[i],
+                p.max_velocity[i],
+            );
+            force[6 + i] += tau;
+            m[(6 + i, 6 + i)] += diagonal;
         }
         let Some(chol) = m.cholesky() else {
             // Not reachable for a physical model (M is positive definite); keep the state.
@@ -556,6 +563,7 @@ mod tests {
             friction: 1.0,
             kp: [60.0; 12],
             kd: [2.0; 12],
+            max_velocity: [None; 12],
             h: 0.0025,
             sweeps: 16,
             erp_inv_dt: 200.0,

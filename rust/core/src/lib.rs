@@ -4,6 +4,7 @@
 // Loops over the 12 joints index several parallel arrays at once; indices read clearer.
 #![allow(clippy::needless_range_loop)]
 
+pub mod actuator;
 pub mod articulated;
 pub mod batch;
 pub mod error;

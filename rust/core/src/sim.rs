@@ -11,6 +11,7 @@
 //! every fidelity tolerance against the converged MuJoCo reference; docs/physics.md has the
 //! table, the reasons behind each setting and the profile.
 
+use crate::actuator;
 use crate::articulated::{self, Articulated};
 use crate::error::{check_finite, check_len, Error, Result};
 use crate::kinematics::Leg;
@@ -61,6 +62,13 @@ impl JointModel {
     }
 }
 
+/// A joint turning faster than this many times its motor's velocity limit is beyond the
+/// physical bounds ([`Robot::within_physical_bounds`]).
+pub const JOINT_SPEED_BOUND: f64 = 1.5;
+
+/// A trunk origin higher than this is beyond the physical bounds, m.
+pub const MAX_BASE_HEIGHT: f64 = 2.0;
+
 /// Physics steps a control step may take at most, so that one `step` stays bounded in time.
 pub const MAX_SUBSTEPS_PER_CONTROL_STEP: usize = 4096;
 
@@ -105,6 +113,10 @@ crate::settings! {
         /// PD spring on the measured angle, damping implicit (else rapier's backward-Euler motor;
         /// multibody_implicit and articulated always apply the former).
         explicit_pd_spring: bool = true, Kind::Bool, "";
+        /// Torque–speed curve of the motors: the torque in the direction of motion falls
+        /// linearly from the effort limit at rest to zero at the model file's velocity limit
+        /// (braking keeps the whole effort).
+        torque_speed_curve: bool = true, Kind::Bool, "";
     }
 }
 
@@ -150,6 +162,12 @@ impl SimConfig {
         } else {
             kd
         }
+    }
+
+    /// Each joint's motor velocity limit (the model file's), or `None` without the
+    /// torque–speed curve.
+    pub fn motor_velocity_limits(&self, model: &Model) -> [Option<f64>; 12] {
+        std::array::from_fn(|i| self.torque_speed_curve.then_some(model.joints[i].velocity))
     }
 
     /// Length of one solver substep, s: `physics_dt / solver_iterations`.
@@ -287,6 +305,338 @@ impl Actuators {
     }
 }
 
+/// Refuses gains, friction, a trunk pose or joint angles a robot cannot be built with.
+fn check_build_inputs(
+    model: &Model,
+    config: &SimConfig,
+    base_pos: [f64; 3],
+    q: &[f64; 12],
+    actuators: &Actuators,
+) -> Result<()> {
+    for (name, v) in [
+        ("kp", &actuators.kp),
+        ("kd", &actuators.kd),
+        ("joint_friction", &actuators.friction),
+    ] {
+        if let Some(x) = v.iter().find(|x| !(x.is_finite() && **x >= 0.0)) {
+            return Err(Error::OutOfRange {
+                name: name.into(),
+                expected: "finite non-negative values for every joint".into(),
+                got: crate::model::short(*x),
+            });
+        }
+    }
+    check_joint_friction(
+        config.joint_model,
+        actuators.friction.iter().fold(0.0, |a: f64, b| a.max(*b)),
+    )?;
+    check_finite("base_pos", &base_pos)?;
+    check_finite("joint_pos", q)?;
+    let (lo, hi) = BASE_HEIGHT_RANGE;
+    if !(lo..=hi).contains(&base_pos[2]) {
+        return Err(Error::OutOfRange {
+            name: "base_height".into(),
+            expected: format!("a trunk height in [{lo}, {hi}] m"),
+            got: crate::model::short(base_pos[2]),
+        });
+    }
+    if base_pos[0].abs().max(base_pos[1].abs()) > MAX_BASE_OFFSET {
+        return Err(Error::OutOfRange {
+            name: "base_pos".into(),
+            expected: format!("|x|, |y| <= {MAX_BASE_OFFSET} m"),
+            got: format!(
+                "({}, {})",
+                crate::model::short(base_pos[0]),
+                crate::model::short(base_pos[1])
+            ),
+        });
+    }
+    // Joint angles outside the range would start the robot inside a limit (and a
+    // multibody far outside it diverges): refuse them rather than guess.
+    for (i, j) in model.joints.iter().enumerate() {
+        if !(j.lower - JOINT_POS_TOLERANCE..=j.upper + JOINT_POS_TOLERANCE).contains(&q[i]) {
+            return Err(Error::OutOfRange {
+                name: format!("joint_pos[{i}] ({})", j.name),
+                expected: format!(
+                    "an angle within the joint limits [{}, {}] rad",
+                    crate::model::short(j.lower),
+                    crate::model::short(j.upper)
+                ),
+                got: crate::model::short(q[i]),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// An empty rapier world with the config's gravity, time step, solver and contact settings.
+fn new_world(config: &SimConfig) -> PhysicsWorld {
+    let mut world = PhysicsWorld::new();
+    world.gravity = Vector::new(0.0, 0.0, -config.gravity as f32);
+    let p = &mut world.integration_parameters;
+    p.dt = config.physics_dt as f32;
+    p.num_solver_iterations = config.solver_iterations;
+    p.num_internal_pgs_iterations = config.pgs_iterations;
+    p.static_contact_softness = SpringCoefficients::new(
+        config.contact_frequency as f32,
+        config.contact_damping_ratio as f32,
+    );
+    p.friction_model = if config.coulomb_friction {
+        FrictionModel::Coulomb
+    } else {
+        FrictionModel::Simplified
+    };
+    p.contact_recycling = config.contact_recycling;
+    // rapier's length unit is 1 m here, so this is the distance itself.
+    p.normalized_prediction_distance = config.contact_prediction as f32;
+    // The robot never moves fast enough to tunnel through a 1 m thick floor.
+    p.max_ccd_substeps = 0;
+    world
+}
+
+/// Colliders in `member` that touch only colliders in `filter`.
+fn collision_groups(member: Group, filter: Group) -> InteractionGroups {
+    InteractionGroups::new(member, filter, InteractionTestMode::And)
+}
+
+/// Inserts the ground and returns its collider.
+fn insert_ground(world: &mut PhysicsWorld, config: &SimConfig) -> ColliderHandle {
+    let ground_body = world.bodies.insert(RigidBodyBuilder::fixed());
+    // A 1 m thick slab rather than a halfspace: the same contacts, and 0.6 % fewer
+    // instructions per W1 step (docs/physics.md).
+    world.colliders.insert_with_parent(
+        ColliderBuilder::cuboid(50.0, 50.0, 0.5)
+            .translation(Vector::new(0.0, 0.0, -0.5))
+            .friction(config.friction as f32)
+            .collision_groups(collision_groups(GROUND_GROUP, ROBOT_GROUP)),
+        ground_body,
+        &mut world.bodies,
+    )
+}
+
+/// Link poses by forward kinematics of the URDF tree from the trunk at `root_pose`, so the
+/// bodies start where the multibody coordinates put them.
+fn link_poses(model: &Model, root_pose: &Isometry3<f64>, q: &[f64; 12]) -> Vec<Isometry3<f64>> {
+    let mut poses = vec![*root_pose; model.links.len()];
+    for (i, j) in model.joints.iter().enumerate() {
+        let rot = UnitQuaternion::from_scaled_axis(j.axis * q[i]);
+        poses[j.child] = poses[j.parent] * Translation3::from(j.origin) * rot;
+    }
+    poses
+}
+
+/// The links' rigid bodies and the colliders the robot reads back.
+struct LinkBodies {
+    links: Vec<RigidBodyHandle>,
+    /// Foot sphere of each leg (FR, FL, RR, RL).
+    feet: [ColliderHandle; 4],
+    trunk_colliders: Vec<ColliderHandle>,
+}
+
+/// The rapier collider builder of one URDF collision shape and its rotation in the link frame.
+fn collider_shape(geometry: &Geometry) -> (ColliderBuilder, UnitQuaternion<f64>) {
+    // rapier's cylinder runs along y, URDF's along z.
+    match *geometry {
+        Geometry::Box { size } => (
+            ColliderBuilder::cuboid(size.x as f32 / 2.0, size.y as f32 / 2.0, size.z as f32 / 2.0),
+            UnitQuaternion::identity(),
+        ),
+        Geometry::Cylinder { radius, length } => (
+            ColliderBuilder::cylinder(length as f32 / 2.0, radius as f32),
+            UnitQuaternion::from_euler_angles(std::f64::consts::FRAC_PI_2, 0.0, 0.0),
+        ),
+        Geometry::Sphere { radius } => (ColliderBuilder::ball(radius as f32), UnitQuaternion::identity()),
+    }
+}
+
+/// Inserts one dynamic body per link at `poses`, with the model's inertials and collision shapes.
+fn insert_links(
+    world: &mut PhysicsWorld,
+    model: &Model,
+    config: &SimConfig,
+    poses: &[Isometry3<f64>],
+) -> Result<LinkBodies> {
+    let mut links = Vec::with_capacity(model.links.len());
+    // Foot sphere of each link, if any (the model has one on each calf and no other).
+    let mut link_feet = vec![None; model.links.len()];
+    let mut trunk_colliders = Vec::new();
+    for (index, (link, pose)) in model.links.iter().zip(poses).enumerate() {
+        let inertia = link.inertial.inertia.map(|v| v as f32);
+        let mprops = MassProperties::with_inertia_matrix(
+            to_f32(&link.inertial.com),
+            link.inertial.mass as f32,
+            Matrix::from_cols_array(&[
+                inertia[(0, 0)],
+                inertia[(1, 0)],
+                inertia[(2, 0)],
+                inertia[(0, 1)],
+                inertia[(1, 1)],
+                inertia[(2, 1)],
+                inertia[(0, 2)],
+                inertia[(1, 2)],
+                inertia[(2, 2)],
+            ]),
+        );
+        let body = world.bodies.insert(
+            RigidBodyBuilder::dynamic()
+                .pose(iso_to_pose(pose))
+                .additional_mass_properties(mprops)
+                // Awake always: W1 and the task never rest long, and sleeping saved nothing
+                // measurable (docs/physics.md).
+                .can_sleep(false)
+                // rapier leaves ω × Iω out of free rigid bodies by default; the impulse
+                // model's links need it (a multibody computes its own).
+                .gyroscopic_forces_enabled(config.joint_model == JointModel::Impulse),
+        );
+        for col in &link.collisions {
+            let (builder, shape_rot) = collider_shape(&col.geometry);
+            let local = Isometry3::from_parts(
+                Translation3::from(col.xyz),
+                UnitQuaternion::from_rotation_matrix(&col.rotation) * shape_rot,
+            );
+            let handle = world.colliders.insert_with_parent(
+                builder
+                    .position(iso_to_pose(&local))
+                    .density(0.0)
+                    .friction(config.friction as f32)
+                    .collision_groups(collision_groups(ROBOT_GROUP, GROUND_GROUP)),
+                body,
+                &mut world.bodies,
+            );
+            if matches!(col.geometry, Geometry::Sphere { .. }) {
+                link_feet[index] = Some(handle);
+            }
+            if index == 0 {
+                trunk_colliders.push(handle);
+            }
+        }
+        links.push(body);
+    }
+    let mut feet = [ColliderHandle::invalid(); 4];
+    for (k, foot) in feet.iter_mut().enumerate() {
+        let calf = &model.joints[3 * k + 2];
+        *foot = link_feet[calf.child].ok_or_else(|| {
+            Error::Model(format!(
+                "link {}: expected a foot sphere, got none",
+                model.links[calf.child].name
+            ))
+        })?;
+    }
+    Ok(LinkBodies {
+        links,
+        feet,
+        trunk_colliders,
+    })
+}
+
+/// Inserts the twelve joints of the config's joint model, their PD motors holding `q`.
+fn insert_joints(
+    world: &mut PhysicsWorld,
+    model: &Model,
+    config: &SimConfig,
+    links: &[RigidBodyHandle],
+    root_pose: Isometry3<f64>,
+    q: &[f64; 12],
+    actuators: &Actuators,
+) -> Result<Joints> {
+    let efforts = model.efforts();
+    let builders = model.joints.iter().enumerate().map(|(i, j)| {
+        RevoluteJointBuilder::new(to_f32(&j.axis).normalize())
+            .local_anchor1(to_f32(&j.origin))
+            .local_anchor2(Vector::ZERO)
+            .limits([j.lower as f32, j.upper as f32])
+            .motor_model(MotorModel::ForceBased)
+            .motor_position(
+                q[i] as f32,
+                actuators.kp[i] as f32,
+                config.motor_damping_for(actuators.kp[i], actuators.kd[i]) as f32,
+            )
+            .motor_max_force(efforts[i] as f32)
+    });
+    Ok(match config.joint_model {
+        JointModel::Multibody | JointModel::MultibodyImplicit => {
+            let mut handles = Vec::with_capacity(12);
+            for (j, joint) in model.joints.iter().zip(builders) {
+                let handle = world
+                    .multibody_joints
+                    .insert(links[j.parent], links[j.child], joint, true)
+                    .ok_or_else(|| Error::Model(format!("joint {} closes a loop", j.name)))?;
+                handles.push(handle);
+            }
+            let handles: [MultibodyJointHandle; 12] = handles.try_into().expect("12 joints");
+            // rapier gives every free angular dof of a multibody a default damping of
+            // 0.1 N·m·s/rad: the trunk's three rotations (a drag against the world frame
+            // that no real robot has) and each revolute joint (5 % on top of kd). The
+            // only joint damping wanted is the PD's kd, so all of it goes.
+            let (mb, _) = world.multibody_joints.get_mut(handles[0]).expect("joint exists");
+            mb.damping_mut().fill(0.0);
+            let implicit = config.joint_model == JointModel::MultibodyImplicit;
+            mb.set_implicit_motors(implicit);
+            if implicit {
+                let limits = config.motor_velocity_limits(model);
+                for (i, &h) in handles.iter().enumerate() {
+                    let (mb, link_id) = world.multibody_joints.get_mut(h).expect("joint exists");
+                    let joint = &mut mb.link_mut(link_id).expect("link exists").joint;
+                    // The revolute DoF is the first angular axis of the spatial layout.
+                    joint.set_motor_max_velocity(3, limits[i].map_or(0.0, |v| v as f32));
+                }
+            }
+            Joints::Multibody(handles)
+        }
+        JointModel::Impulse => {
+            // The bodies already sit where forward kinematics puts them.
+            let handles: Vec<_> = model
+                .joints
+                .iter()
+                .zip(builders)
+                .map(|(j, joint)| {
+                    world
+                        .impulse_joints
+                        .insert(links[j.parent], links[j.child], joint, true)
+                })
+                .collect();
+            Joints::Impulse(handles.try_into().expect("12 joints"))
+        }
+        JointModel::Articulated => Joints::Articulated(Box::new(Articulated::new(model, root_pose, q))),
+    })
+}
+
+/// Joint friction: a second, otherwise free joint on the same axis whose velocity row
+/// holds the joint still up to the friction torque.
+fn insert_joint_friction(
+    world: &mut PhysicsWorld,
+    model: &Model,
+    links: &[RigidBodyHandle],
+    friction: &[f64; 12],
+) {
+    for (i, j) in model.joints.iter().enumerate() {
+        if friction[i] > 0.0 {
+            let axis = to_f32(&j.axis).normalize();
+            let joint = GenericJointBuilder::new(JointAxesMask::empty())
+                .local_axis1(axis)
+                .local_axis2(axis)
+                .local_anchor1(to_f32(&j.origin))
+                .local_anchor2(Vector::ZERO)
+                .motor_model(JointAxis::AngX, MotorModel::ForceBased)
+                .motor_velocity(JointAxis::AngX, 0.0, JOINT_FRICTION_DAMPING)
+                .motor_max_force(JointAxis::AngX, friction[i] as f32);
+            world
+                .impulse_joints
+                .insert(links[j.parent], links[j.child], joint, true);
+        }
+    }
+}
+
+/// Moment of inertia of joint `i`'s child link about the joint axis, kg·m².
+fn child_inertia_about_axis(model: &Model, i: usize) -> f64 {
+    let j = &model.joints[i];
+    let link = &model.links[j.child].inertial;
+    let c = link.com;
+    let about_origin =
+        link.inertia + link.mass * (nalgebra::Matrix3::identity() * c.norm_squared() - c * c.transpose());
+    (j.axis.transpose() * about_origin * j.axis)[0]
+}
+
 /// Refuses joint friction (largest torque `max_friction`, N·m) with the articulated model,
 /// whose solver has no joint friction rows.
 pub fn check_joint_friction(joint_model: JointModel, max_friction: f64) -> Result<()> {
@@ -413,293 +763,36 @@ impl Robot {
         actuators: &Actuators,
     ) -> Result<Self> {
         let substeps = config.substeps()?;
-        for (name, v) in [
-            ("kp", &actuators.kp),
-            ("kd", &actuators.kd),
-            ("joint_friction", &actuators.friction),
-        ] {
-            if let Some(x) = v.iter().find(|x| !(x.is_finite() && **x >= 0.0)) {
-                return Err(Error::OutOfRange {
-                    name: name.into(),
-                    expected: "finite non-negative values for every joint".into(),
-                    got: crate::model::short(*x),
-                });
-            }
-        }
-        check_joint_friction(
-            config.joint_model,
-            actuators.friction.iter().fold(0.0, |a: f64, b| a.max(*b)),
-        )?;
-        check_finite("base_pos", &base_pos)?;
-        check_finite("joint_pos", q)?;
-        let (lo, hi) = BASE_HEIGHT_RANGE;
-        if !(lo..=hi).contains(&base_pos[2]) {
-            return Err(Error::OutOfRange {
-                name: "base_height".into(),
-                expected: format!("a trunk height in [{lo}, {hi}] m"),
-                got: crate::model::short(base_pos[2]),
-            });
-        }
-        if base_pos[0].abs().max(base_pos[1].abs()) > MAX_BASE_OFFSET {
-            return Err(Error::OutOfRange {
-                name: "base_pos".into(),
-                expected: format!("|x|, |y| <= {MAX_BASE_OFFSET} m"),
-                got: format!(
-                    "({}, {})",
-                    crate::model::short(base_pos[0]),
-                    crate::model::short(base_pos[1])
-                ),
-            });
-        }
-        // Joint angles outside the range would start the robot inside a limit (and a
-        // multibody far outside it diverges): refuse them rather than guess.
-        for (i, j) in model.joints.iter().enumerate() {
-            if !(j.lower - JOINT_POS_TOLERANCE..=j.upper + JOINT_POS_TOLERANCE).contains(&q[i]) {
-                return Err(Error::OutOfRange {
-                    name: format!("joint_pos[{i}] ({})", j.name),
-                    expected: format!(
-                        "an angle within the joint limits [{}, {}] rad",
-                        crate::model::short(j.lower),
-                        crate::model::short(j.upper)
-                    ),
-                    got: crate::model::short(q[i]),
-                });
-            }
-        }
-        let mut world = PhysicsWorld::new();
-        world.gravity = Vector::new(0.0, 0.0, -config.gravity as f32);
-        let p = &mut world.integration_parameters;
-        p.dt = config.physics_dt as f32;
-        p.num_solver_iterations = config.solver_iterations;
-        p.num_internal_pgs_iterations = config.pgs_iterations;
-        p.static_contact_softness = SpringCoefficients::new(
-            config.contact_frequency as f32,
-            config.contact_damping_ratio as f32,
-        );
-        p.friction_model = if config.coulomb_friction {
-            FrictionModel::Coulomb
-        } else {
-            FrictionModel::Simplified
-        };
-        p.contact_recycling = config.contact_recycling;
-        // rapier's length unit is 1 m here, so this is the distance itself.
-        p.normalized_prediction_distance = config.contact_prediction as f32;
-        // The robot never moves fast enough to tunnel through a 1 m thick floor.
-        p.max_ccd_substeps = 0;
-
-        let ground_body = world.bodies.insert(RigidBodyBuilder::fixed());
-        // A 1 m thick slab rather than a halfspace: the same contacts, and 0.6 % fewer
-        // instructions per W1 step (docs/physics.md).
-        let ground = world.colliders.insert_with_parent(
-            ColliderBuilder::cuboid(50.0, 50.0, 0.5)
-                .translation(Vector::new(0.0, 0.0, -0.5))
-                .friction(config.friction as f32)
-                .collision_groups(InteractionGroups::new(
-                    GROUND_GROUP,
-                    ROBOT_GROUP,
-                    InteractionTestMode::And,
-                )),
-            ground_body,
-            &mut world.bodies,
-        );
-
-        // Link poses by forward kinematics of the URDF tree, so the bodies start where the
-        // multibody coordinates put them.
+        check_build_inputs(model, config, base_pos, q, actuators)?;
+        let mut world = new_world(config);
+        let ground = insert_ground(&mut world, config);
         let root_pose = Isometry3::from_parts(Translation3::from(Vector3::from(base_pos)), base_rot);
-        let mut poses = vec![root_pose; model.links.len()];
-        for (i, j) in model.joints.iter().enumerate() {
-            let rot = UnitQuaternion::from_scaled_axis(j.axis * q[i]);
-            poses[j.child] = poses[j.parent] * Translation3::from(j.origin) * rot;
-        }
-
-        let mut links = Vec::with_capacity(model.links.len());
-        // Foot sphere of each link, if any (the model has one on each calf and no other).
-        let mut link_feet = vec![None; model.links.len()];
-        let mut trunk_colliders = Vec::new();
-        for (index, (link, pose)) in model.links.iter().zip(&poses).enumerate() {
-            let inertia = link.inertial.inertia.map(|v| v as f32);
-            let mprops = MassProperties::with_inertia_matrix(
-                to_f32(&link.inertial.com),
-                link.inertial.mass as f32,
-                Matrix::from_cols_array(&[
-                    inertia[(0, 0)],
-                    inertia[(1, 0)],
-                    inertia[(2, 0)],
-                    inertia[(0, 1)],
-                    inertia[(1, 1)],
-                    inertia[(2, 1)],
-                    inertia[(0, 2)],
-                    inertia[(1, 2)],
-                    inertia[(2, 2)],
-                ]),
-            );
-            let body = world.bodies.insert(
-                RigidBodyBuilder::dynamic()
-                    .pose(iso_to_pose(pose))
-                    .additional_mass_properties(mprops)
-                    // Awake always: W1 and the task never rest long, and sleeping saved nothing
-                    // measurable (docs/physics.md).
-                    .can_sleep(false)
-                    // rapier leaves ω × Iω out of free rigid bodies by default; the impulse
-                    // model's links need it (a multibody computes its own).
-                    .gyroscopic_forces_enabled(config.joint_model == JointModel::Impulse),
-            );
-            for col in &link.collisions {
-                // rapier's cylinder runs along y, URDF's along z.
-                let (builder, shape_rot) = match col.geometry {
-                    Geometry::Box { size } => (
-                        ColliderBuilder::cuboid(
-                            size.x as f32 / 2.0,
-                            size.y as f32 / 2.0,
-                            size.z as f32 / 2.0,
-                        ),
-                        UnitQuaternion::identity(),
-                    ),
-                    Geometry::Cylinder { radius, length } => (
-                        ColliderBuilder::cylinder(length as f32 / 2.0, radius as f32),
-                        UnitQuaternion::from_euler_angles(std::f64::consts::FRAC_PI_2, 0.0, 0.0),
-                    ),
-                    Geometry::Sphere { radius } => {
-                        (ColliderBuilder::ball(radius as f32), UnitQuaternion::identity())
-                    }
-                };
-                let local = Isometry3::from_parts(
-                    Translation3::from(col.xyz),
-                    UnitQuaternion::from_rotation_matrix(&col.rotation) * shape_rot,
-                );
-                let handle = world.colliders.insert_with_parent(
-                    builder
-                        .position(iso_to_pose(&local))
-                        .density(0.0)
-                        .friction(config.friction as f32)
-                        .collision_groups(InteractionGroups::new(
-                            ROBOT_GROUP,
-                            GROUND_GROUP,
-                            InteractionTestMode::And,
-                        )),
-                    body,
-                    &mut world.bodies,
-                );
-                if matches!(col.geometry, Geometry::Sphere { .. }) {
-                    link_feet[index] = Some(handle);
-                }
-                if index == 0 {
-                    trunk_colliders.push(handle);
-                }
-            }
-            links.push(body);
-        }
-        let mut feet = [ColliderHandle::invalid(); 4];
-        for (k, foot) in feet.iter_mut().enumerate() {
-            let calf = &model.joints[3 * k + 2];
-            *foot = link_feet[calf.child].ok_or_else(|| {
-                Error::Model(format!(
-                    "link {}: expected a foot sphere, got none",
-                    model.links[calf.child].name
-                ))
-            })?;
-        }
-
-        let efforts = model.efforts();
-        let builders = model.joints.iter().enumerate().map(|(i, j)| {
-            RevoluteJointBuilder::new(to_f32(&j.axis).normalize())
-                .local_anchor1(to_f32(&j.origin))
-                .local_anchor2(Vector::ZERO)
-                .limits([j.lower as f32, j.upper as f32])
-                .motor_model(MotorModel::ForceBased)
-                .motor_position(
-                    q[i] as f32,
-                    actuators.kp[i] as f32,
-                    config.motor_damping_for(actuators.kp[i], actuators.kd[i]) as f32,
-                )
-                .motor_max_force(efforts[i] as f32)
-        });
-        let joints = match config.joint_model {
-            JointModel::Multibody | JointModel::MultibodyImplicit => {
-                let mut handles = Vec::with_capacity(12);
-                for (j, joint) in model.joints.iter().zip(builders) {
-                    let handle = world
-                        .multibody_joints
-                        .insert(links[j.parent], links[j.child], joint, true)
-                        .ok_or_else(|| Error::Model(format!("joint {} closes a loop", j.name)))?;
-                    handles.push(handle);
-                }
-                let handles: [MultibodyJointHandle; 12] = handles.try_into().expect("12 joints");
-                // rapier gives every free angular dof of a multibody a default damping of
-                // 0.1 N·m·s/rad: the trunk's three rotations (a drag against the world frame
-                // that no real robot has) and each revolute joint (5 % on top of kd). The
-                // only joint damping wanted is the PD's kd, so all of it goes.
-                let (mb, _) = world.multibody_joints.get_mut(handles[0]).expect("joint exists");
-                mb.damping_mut().fill(0.0);
-                mb.set_implicit_motors(config.joint_model == JointModel::MultibodyImplicit);
-                Joints::Multibody(handles)
-            }
-            JointModel::Impulse => {
-                // The bodies already sit where forward kinematics puts them.
-                let handles: Vec<_> = model
-                    .joints
-                    .iter()
-                    .zip(builders)
-                    .map(|(j, joint)| {
-                        world
-                            .impulse_joints
-                            .insert(links[j.parent], links[j.child], joint, true)
-                    })
-                    .collect();
-                Joints::Impulse(handles.try_into().expect("12 joints"))
-            }
-            JointModel::Articulated => Joints::Articulated(Box::new(Articulated::new(model, root_pose, q))),
-        };
-        // Joint friction: a second, otherwise free joint on the same axis whose velocity row
-        // holds the joint still up to the friction torque.
+        let bodies = insert_links(&mut world, model, config, &link_poses(model, &root_pose, q))?;
+        let joints = insert_joints(&mut world, model, config, &bodies.links, root_pose, q, actuators)?;
         if !matches!(joints, Joints::Articulated(_)) {
-            for (i, j) in model.joints.iter().enumerate() {
-                if actuators.friction[i] > 0.0 {
-                    let axis = to_f32(&j.axis).normalize();
-                    let joint = GenericJointBuilder::new(JointAxesMask::empty())
-                        .local_axis1(axis)
-                        .local_axis2(axis)
-                        .local_anchor1(to_f32(&j.origin))
-                        .local_anchor2(Vector::ZERO)
-                        .motor_model(JointAxis::AngX, MotorModel::ForceBased)
-                        .motor_velocity(JointAxis::AngX, 0.0, JOINT_FRICTION_DAMPING)
-                        .motor_max_force(JointAxis::AngX, actuators.friction[i] as f32);
-                    world
-                        .impulse_joints
-                        .insert(links[j.parent], links[j.child], joint, true);
-                }
-            }
+            insert_joint_friction(&mut world, model, &bodies.links, &actuators.friction);
         }
-        let joint_links = std::array::from_fn(|i| {
-            let j = &model.joints[i];
-            (j.parent, j.child, to_f32(&j.axis).normalize())
-        });
-
         let mut robot = Robot {
             world: World(world),
-            links,
+            links: bodies.links,
             joints,
-            joint_links,
+            joint_links: std::array::from_fn(|i| {
+                let j = &model.joints[i];
+                (j.parent, j.child, to_f32(&j.axis).normalize())
+            }),
             q: *q,
             qd: [0.0; 12],
-            feet,
-            trunk_colliders,
+            feet: bodies.feet,
+            trunk_colliders: bodies.trunk_colliders,
             ground,
-            efforts,
+            efforts: model.efforts(),
             lower: std::array::from_fn(|i| model.joints[i].lower),
             upper: std::array::from_fn(|i| model.joints[i].upper),
             targets: *q,
             actuators: *actuators,
             pending: std::collections::VecDeque::new(),
             clock: 0,
-            axis_inertia: std::array::from_fn(|i| {
-                let j = &model.joints[i];
-                let link = &model.links[j.child].inertial;
-                let c = link.com;
-                let about_origin = link.inertia
-                    + link.mass * (nalgebra::Matrix3::identity() * c.norm_squared() - c * c.transpose());
-                (j.axis.transpose() * about_origin * j.axis)[0]
-            }),
+            axis_inertia: std::array::from_fn(|i| child_inertia_about_axis(model, i)),
             config: *config,
             substeps,
             model: model.clone(),
@@ -837,12 +930,17 @@ impl Robot {
             )
         };
         let gains: [(f32, f32); 12] = std::array::from_fn(motor);
+        let max_force = self.row_max_forces(&targets);
         match &self.joints {
             Joints::Multibody(handles) => {
+                let rows = self.config.joint_model == JointModel::Multibody;
                 for (i, &h) in handles.iter().enumerate() {
                     let (mb, link_id) = self.world.multibody_joints.get_mut(h).expect("joint exists");
                     let data = &mut mb.link_mut(link_id).expect("link exists").joint.data;
                     data.set_motor_position(JointAxis::AngX, targets[i] as f32, gains[i].0, gains[i].1);
+                    if rows {
+                        data.set_motor_max_force(JointAxis::AngX, max_force[i]);
+                    }
                     // rapier solves a full multibody system for every limit constraint, active
                     // or not, so a limit is only handed to the solver when the joint could reach
                     // it within this control step.
@@ -855,6 +953,7 @@ impl Robot {
                     joint
                         .data
                         .set_motor_position(JointAxis::AngX, targets[i] as f32, gains[i].0, gains[i].1);
+                    joint.data.set_motor_max_force(JointAxis::AngX, max_force[i]);
                     // The same guard: an inactive limit is still a constraint row in every
                     // PGS sweep.
                     joint.data.limit_axes.set(JointAxesMask::ANG_X, near[i]);
@@ -871,6 +970,7 @@ impl Robot {
                 friction: c.friction,
                 kp: self.actuators.kp,
                 kd: self.actuators.kd,
+                max_velocity: c.motor_velocity_limits(&self.model),
                 h,
                 sweeps: c.pgs_iterations,
                 erp_inv_dt: omega / (h * omega + 2.0 * c.contact_damping_ratio),
@@ -887,6 +987,18 @@ impl Robot {
             p.dt = self.config.physics_dt as f32;
             p.num_solver_iterations = self.config.solver_iterations;
         }
+    }
+
+    /// The force limit of each joint's motor row over the coming physics step (the impulse
+    /// and multibody models): the torque the torque–speed curve leaves in the direction the PD
+    /// law pushes at the last measured joint rate ([`actuator::row_max_force`]).
+    fn row_max_forces(&self, targets: &[f64; 12]) -> [f32; 12] {
+        let limits = self.config.motor_velocity_limits(&self.model);
+        std::array::from_fn(|i| {
+            let (q, v) = (self.q[i], self.qd[i]);
+            let tau = self.actuators.kp[i] * (targets[i] - q) - self.actuators.kd[i] * v;
+            actuator::row_max_force(self.efforts[i], limits[i], tau, v) as f32
+        })
     }
 
     /// Adds `dv` (m/s, world frame) to the velocity of every link: the whole robot is kicked,
@@ -1003,15 +1115,36 @@ impl Robot {
         }
     }
 
-    /// Joint angles, rates and PD torques into `out`.
+    /// Joint angles, rates (within [`JOINT_SPEED_BOUND`] times each motor's velocity limit)
+    /// and PD torques (within the torque–speed bounds) into `out`.
     fn write_joint_state(&self, out: &mut RobotState) {
         let (q, qd) = (self.q, self.qd);
+        let limits = self.config.motor_velocity_limits(&self.model);
         out.joint_pos = q;
-        out.joint_vel = qd;
         for i in 0..12 {
+            let bound = JOINT_SPEED_BOUND * self.model.joints[i].velocity;
+            out.joint_vel[i] = qd[i].clamp(-bound, bound);
             let a = &self.actuators;
             let tau = a.kp[i] * (self.targets[i] - q[i]) - a.kd[i] * qd[i];
-            out.joint_torque[i] = tau.clamp(-self.efforts[i], self.efforts[i]);
+            let (lo, hi) = actuator::torque_bounds(self.efforts[i], limits[i], qd[i]);
+            out.joint_torque[i] = tau.clamp(lo, hi);
+        }
+    }
+
+    /// Whether the robot is within the physical bounds: every joint at most
+    /// [`JOINT_SPEED_BOUND`] times its motor's velocity limit, the trunk origin at most
+    /// [`MAX_BASE_HEIGHT`] up. The state reports joint rates clipped to that bound.
+    pub fn within_physical_bounds(&self) -> bool {
+        let height = self.base_height();
+        (0..12).all(|i| self.qd[i].abs() <= JOINT_SPEED_BOUND * self.model.joints[i].velocity)
+            && height <= MAX_BASE_HEIGHT
+    }
+
+    /// Height of the trunk origin, m.
+    fn base_height(&self) -> f64 {
+        match &self.joints {
+            Joints::Articulated(a) => a.base.translation.vector.z,
+            _ => self.world.bodies[self.links[0]].translation().z as f64,
         }
     }
 

@@ -1268,7 +1268,8 @@ impl Env {
     ///
     /// The action is clipped to [-1, 1] and passed through the action filter. Terminated when
     /// the trunk touches the ground, tilts more than `max_tilt`, its origin drops below
-    /// `min_base_height`, it moves faster than `max_base_speed`, or the state is not finite.
+    /// `min_base_height`, it moves faster than `max_base_speed`, the state is not finite, or
+    /// beyond the physical bounds ([`crate::sim::Robot::within_physical_bounds`]).
     pub fn step(&mut self, action: &[f64], info: &mut StepInfo) -> Result<StepResult> {
         crate::error::check_len("action", action, self.action_dim())?;
         check_finite("action", action)?;
@@ -1341,7 +1342,8 @@ impl Env {
             || !finite
             || tilt > c.max_tilt
             || self.state.base_pos[2] < c.min_base_height
-            || speed > c.max_base_speed;
+            || speed > c.max_base_speed
+            || !self.robot.within_physical_bounds();
 
         let inputs = RewardInputs {
             error,

@@ -1,0 +1,139 @@
+//! The joint motors' model, shared by every joint model: the PD law, its discretisation over a
+//! solver substep and the torque–speed curve.
+//!
+//! The PD law is `kp (q* − q) − c q̇⁺` with the spring on the angle at the substep's start and
+//! the damping on the rate at its end (MuJoCo's implicitfast), and `c = max(kd, kp h)` for a
+//! substep `h`. With `kd ≥ kp h` (the default setting) that is the PD law as written; below, the
+//! damping is raised to `kp h`, which is the same as a backward-Euler spring `kp (q* − q − h q̇⁺)`
+//! with the damping `kd − kp h` floored at zero. Either way a joint of any effective inertia `m`
+//! is stable at any stiffness: the spring on the start angle alone diverges once
+//! `kp h² > 4 m + 2 h kd`. rapier's own motor rows (the impulse and multibody joint models) get
+//! the same law through [`crate::sim::SimConfig::motor_damping_for`].
+//!
+//! The torque–speed curve is a DC motor's at its supply voltage: a motor turning at `q̇` can
+//! push in the direction of motion with at most `effort (1 − |q̇| / v_max)`, falling linearly to
+//! zero at the velocity limit `v_max` and braking past it (the back-EMF exceeds the supply: at
+//! 1.1 `v_max` the motor can only brake, with at least 0.1 `effort`), while braking keeps the
+//! whole `effort` (the curve of MuJoCo's `dcmotor` and of Isaac Lab's `DCMotor`, here with the
+//! saturation torque at the effort limit, clipped to ± `effort`). Both come from the model
+//! file's `<limit effort velocity>`. The impulse and multibody models' motor rows bound the
+//! impulse symmetrically, so there the bound is floored at zero: no braking past `v_max`.
+
+/// The torque range `(lo, hi)` a motor of torque limit `effort` can give at joint rate `v`,
+/// with the velocity limit `max_velocity` (`None`: the whole `effort` at any speed).
+pub fn torque_bounds(effort: f64, max_velocity: Option<f64>, v: f64) -> (f64, f64) {
+    match max_velocity {
+        Some(vmax) => (
+            (-effort * (1.0 + v / vmax)).clamp(-effort, effort),
+            (effort * (1.0 - v / vmax)).clamp(-effort, effort),
+        ),
+        None => (-effort, effort),
+    }
+}
+
+/// [`torque_bounds`] for a motor row, whose impulse bound is symmetric and cannot make a motor
+/// brake against its PD law: the bound in the direction of motion floored at zero.
+fn row_bounds(effort: f64, max_velocity: Option<f64>, v: f64) -> (f64, f64) {
+    let (lo, hi) = torque_bounds(effort, max_velocity, v);
+    (lo.min(0.0), hi.max(0.0))
+}
+
+/// One motor over a substep `h`: `(force, diagonal)`, the generalized force at the substep's
+/// start rate `v` and `h ∂(−τ)/∂q̇⁺`, the term the joint's diagonal of the (augmented) mass
+/// matrix gets for the torque's dependence on the end rate. A PD torque beyond the torque-speed
+/// bounds is the bound, implicit in the rate where the bound is sloped.
+#[allow(clippy::too_many_arguments)]
+pub fn implicit_pd(
+    kp: f64,
+    kd: f64,
+    target: f64,
+    q: f64,
+    v: f64,
+    h: f64,
+    effort: f64,
+    max_velocity: Option<f64>,
+) -> (f64, f64) {
+    let damping = kd.max(kp * h);
+    let tau = kp * (target - q) - damping * v;
+    let (lo, hi) = torque_bounds(effort, max_velocity, v);
+    let slope = |bound: f64| match max_velocity {
+        Some(vmax) if bound.abs() < effort => h * effort / vmax,
+        _ => 0.0,
+    };
+    if tau > hi {
+        (hi, slope(hi))
+    } else if tau < lo {
+        (lo, slope(lo))
+    } else {
+        (tau, h * damping)
+    }
+}
+
+/// The force limit of a motor solver row over the coming physics step (the impulse and
+/// multibody joint models, whose rows bound a motor's impulse symmetrically): the torque
+/// available in the direction the PD law pushes, `tau`, at the joint rate `v`.
+pub fn row_max_force(effort: f64, max_velocity: Option<f64>, tau: f64, v: f64) -> f64 {
+    let (lo, hi) = row_bounds(effort, max_velocity, v);
+    if tau >= 0.0 {
+        hi
+    } else {
+        -lo
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn torque_falls_linearly_to_zero_at_the_velocity_limit_and_braking_keeps_the_effort() {
+        let vmax = Some(20.0);
+        assert_eq!(torque_bounds(50.0, vmax, 0.0), (-50.0, 50.0));
+        assert_eq!(torque_bounds(50.0, vmax, 10.0), (-50.0, 25.0));
+        assert_eq!(torque_bounds(50.0, vmax, -10.0), (-25.0, 50.0));
+        assert_eq!(torque_bounds(50.0, vmax, 30.0), (-50.0, -25.0));
+        assert_eq!(torque_bounds(50.0, vmax, 50.0), (-50.0, -50.0));
+        assert_eq!(torque_bounds(50.0, None, 1e6), (-50.0, 50.0));
+        assert_eq!(row_max_force(50.0, vmax, 1.0, 10.0), 25.0);
+        assert_eq!(row_max_force(50.0, vmax, -1.0, 10.0), 50.0);
+    }
+
+    #[test]
+    fn pd_is_the_written_law_while_kd_covers_kp_h_and_saturates_on_the_curve() {
+        // Unsaturated, kd >= kp h: kp (q* - q) - kd v, damping implicit.
+        let (f, d) = implicit_pd(60.0, 2.0, 0.1, 0.0, 1.0, 0.005, 55.0, Some(28.6));
+        assert!((f - (6.0 - 2.0)).abs() < 1e-12 && (d - 0.01).abs() < 1e-12);
+        // kd = 0: the damping is kp h.
+        let (f, d) = implicit_pd(1000.0, 0.0, 0.01, 0.0, 1.0, 0.005, 55.0, None);
+        assert!((f - (10.0 - 5.0)).abs() < 1e-12 && (d - 0.025).abs() < 1e-12);
+        // Saturated on the sloped part of the curve: the bound, its slope implicit.
+        let (f, d) = implicit_pd(1000.0, 2.0, 1.0, 0.0, 14.3, 0.005, 55.0, Some(28.6));
+        assert!((f - 27.5).abs() < 1e-9 && (d - 0.005 * 55.0 / 28.6).abs() < 1e-12);
+        // Past the velocity limit the motor brakes whatever the PD law asks.
+        let (f, d) = implicit_pd(1000.0, 2.0, 1.0, 0.0, 40.0, 0.005, 55.0, Some(28.6));
+        assert!(f < 0.0 && (f + 55.0 * (40.0 / 28.6 - 1.0)).abs() < 1e-9 && d > 0.0);
+        assert_eq!(row_max_force(50.0, vmax, 1.0, 30.0), 0.0);
+    }
+
+    /// A single joint of small inertia under a stiff spring and no damping stays bounded with
+    /// this law and diverges with the spring on the start angle and no damping floor.
+    #[test]
+    fn a_stiff_undamped_joint_is_stable() {
+        let (m, kp, h) = (1e-3, 1000.0, 0.005);
+        let run = |floor: bool| {
+            let (mut q, mut v) = (0.5f64, 0.0f64);
+            for _ in 0..2000 {
+                let (f, d) = if floor {
+                    implicit_pd(kp, 0.0, 0.0, q, v, h, 1e9, None)
+                } else {
+                    (-kp * q, 0.0)
+                };
+                v += h * f / (m + d);
+                q += h * v;
+            }
+            q.abs().max(v.abs())
+        };
+        assert!(run(true) < 1.0);
+        assert!(run(false) > 1e6);
+    }
+}
