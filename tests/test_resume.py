@@ -121,7 +121,6 @@ def test_a_kill_during_a_checkpoint_write_leaves_the_previous_one_intact(tmp_pat
 
 
 def test_a_truncated_checkpoint_raises_an_error_naming_the_file(tmp_path):
-    pytest.importorskip("torch")
     ck = _checkpointing()
     d = tmp_path / "logs" / "checkpoints" / "step_000000100"
     d.mkdir(parents=True)

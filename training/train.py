@@ -5,6 +5,7 @@
     python training/train.py --config training/configs/residual_ppo.yaml --set ppo.learning_rate=1e-4 \
         --set env.w_height=2.0 --out runs/try1
     python training/train.py --config training/configs/residual_ppo.yaml --ship   # update the shipped one
+    python training/train.py --resume runs/residual_ppo   # go on from its last periodic checkpoint
     python training/train.py --plot-curves docs/learning_curve_residual_ppo.csv \
         docs/learning_curve_scratch_ppo.csv --plot-out docs/learning_curves.png
 
@@ -28,7 +29,11 @@ It goes to `--out`, else the config's `out:`, else `runs/<name>/` (policy.json +
 learning_curve.csv/.png, train_info.json). The shipped checkpoints in `training/checkpoints/`
 are only written with `--ship`; without it a run aimed there goes to `runs/<name>/` and says
 so. TensorBoard logs (when tensorboard is installed) and periodic checkpoints go to
-`--logdir` (default: `<out>/logs`).
+`--logdir` (default: `<out>/logs`). A periodic checkpoint (`checkpoint_every` timesteps) holds
+the SB3 model with its optimiser, the normalisation statistics, the evaluation schedule and
+curve so far and the RNG states; it is written under a temporary name and renamed, so a killed
+run leaves complete checkpoints only, and `--resume <out>` continues from the last one
+(training/checkpointing.py).
 """
 
 from __future__ import annotations

@@ -112,7 +112,7 @@ mod tests {
         // Past the velocity limit the motor brakes whatever the PD law asks.
         let (f, d) = implicit_pd(1000.0, 2.0, 1.0, 0.0, 40.0, 0.005, 55.0, Some(28.6));
         assert!(f < 0.0 && (f + 55.0 * (40.0 / 28.6 - 1.0)).abs() < 1e-9 && d > 0.0);
-        assert_eq!(row_max_force(50.0, vmax, 1.0, 30.0), 0.0);
+        assert_eq!(row_max_force(55.0, Some(28.6), 1.0, 40.0), 0.0);
     }
 
     /// A single joint of small inertia under a stiff spring and no damping stays bounded with
