@@ -5,6 +5,7 @@
     python training/train.py --config training/configs/residual_ppo.yaml --set ppo.learning_rate=1e-4 \
         --set env.w_height=2.0 --out runs/try1
     python training/train.py --config training/configs/residual_ppo.yaml --ship   # update the shipped one
+    python training/train.py --resume runs/residual_ppo   # go on from its last periodic checkpoint
     python training/train.py --plot-curves docs/learning_curve_residual_ppo.csv \
         docs/learning_curve_scratch_ppo.csv --plot-out docs/learning_curves.png
 
@@ -28,7 +29,11 @@ It goes to `--out`, else the config's `out:`, else `runs/<name>/` (policy.json +
 learning_curve.csv/.png, train_info.json). The shipped checkpoints in `training/checkpoints/`
 are only written with `--ship`; without it a run aimed there goes to `runs/<name>/` and says
 so. TensorBoard logs (when tensorboard is installed) and periodic checkpoints go to
-`--logdir` (default: `<out>/logs`).
+`--logdir` (default: `<out>/logs`). A periodic checkpoint (`checkpoint_every` timesteps) holds
+the SB3 model with its optimiser, the normalisation statistics, the evaluation schedule and
+curve so far and the RNG states; it is written under a temporary name and renamed, so a killed
+run leaves complete checkpoints only, and `--resume <out>` continues from the last one
+(training/checkpointing.py).
 """
 
 from __future__ import annotations
@@ -44,6 +49,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import checkpointing
 import common
 import numpy as np
 from common import env_kwargs_of, quick_eval
@@ -194,6 +200,8 @@ def make_callback(cfg: dict[str, Any], venv, curve_path: Path, logdir: Path, t_s
             return row
 
         def _on_training_start(self) -> None:
+            if self.rows:  # resumed from a checkpoint: its schedule and curve go on
+                return
             self.evaluate_now()  # step 0: the untrained policy (zero residual = IK baseline)
             self.next_eval = every
 
@@ -213,9 +221,10 @@ def make_callback(cfg: dict[str, Any], venv, curve_path: Path, logdir: Path, t_s
                     self.next_eval += every
             if self.num_timesteps >= self.next_ck:
                 d = logdir / "checkpoints" / f"step_{self.num_timesteps:09d}"
-                self.policy().save(d)
                 while self.next_ck <= self.num_timesteps:
                     self.next_ck += ck_every
+                checkpointing.save(d, self.model, _find_vecnormalize(venv), self.policy(), self,
+                                   time.perf_counter() - t_start)
             return True
 
     return EvalAndCheckpoint()
@@ -233,7 +242,7 @@ def _find_vecnormalize(venv):
 
 
 # -------------------------------------------------------------------------------- main
-def train(cfg: dict[str, Any], out: Path, logdir: Path, progress: bool = True) -> dict[str, Any]:
+def train(cfg: dict[str, Any], out: Path, logdir: Path, progress: bool = True, resume: bool = False) -> dict[str, Any]:
     import torch
     import yaml
     from a1posture.policies import TrainedPolicy
@@ -259,14 +268,19 @@ def train(cfg: dict[str, Any], out: Path, logdir: Path, progress: bool = True) -
             print("progress bar needs tqdm and rich; training without it", file=sys.stderr)
             progress = False
 
-    venv = make_env(cfg, seed)
-    model = make_model(cfg, venv, seed, tb_dir)
-    t_start = time.perf_counter()
-    cb = make_callback(cfg, venv, out / "learning_curve.csv", logdir, t_start)
     total = int(cfg["total_timesteps"])
+    if resume:
+        model, venv, cb, t_start = checkpointing.resume(cfg, logdir, out / "learning_curve.csv", make_env,
+                                                        make_callback)
+    else:
+        venv = make_env(cfg, seed)
+        model = make_model(cfg, venv, seed, tb_dir)
+        t_start = time.perf_counter()
+        cb = make_callback(cfg, venv, out / "learning_curve.csv", logdir, t_start)
     print(f"training {cfg['name']}: {cfg['algo'].upper()} seed {seed}, {total} timesteps, "
           f"{cfg['num_envs']} envs x {cfg['num_threads']} threads, env {env_kwargs_of(cfg)}", file=sys.stderr)
-    model.learn(total_timesteps=total, callback=cb, progress_bar=progress, tb_log_name=cfg["name"])
+    model.learn(total_timesteps=total - model.num_timesteps, callback=cb, progress_bar=progress,
+                tb_log_name=cfg["name"], reset_num_timesteps=not resume)
     wall_train = time.perf_counter() - t_start
     cb.evaluate_now()
     wall = time.perf_counter() - t_start
@@ -354,6 +368,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="override any config entry, e.g. --set ppo.n_steps=64 --set env.w_height=2")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ap.add_argument("--resume", type=Path, metavar="RUN",
+                    help="continue the run whose output directory is RUN from its last periodic checkpoint "
+                         "(its config.yaml; --timesteps may raise the total)")
     ap.add_argument("--plot-curves", nargs="+", type=Path, metavar="CSV",
                     help="instead of training: plot these learning_curve.csv files into --plot-out")
     ap.add_argument("--labels", nargs="+", help="labels of --plot-curves")
@@ -368,8 +385,12 @@ def main(argv: list[str] | None = None) -> int:
         common.plot_curves(args.plot_curves, args.plot_out, args.labels, base)
         print(f"wrote {args.plot_out}")
         return 0
+    if args.resume is not None:
+        cfg = checkpointing.run_config(args.resume, args.timesteps)
+        train(cfg, Path(cfg["out"]), Path(cfg["logdir"]), progress=not args.no_progress, resume=True)
+        return 0
     if args.config is None:
-        ap.error("--config is required (or --plot-curves)")
+        ap.error("--config is required (or --plot-curves, --resume)")
     if not args.config.is_file():
         ap.error(f"--config: no such file {args.config}")
     cfg = common.config_from_args(ap, args)
