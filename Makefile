@@ -18,7 +18,7 @@ WVENV   ?= .venv-rllib
 WPY     := $(WVENV)/bin/python
 NOCARGO := env PATH=$(abspath $(WVENV))/bin:/usr/local/bin:/usr/bin:/bin HOME=$(HOME)
 
-.PHONY: help run test test-rust test-python test-rllib wheel bench-rllib vendor-check build xvfb lint lint-rust lint-python stubtest bench reference train train-seeds onnx clean
+.PHONY: help run test test-rust test-python test-rllib test-rsl-rl wheel bench-rllib vendor-check build xvfb lint lint-rust lint-python stubtest bench reference train train-seeds onnx clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-12s %s\n", $$1, $$2}'
@@ -46,7 +46,7 @@ run: build  ## build, then evaluate the IK controller (filter on and off) and th
 	$(VPY) training/evaluate.py --policy baseline --policy baseline-nofilter --policy $(POLICY) \
 	    --policy training/checkpoints/residual_ppo_nominal --conditions nominal robust $(RUN_ARGS)
 
-test: vendor-check test-rust test-python test-rllib  ## every test: the vendor check, cargo tests, pytest, then RLlib from the wheel
+test: vendor-check test-rust test-python test-rllib test-rsl-rl  ## every test: the vendor check, cargo tests, pytest, then RLlib and rsl_rl from the wheel
 
 test-rust:  ## Rust unit and property tests of the core
 	$(CARGO_TEST)
@@ -71,6 +71,13 @@ test-rllib: wheel | $(WPY)  ## RLlib on a local Ray cluster (2 runners x 32 envs
 	$(NOCARGO) $(WPY) -m pip install --quiet --force-reinstall --no-deps "$$(ls dist/a1posture-*.whl)"
 	cd $(WVENV) && A1POSTURE_FROM_WHEEL=1 $(NOCARGO) $(abspath $(WPY)) -m pytest -q -p no:cacheprovider \
 	    --rootdir=$(abspath .) $(abspath tests/test_rllib.py)
+
+# rsl_rl's OnPolicyRunner in the same wheel venv (the wheel with its rsl_rl and test extras).
+test-rsl-rl: wheel | $(WPY)  ## rsl_rl's OnPolicyRunner on the native batch, in the wheel's own venv
+	$(NOCARGO) $(WPY) -m pip install --quiet "$$(ls dist/a1posture-*.whl)[rsl_rl,test]"
+	$(NOCARGO) $(WPY) -m pip install --quiet --force-reinstall --no-deps "$$(ls dist/a1posture-*.whl)"
+	cd $(WVENV) && A1POSTURE_FROM_WHEEL=1 $(NOCARGO) $(abspath $(WPY)) -m pytest -q -p no:cacheprovider \
+	    --rootdir=$(abspath .) $(abspath tests/test_rsl_rl.py)
 
 bench-rllib: test-rllib  ## RLlib (1 and 2 env runners) beside SB3: env steps/s sampled and trained
 	$(NOCARGO) $(WPY) benchmarks/rllib_throughput.py $(BENCH_ARGS)
