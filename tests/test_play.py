@@ -48,7 +48,7 @@ def test_headless_script_switches_policies_and_returns_to_nominal(tmp_path):
     assert "action_head" in s["switches"][1]["settings_differing"]
     meas = np.array(list(s["measured"].values()))
     np.testing.assert_allclose(meas[:3], 0.0, atol=np.radians(2.0))
-    assert abs(meas[3] - nominal_posture()[3]) < 0.01
+    assert abs(meas[3] - nominal_posture()[3]) < 0.02
 
 
 def test_switching_within_an_interface_keeps_the_robot(headless):

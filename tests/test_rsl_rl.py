@@ -31,6 +31,8 @@ from a1posture.rsl_rl import (  # noqa: E402
     trained_policy,
 )
 from rsl_rl.env import VecEnv  # noqa: E402
+
+from _scripts import import_script  # noqa: E402
 from rsl_rl.runners import OnPolicyRunner  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -163,12 +165,8 @@ def test_train_rsl_rl_writes_a_checkpoint_evaluate_and_export_read(tmp_path):
 
 
 def test_the_untrained_policy_of_the_script_is_the_ik_controller():
-    sys.path.insert(0, str(ROOT / "training"))
-    try:
-        import train as sb3_train
-        import train_rsl_rl
-    finally:
-        sys.path.pop(0)
+    train_rsl_rl = import_script("training", "train_rsl_rl")
+    sb3_train = train_rsl_rl.sb3_train
     sb3_train.DEFAULTS.setdefault("rsl_rl", dict(train_rsl_rl.RSL_RL_DEFAULTS))
     cfg = sb3_train.load_config(ROOT / "training" / "configs" / "residual_ppo.yaml", ["num_envs=8"])
     with pytest.raises(ValueError, match="must divide n_steps x num_envs"):
