@@ -22,6 +22,7 @@ torch = pytest.importorskip("torch")
 pytest.importorskip("tensordict")
 pytest.importorskip("rsl_rl")
 
+from _scripts import import_script  # noqa: E402
 from a1posture import _native, spec  # noqa: E402
 from a1posture.policies import load_policy  # noqa: E402
 from a1posture.rsl_rl import (  # noqa: E402
@@ -31,8 +32,6 @@ from a1posture.rsl_rl import (  # noqa: E402
     trained_policy,
 )
 from rsl_rl.env import VecEnv  # noqa: E402
-
-from _scripts import import_script  # noqa: E402
 from rsl_rl.runners import OnPolicyRunner  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -184,7 +184,8 @@ def set_learning_rate(runner: Any, lr: float) -> None:
 
 
 def train(cfg: dict[str, Any], out: Path, progress: bool = True) -> dict[str, Any]:
-    import rsl_rl
+    from importlib.metadata import version
+
     import torch
     import yaml
     from a1posture.rsl_rl import A1PostureRslRlVecEnv, trained_policy
@@ -256,15 +257,18 @@ def train(cfg: dict[str, Any], out: Path, progress: bool = True) -> dict[str, An
             bar = tqdm(total=total, unit="step", unit_scale=True, desc=f"{cfg['name']} (rsl_rl PPO)", file=sys.stderr)
         except ImportError:
             print("progress bar needs tqdm; training without it", file=sys.stderr)
-    print(f"training {cfg['name']} with rsl_rl {getattr(rsl_rl, '__version__', '')}: PPO seed {seed}, {total} timesteps, "
+    print(f"training {cfg['name']} with rsl_rl {version('rsl-rl-lib')}: PPO seed {seed}, {total} timesteps, "
           f"{cfg['num_envs']} envs x {cfg['num_threads']} threads, {per_iteration} steps per iteration, "
           f"env {env_kwargs}", file=sys.stderr)
     evaluate_now(0)
-    steps, next_eval, stopped_by_budget = 0, every, False
+    steps, next_eval, stopped_by_budget, iterations_done = 0, every, False, 0
     console = open(logdir / "rsl_rl_console.txt", "w")  # rsl_rl's per-iteration report
     try:
         while steps < total:
             k = min(chunk, math.ceil((total - steps) / per_iteration), max(math.ceil((next_eval - steps) / per_iteration), 1))
+            if budget is not None:  # end near the budget, not a chunk past it: one iteration to time it
+                per_it = clock["learn"] / iterations_done if iterations_done else math.inf
+                k = max(min(k, int((float(budget) - (time.perf_counter() - t_start)) / per_it)), 1)
             if linear:
                 set_learning_rate(runner, lr0 * max(1.0 - steps / total, 0.0))
             t0 = time.perf_counter()
@@ -275,6 +279,7 @@ def train(cfg: dict[str, Any], out: Path, progress: bool = True) -> dict[str, An
             runner.current_learning_iteration += 1  # learn() leaves it at its last iteration
             clock["learn"] += time.perf_counter() - t0
             steps += k * per_iteration
+            iterations_done += k
             if bar is not None:
                 bar.update(k * per_iteration)
             if steps >= next_eval:
@@ -305,7 +310,7 @@ def train(cfg: dict[str, Any], out: Path, progress: bool = True) -> dict[str, An
         "final_quick_eval": rows[-1],
         "runner_config": rcfg,
         "machine": {"cpus": os.cpu_count(), "python": platform.python_version(), "torch": torch.__version__,
-                    "rsl_rl": getattr(rsl_rl, "__version__", None)},
+                    "rsl_rl": version("rsl-rl-lib")},
         "command": " ".join(sys.argv),
     }
     if select_best and best is not None:

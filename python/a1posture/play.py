@@ -291,7 +291,7 @@ class Panel:
                 pg.draw.line(surf, c, (to_x(v), ty - 11), (to_x(v), ty + 11), 2 if r else 1)
             pg.draw.circle(surf, KNOB, (int(to_x(s.model.values[a])), ty), 8)
             self.text(f"{AXES[a]}", (tx, ty - 24), FG)
-            self.text(f"feasible [{lo * k:+.0f}, {hi * k:+.0f}]{UNITS[a].strip() or ''}", (tx + 70, ty - 22), DIM,
+            self.text(f"feasible [{lo * k:+.0f}, {hi * k:+.0f}] {UNITS[a].strip()}", (tx + 70, ty - 22), DIM,
                       self.small)
         y = self.slider_y[-1] + 52
         cols = (self.x0 + 78, self.x0 + 168, self.x0 + 258)
@@ -300,8 +300,8 @@ class Panel:
             self.text(label, (c, y), color)
         for a in range(4):
             yy = y + 22 + 20 * a
-            k, u = UNIT_SCALE[a], UNITS[a]
-            self.text(f"{AXES[a]}{u.strip() and ' (mm)' or ' (deg)'}", (self.x0, yy), FG, self.small)
+            k = UNIT_SCALE[a]
+            self.text(f"{AXES[a]} ({'mm' if a == 3 else 'deg'})", (self.x0, yy), FG, self.small)
             for c, v in zip(cols, (s.model.values[a], s.command[a], s.measured[a])):
                 self.text(f"{v * k:+8.1f}", (c, yy), FG)
         y += 22 + 20 * 4 + 8
