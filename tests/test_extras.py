@@ -74,6 +74,14 @@ def test_sb3_adapter_without_stable_baselines3(monkeypatch):
         importlib.import_module("a1posture.sb3")
 
 
+def test_rsl_rl_adapter_without_rsl_rl(monkeypatch):
+    block(monkeypatch, "rsl_rl")
+    monkeypatch.delitem(sys.modules, "a1posture.rsl_rl", raising=False)
+    with pytest.raises(ImportError, match="a1posture.rsl_rl " + MESSAGE.format(dist="rsl-rl-lib", extra="rsl_rl")) as e:
+        importlib.import_module("a1posture.rsl_rl")
+    assert "pip install 'rsl-rl-lib>=5,<6'" in str(e.value)
+
+
 def test_rllib_configs_without_ray(monkeypatch):
     from a1posture import rllib
 

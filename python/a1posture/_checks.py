@@ -38,13 +38,18 @@ EXTRAS: dict[str, tuple[str, ...]] = {
     "training": ("stable-baselines3>=2.3", "torch", "tensorboard", "tqdm", "rich", "pyyaml", "matplotlib>=3.7"),
     "onnx": ("onnx>=1.14", "onnxruntime>=1.16"),
     "rllib": ("ray[rllib]>=2.50", "torch", "pyyaml", "tqdm", "matplotlib>=3.7"),
+    "rsl_rl": ("rsl-rl-lib>=5,<6", "torch", "pyyaml", "tqdm", "matplotlib>=3.7"),
 }
+
+#: Import names whose distribution is named otherwise.
+_DISTS = {"rsl_rl": "rsl-rl-lib"}
 
 
 def missing_extra(module: str, extra: str, purpose: str) -> ImportError:
     """The ImportError for an optional `module` of `extra` that is not installed: it names the
     extra and the pip commands that install the package alone and the whole extra."""
-    dist = module.split(".")[0].replace("_", "-")
+    top = module.split(".")[0]
+    dist = _DISTS.get(top, top.replace("_", "-"))
     reqs = EXTRAS[extra]
     req = next((r for r in reqs if r.split(">")[0].split("=")[0].split("[")[0] == dist), dist)
     return ImportError(

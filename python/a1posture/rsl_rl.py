@@ -55,7 +55,7 @@ try:
     from rsl_rl.env import VecEnv
     from tensordict import TensorDict
 except ImportError as e:
-    raise missing_extra("rsl_rl", "rsl_rl", "a1posture.rsl_rl") from e
+    raise missing_extra(e.name or "rsl_rl", "rsl_rl", "a1posture.rsl_rl") from e
 
 __all__ = ["OBS_GROUPS", "A1PostureRslRlVecEnv", "privileged_observation", "trained_policy"]
 
