@@ -456,6 +456,7 @@ def run(policies: list[str], headless: bool = False, script: bool = False, secon
     fps_shown = 0.0
     t0 = time.perf_counter()
     t_begin = last = t0
+    cpu0 = time.process_time()
     total_steps = None  # headless: simulated time; the window: wall clock
     if headless:
         total_steps = round((SCRIPT_SECONDS if seconds is None else seconds) / session.dt)
@@ -518,6 +519,7 @@ def run(policies: list[str], headless: bool = False, script: bool = False, secon
             writer.close()
         pygame.quit()
     wall = last - t_begin
+    cpu = time.process_time() - cpu0
     intervals = np.array(frame_times[1:]) if len(frame_times) > 1 else np.array([np.nan])
     summary = {
         "policies": [p.name for p in loaded],
@@ -529,6 +531,9 @@ def run(policies: list[str], headless: bool = False, script: bool = False, secon
         "median_fps": round(float(1.0 / np.median(intervals)), 1),
         "p10_fps": round(float(1.0 / np.percentile(intervals, 90)), 1),
         "mean_fps": round(float(len(frame_times) / max(wall, 1e-9)), 1),
+        # CPU time of this process (all its threads) per frame drawn: what a free core would allow
+        "cpu_seconds": round(cpu, 2),
+        "cpu_ms_per_frame": round(1000.0 * cpu / max(len(frame_times), 1), 2),
         "window": list(window),
         "falls": session.falls,
         "switches": session.switches,
