@@ -77,7 +77,6 @@ def test_a_sigkilled_run_resumes_from_its_last_checkpoint(tmp_path):
 
 _WRITER = r"""
 import sys, time, os
-sys.path.insert(0, sys.argv[1])
 import checkpointing, numpy as np
 from pathlib import Path
 
@@ -105,8 +104,9 @@ def test_a_kill_during_a_checkpoint_write_leaves_the_previous_one_intact(tmp_pat
     pytest.importorskip("torch")
     ck = _checkpointing()
     logs = tmp_path / "logs"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "training"), os.environ.get("PYTHONPATH", "")])}
     proc = subprocess.Popen([sys.executable, "-c", _WRITER, str(ROOT / "training"), str(logs / "checkpoints")],
-                            stdout=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, text=True, env=env)
     assert proc.stdout.readline().strip() == "first"
     assert proc.stdout.readline().strip() == "writing"  # the second checkpoint is being written
     os.kill(proc.pid, signal.SIGKILL)

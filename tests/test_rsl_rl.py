@@ -165,18 +165,18 @@ def test_train_rsl_rl_writes_a_checkpoint_evaluate_and_export_read(tmp_path):
 
 def test_the_untrained_policy_of_the_script_is_the_ik_controller():
     train_rsl_rl = import_script("training", "train_rsl_rl")
-    sb3_train = train_rsl_rl.sb3_train
-    sb3_train.DEFAULTS.setdefault("rsl_rl", dict(train_rsl_rl.RSL_RL_DEFAULTS))
-    cfg = sb3_train.load_config(ROOT / "training" / "configs" / "residual_ppo.yaml", ["num_envs=8"])
+    common = train_rsl_rl.common
+    cfg = common.load_config(ROOT / "training" / "configs" / "residual_ppo.yaml", ["num_envs=8"],
+                             {**common.DEFAULTS, "rsl_rl": dict(train_rsl_rl.RSL_RL_DEFAULTS)})
     with pytest.raises(ValueError, match="must divide n_steps x num_envs"):
         train_rsl_rl.runner_config(cfg)  # 64 steps x 8 envs in mini-batches of 1024
     cfg["ppo"]["batch_size"] = 128
     rcfg = train_rsl_rl.runner_config(cfg)
     assert rcfg["algorithm"]["num_mini_batches"] == 4 and rcfg["num_steps_per_env"] == 64
-    env = A1PostureRslRlVecEnv(8, num_threads=1, seed=0, **sb3_train.env_kwargs_of(cfg))
+    env = A1PostureRslRlVecEnv(8, num_threads=1, seed=0, **common.env_kwargs_of(cfg))
     runner = OnPolicyRunner(env, rcfg, log_dir=None, device="cpu")
     train_rsl_rl.initialise(runner, cfg)
-    policy = trained_policy(runner.alg.get_policy(), sb3_train.env_kwargs_of(cfg))
+    policy = trained_policy(runner.alg.get_policy(), common.env_kwargs_of(cfg))
     obs = np.random.default_rng(0).normal(size=(32, _native.OBS_DIM)).astype(np.float32)
     np.testing.assert_array_equal(policy.predict(obs)[0], np.zeros((32, 16), np.float32))
     log_std = runner.alg.get_policy().distribution.log_std_param

@@ -49,8 +49,7 @@ from typing import Any
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import train as sb3_train  # noqa: E402  (the shared config, evaluation and plotting)
+import common  # training/common.py, beside this script: the config, evaluation and plotting train.py uses
 
 #: rsl_rl-only config keys (beside train.py's), with their defaults.
 RSL_RL_DEFAULTS: dict[str, Any] = {
@@ -198,7 +197,7 @@ def train(cfg: dict[str, Any], out: Path, progress: bool = True) -> dict[str, An
     out.mkdir(parents=True, exist_ok=True)
     logdir = out / "logs"
     (out / "config.yaml").write_text(yaml.safe_dump(cfg, sort_keys=False))
-    env_kwargs = sb3_train.env_kwargs_of(cfg)
+    env_kwargs = common.env_kwargs_of(cfg)
     rcfg = runner_config(cfg)
     env: Any = A1PostureRslRlVecEnv(int(cfg["num_envs"]), num_threads=int(cfg["num_threads"]), seed=seed, **env_kwargs)
     n = cfg["normalize"]
@@ -215,7 +214,7 @@ def train(cfg: dict[str, Any], out: Path, progress: bool = True) -> dict[str, An
     select_best = cfg["eval"]["select"] == "best"
     curve_path = out / "learning_curve.csv"
     with curve_path.open("w", newline="") as f:
-        csv.DictWriter(f, sb3_train.CURVE_FIELDS).writeheader()
+        csv.DictWriter(f, common.CURVE_FIELDS).writeheader()
     rows: list[dict[str, Any]] = []
     best: tuple[float, dict[str, Any]] | None = None
     best_dir = logdir / "best"
@@ -229,7 +228,7 @@ def train(cfg: dict[str, Any], out: Path, progress: bool = True) -> dict[str, An
         nonlocal best
         t0 = time.perf_counter()
         policy = policy_now(steps)
-        s = sb3_train.quick_eval(policy, env_kwargs, cfg["eval"])
+        s = common.quick_eval(policy, env_kwargs, cfg["eval"])
         dt = time.perf_counter() - t0
         clock["eval"] += dt
         rewbuf = runner.logger.rewbuffer
@@ -237,12 +236,12 @@ def train(cfg: dict[str, Any], out: Path, progress: bool = True) -> dict[str, An
         row = {"timesteps": steps, "wall_seconds": round(time.perf_counter() - t_start, 2),
                "train_ep_return": float(np.mean(rewbuf)) if rewbuf else float("nan"),
                "train_ep_length": float(np.mean(lenbuf)) if lenbuf else float("nan"),
-               **{k: s[k] for k in sb3_train.CURVE_FIELDS if k in s}, "eval_seconds": round(dt, 2)}
+               **{k: s[k] for k in common.CURVE_FIELDS if k in s}, "eval_seconds": round(dt, 2)}
         rows.append(row)
         with curve_path.open("a", newline="") as f:
-            csv.DictWriter(f, sb3_train.CURVE_FIELDS).writerow(row)
+            csv.DictWriter(f, common.CURVE_FIELDS).writerow(row)
         if select_best:
-            score = sb3_train.validation_score(row, rows[0])
+            score = common.validation_score(row, rows[0])
             if best is None or score < best[0]:
                 best = (score, row)
                 policy.save(best_dir)
@@ -329,7 +328,7 @@ def train(cfg: dict[str, Any], out: Path, progress: bool = True) -> dict[str, An
         runner.save(str(out / "model.pt"))
     (out / "train_info.json").write_text(json.dumps(info, indent=2) + "\n")
     try:
-        sb3_train.plot_curves([curve_path], out / "learning_curve.png", [f"{cfg['name']} (rsl_rl)"], rows[0])
+        common.plot_curves([curve_path], out / "learning_curve.png", [f"{cfg['name']} (rsl_rl)"], rows[0])
     except ImportError:
         pass
     print(f"done: {steps} timesteps in {wall:.0f} s ({info['timesteps_per_second']:.0f} timesteps/s excluding "
@@ -360,10 +359,9 @@ def main(argv: list[str] | None = None) -> int:
         import rsl_rl  # noqa: F401
     except ImportError:
         ap.error("rsl_rl is not installed: pip install 'a1posture[rsl_rl]'")
-    sb3_train.DEFAULTS.setdefault("rsl_rl", dict(RSL_RL_DEFAULTS))
-    cfg = sb3_train.config_from_args(ap, args)
+    cfg = common.config_from_args(ap, args, defaults={**common.DEFAULTS, "rsl_rl": dict(RSL_RL_DEFAULTS)})
     out = args.out or Path("runs") / f"{cfg['name']}_rsl_rl"
-    if out.resolve().is_relative_to(sb3_train.SHIPPED.resolve()):
+    if out.resolve().is_relative_to(common.SHIPPED.resolve()):
         ap.error(f"--out: {out} is inside the shipped checkpoints; choose another directory")
     try:
         runner_config(cfg)
