@@ -72,9 +72,9 @@ test-rllib: wheel | $(WPY)  ## RLlib on a local Ray cluster (2 runners x 32 envs
 	cd $(WVENV) && A1POSTURE_FROM_WHEEL=1 $(NOCARGO) $(abspath $(WPY)) -m pytest -q -p no:cacheprovider \
 	    --rootdir=$(abspath .) $(abspath tests/test_rllib.py)
 
-# rsl_rl's OnPolicyRunner in the same wheel venv (the wheel with its rsl_rl and test extras).
+# rsl_rl's OnPolicyRunner in the same wheel venv (the wheel with its rsl_rl, test and onnx extras).
 test-rsl-rl: wheel | $(WPY)  ## rsl_rl's OnPolicyRunner on the native batch, in the wheel's own venv
-	$(NOCARGO) $(WPY) -m pip install --quiet "$$(ls dist/a1posture-*.whl)[rsl_rl,test]"
+	$(NOCARGO) $(WPY) -m pip install --quiet "$$(ls dist/a1posture-*.whl)[rsl_rl,test,onnx]"
 	$(NOCARGO) $(WPY) -m pip install --quiet --force-reinstall --no-deps "$$(ls dist/a1posture-*.whl)"
 	cd $(WVENV) && A1POSTURE_FROM_WHEEL=1 $(NOCARGO) $(abspath $(WPY)) -m pytest -q -p no:cacheprovider \
 	    --rootdir=$(abspath .) $(abspath tests/test_rsl_rl.py)
