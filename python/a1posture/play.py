@@ -13,7 +13,8 @@ sliders), the command the env tracks (`info["command"]`: the goal after the env'
 filter) and the measured posture, with each foot's slip over the last second.
 
 Policies (`--policy`, repeatable; the first one drives at the start): `baseline` (the IK
-controller: the zero action of the residual env), a checkpoint directory (or its policy.json
+controller: the zero action of the residual env), `feedback` (that controller plus PID posture
+feedback, `a1posture.policies.FeedbackController`), a checkpoint directory (or its policy.json
 or model.zip) as `a1posture.policies.load_policy` reads it (SB3, rsl_rl and RLlib runs all
 write one), or an exported `.onnx` file (run with ONNX Runtime; the `onnx` extra). Each runs
 in its deployment env (`a1posture.evaluation.deployment_kwargs` of the settings it was
@@ -90,11 +91,17 @@ class PlayPolicy:
 
 
 def load_play_policy(spec: str) -> PlayPolicy:
-    """`baseline`, a checkpoint (directory, policy.json, model.zip) or an `.onnx` file."""
+    """`baseline`, `feedback`, a checkpoint (directory, policy.json, model.zip) or an `.onnx` file."""
     if spec == "baseline":
         dim = action_dim({"residual": True})
         zero = np.zeros(dim, np.float32)
         return PlayPolicy("baseline (IK controller)", {"residual": True}, lambda obs: zero, "baseline")
+    if spec == "feedback":
+        from .policies import FeedbackController
+
+        controller = FeedbackController.default()
+        return PlayPolicy("feedback (IK + PID posture feedback)", dict(controller.env_kwargs),
+                          lambda obs: controller.predict(obs)[0], "feedback")
     path = Path(spec)
     if path.suffix == ".onnx":
         if not path.is_file():
@@ -110,7 +117,7 @@ def load_play_policy(spec: str) -> PlayPolicy:
                           str(path))
     if not path.exists():
         raise FileNotFoundError(
-            f"policy: expected 'baseline', a checkpoint directory, a policy.json, a model.zip or an .onnx file; "
+            f"policy: expected 'baseline', 'feedback', a checkpoint directory, a policy.json, a model.zip or an .onnx file; "
             f"got {spec!r}, which does not exist")
     policy = load_policy(path)
     name = path.name if path.is_dir() else f"{path.parent.name}/{path.name}"
@@ -562,7 +569,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m a1posture.play", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--policy", action="append", default=None, metavar="POLICY",
-                    help="baseline, a checkpoint directory (policy.json, model.zip) or an .onnx file; repeat to "
+                    help="baseline, feedback, a checkpoint directory (policy.json, model.zip) or an .onnx file; repeat to "
                          "switch between several (default: baseline)")
     ap.add_argument("--headless", action="store_true", help="no display: an off-screen surface, as fast as it runs")
     ap.add_argument("--script", action="store_true", help="move the sliders (and switch policies) by the script")
