@@ -47,9 +47,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 import common  # training/common.py, beside this script: the config, evaluation and plotting train.py uses
+import numpy as np
 
 #: rsl_rl-only config keys (beside train.py's), with their defaults.
 RSL_RL_DEFAULTS: dict[str, Any] = {
