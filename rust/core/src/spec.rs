@@ -1,15 +1,13 @@
 //! The declared env spec: every setting, observation segment, info field and reward term.
 //!
 //! Each setting is declared once, with its type, default, valid range, unit, group and a
-//! one-line doc, in a [`settings!`] block beside the struct that holds it ([`SimConfig`] in
-//! `sim.rs`, [`TaskConfig`] in `task.rs`, [`RenderConfig`] here). The bindings parse and
-//! emit configs through [`Setting`] and [`Settings::get`]/[`Settings::set`]; Python builds
-//! its keyword arguments, defaults and docstring tables from [`all_settings`]. The
+//! one-line doc, in a [`settings!`] block beside the struct that holds it (`SimConfig` in
+//! `sim.rs`, `RenderConfig` in `render.rs`, `TaskConfig` in `task/config.rs`). The bindings
+//! parse and emit configs through [`Setting`] and [`Settings::get`]/[`Settings::set`]; Python
+//! builds its keyword arguments, defaults and docstring tables from `task::all_settings`. The
 //! observation ([`ObsSegment`]), the info record ([`InfoField`]) and the reward
-//! ([`RewardTerm`]) are declared the same way in `task.rs`.
-//!
-//! [`SimConfig`]: crate::sim::SimConfig
-//! [`TaskConfig`]: crate::task::TaskConfig
+//! ([`RewardTerm`]) are declared the same way in `task/`. This module is a leaf: it imports
+//! nothing of the crate but the error type.
 
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
@@ -424,26 +422,6 @@ macro_rules! settings {
     };
 }
 
-settings! {
-    /// Frame size and camera of `render()`.
-    pub struct RenderConfig [Group::Render] {
-        nested {}
-        /// Width of rendered frames.
-        render_width: usize = 640, int(16, 4096), "px";
-        /// Height of rendered frames.
-        render_height: usize = 480, int(16, 4096), "px";
-        /// Camera of rendered frames.
-        camera_view: crate::render::View = crate::render::View::Follow, Kind::Choice(crate::render::View::NAMES), "";
-        /// Distance of the camera from the trunk.
-        camera_distance: f64 = 1.2, float(0.2, 20.0), "m";
-    }
-}
-
-/// Every env setting: physics, reward, render and task, in declaration order.
-pub fn all_settings() -> Vec<&'static Setting> {
-    crate::task::TaskConfig::settings()
-}
-
 /// Applies `(name, value)` pairs to `config`; an unknown name is [`Error::UnknownSetting`].
 pub fn apply<S: Settings>(config: &mut S, pairs: &[(String, Value)]) -> Result<()> {
     for (name, v) in pairs {
@@ -551,35 +529,6 @@ pub struct RewardTerm<T> {
 mod tests {
     use super::*;
     use crate::sim::SimConfig;
-    use crate::task::TaskConfig;
-
-    #[test]
-    fn every_setting_round_trips_its_default_and_rejects_out_of_range_values() {
-        let mut c = TaskConfig::default();
-        for s in TaskConfig::settings() {
-            let v = c.get(s.name).expect("declared settings can be read");
-            assert!(c.set(s.name, &v).unwrap(), "{}", s.name);
-            let bad = match s.kind {
-                Kind::Float { max, .. } => Value::Float(max * 2.0 + 1.0),
-                Kind::Int { max, .. } => Value::Int(max + 1),
-                Kind::Bool => Value::Str("yes".into()),
-                Kind::Choice(_) => Value::Str("no such thing".into()),
-                Kind::Range { min, max } => Value::Range(max, min - 1.0),
-            };
-            let err = c.set(s.name, &bad).unwrap_err().to_string();
-            assert!(err.contains(s.name), "{err}");
-            assert_eq!(c.get(s.name), Some(v), "a rejected value changes nothing");
-        }
-    }
-
-    #[test]
-    fn setting_names_are_unique_across_groups() {
-        let all = all_settings();
-        let mut names: Vec<_> = all.iter().map(|s| s.name).collect();
-        names.sort();
-        names.dedup();
-        assert_eq!(names.len(), all.len());
-    }
 
     #[test]
     fn unknown_settings_are_named_with_the_allowed_ones() {

@@ -6,7 +6,7 @@ use crate::{guarded, index_arg, int_arg, seed_arg, threads_arg, to_py};
 use a1posture_core::batch::EnvBatch;
 use a1posture_core::model::Model;
 use a1posture_core::snapshot::EnvSnapshot;
-use a1posture_core::spec::RenderConfig;
+use a1posture_core::render::RenderConfig;
 use a1posture_core::task::OBS_DIM;
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;

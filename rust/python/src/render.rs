@@ -2,7 +2,7 @@
 
 use a1posture_core::render::{Camera, Primitive, Renderer};
 use a1posture_core::sim::Robot;
-use a1posture_core::spec::RenderConfig;
+use a1posture_core::render::RenderConfig;
 use nalgebra::Point3;
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::PyValueError;

@@ -3,8 +3,8 @@
 
 use crate::to_py;
 use a1posture_core::randomize::{EpisodeParams, EPISODE_INFO};
-use a1posture_core::spec::{all_settings, Dtype, InfoField, Kind, Read, Setting, Settings, Value};
-use a1posture_core::task::{StepInfo, TaskConfig, INFO, OBSERVATION, REWARD};
+use a1posture_core::spec::{Dtype, InfoField, Kind, Read, Setting, Settings, Value};
+use a1posture_core::task::{all_settings, StepInfo, TaskConfig, INFO, OBSERVATION, REWARD};
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;

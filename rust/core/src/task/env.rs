@@ -1,672 +1,22 @@
-//! The posture-tracking task: commands, observation, named reward terms, episode end.
-//!
-//! One [`Env`] owns one [`Robot`]. Every control step it tracks one posture command (from a
-//! fixed schedule, the random generator, or a live command set at any step), projected onto
-//! the feasible set; turns the action into joint targets (absolute around the standing pose,
-//! or a residual on top of the analytic IK); steps the physics; and writes the observation
-//! ([`OBSERVATION`]), the reward ([`REWARD`]) and the info record ([`INFO`]).
+//! One posture-tracking environment ([`Env`]): the simulated robot, the commands, the
+//! controller's action map, the observation, the reward and the info record of each step.
 
 use crate::error::{check_finite, Error, Result};
-use crate::kinematics::{roll_pitch_yaw, Kinematics, Leg, Posture, PostureAxis};
+use crate::kinematics::{roll_pitch_yaw, Kinematics, Leg, Posture};
 use crate::model::Model;
-use crate::randomize::{unit_noise, EpisodeParams, RandomizeConfig};
+use crate::randomize::{unit_noise, EpisodeParams};
 use crate::sim::{standing_pose, Actuators, Robot, RobotState, SimConfig};
-use crate::spec::{
-    float, float_above, int, obs_dim, range, Group, InfoField, Kind, ObsSegment, Range, Read, RenderConfig,
-    RewardTerm, Settings,
-};
+use crate::spec::Settings;
 use nalgebra::{Quaternion, Rotation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use std::collections::VecDeque;
 
-/// Length of the joint action: one per joint.
-pub const ACT_DIM: usize = 12;
-
-/// Length of the longest action vector: the posture head's four posture corrections and
-/// twelve joint residuals.
-pub const MAX_ACT_DIM: usize = 16;
-
-/// Where an episode's commands come from when `reset` is given no schedule.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-pub enum CommandMode {
-    /// Drawn per episode by [`RandomCommands`].
-    #[default]
-    Random,
-    /// The nominal posture until [`Env::set_command`] sets another.
-    Live,
-}
-
-crate::choice_setting!(CommandMode {
-    CommandMode::Random => "random",
-    CommandMode::Live => "live",
-});
-
-/// What happens between the command given (or drawn) and the command tracked.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-pub enum FilterMode {
-    /// The projected command is tracked as it is, jumps included.
-    None,
-    /// Each axis follows the projected command within its rate and acceleration limits.
-    #[default]
-    Limit,
-}
-
-crate::choice_setting!(FilterMode {
-    FilterMode::None => "none",
-    FilterMode::Limit => "limit",
-});
-
-/// What the action vector holds.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-pub enum ActionHead {
-    /// Twelve joint actions.
-    #[default]
-    Joint,
-    /// Four posture corrections (roll, pitch, yaw, height) added to the command before the IK,
-    /// then twelve joint residuals; residual mode only.
-    Posture,
-}
-
-crate::choice_setting!(ActionHead {
-    ActionHead::Joint => "joint",
-    ActionHead::Posture => "posture",
-});
-
-/// Where the random command generator starts an episode.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-pub enum StartMode {
-    /// At the nominal posture.
-    #[default]
-    Nominal,
-    /// At a posture drawn from the feasible set, as the generator draws its targets.
-    Random,
-}
-
-crate::choice_setting!(StartMode {
-    StartMode::Nominal => "nominal",
-    StartMode::Random => "random",
-});
-
-crate::settings! {
-    /// Weights and kernel widths of the reward terms ([`REWARD`]).
-    pub struct RewardConfig [Group::Reward] {
-        nested {}
-        /// Weight of the orientation term.
-        w_orientation: f64 = 1.0, float(-10_000.0, 10_000.0), "";
-        /// Weight of the height term.
-        w_height: f64 = 1.0, float(-10_000.0, 10_000.0), "";
-        /// Weight of the action-rate term.
-        w_action_rate: f64 = 0.01, float(-10_000.0, 10_000.0), "";
-        /// Weight of the torque term.
-        w_torque: f64 = 1e-4, float(-10_000.0, 10_000.0), "";
-        /// Weight of the joint-limit term.
-        w_joint_limit: f64 = 0.1, float(-10_000.0, 10_000.0), "";
-        /// Weight of the foot-slip term.
-        w_foot_slip: f64 = 0.0, float(-10_000.0, 10_000.0), "1/m";
-        /// Weight of the wide yaw term.
-        w_yaw: f64 = 0.0, float(-10_000.0, 10_000.0), "";
-        /// Weight of the fall term.
-        w_fall: f64 = 0.0, float(-10_000.0, 10_000.0), "";
-        /// Weight of the linear orientation term.
-        w_orientation_abs: f64 = 0.0, float(-10_000.0, 10_000.0), "1/rad";
-        /// Weight of the linear height term.
-        w_height_abs: f64 = 0.0, float(-10_000.0, 10_000.0), "1/m";
-        /// Width σ of the orientation kernel.
-        orientation_sigma: f64 = 0.1, float(1e-3, 10.0), "rad";
-        /// Width σ of the height kernel.
-        height_sigma: f64 = 0.02, float(1e-4, 1.0), "m";
-        /// Width σ of the wide yaw kernel.
-        yaw_sigma: f64 = 0.3, float(1e-3, 10.0), "rad";
-        /// Distance to a joint limit below which the joint-limit term starts.
-        joint_limit_margin: f64 = 0.1, float(1e-3, 1.0), "rad";
-    }
-}
-
-crate::settings! {
-    /// Settings of the task; every field is an env keyword argument of the same name.
-    pub struct TaskConfig [Group::Task] {
-        nested {
-            /// Physics settings.
-            sim: SimConfig,
-            /// Reward weights.
-            reward: RewardConfig,
-            /// Frame size and camera (used by the bindings, not by the task).
-            render: RenderConfig,
-            /// Per-episode randomisation, latency, observation noise and pushes.
-            randomize: RandomizeConfig,
-        }
-        /// Control steps after which an episode without a fixed schedule truncates (0: never).
-        max_episode_steps: usize = 500, int(0, 100_000_000), "steps";
-        /// Add the action to the IK controller's targets instead of to the standing pose.
-        residual: bool = false, Kind::Bool, "";
-        /// Residual: joint target per unit of action, rad. Absolute: the fraction of each joint's range, from the standing pose to either limit, that an action of ±1 reaches.
-        action_scale: f64 = 1.0, float(0.0, 10.0), "", note "1.0; 0.1 with residual=True";
-        /// What the action holds: twelve joint actions, or four posture corrections then twelve joint residuals (residual mode only).
-        action_head: ActionHead = ActionHead::Joint, Kind::Choice(ActionHead::NAMES), "";
-        /// Roll correction of a posture-head action of 1.
-        posture_scale_roll: f64 = 0.1, float(0.0, 1.0), "rad";
-        /// Pitch correction of a posture-head action of 1.
-        posture_scale_pitch: f64 = 0.1, float(0.0, 1.0), "rad";
-        /// Yaw correction of a posture-head action of 1.
-        posture_scale_yaw: f64 = 0.3, float(0.0, 1.0), "rad";
-        /// Height correction of a posture-head action of 1.
-        posture_scale_height: f64 = 0.03, float(0.0, 0.2), "m";
-        /// Action filter: each step applies α·(previous applied action) + (1 - α)·action (0: no filter).
-        action_filter: f64 = 0.0, float(0.0, 0.99), "";
-        /// Posture head as an integrator: each step adds this × action to the applied posture correction, held within ±1 (0: the correction is the filtered action).
-        posture_integral: f64 = 0.0, float(0.0, 1.0), "";
-        /// Where commands come from without a fixed schedule: the random generator or live.
-        commands: CommandMode = CommandMode::Random, Kind::Choice(CommandMode::NAMES), "";
-        /// Where the random generator starts an episode: the nominal posture or a feasible posture drawn at random.
-        command_start: StartMode = StartMode::Nominal, Kind::Choice(StartMode::NAMES), "";
-        /// How long the random generator holds each target, drawn per target.
-        command_hold: Range = Range { lo: 1.0, hi: 3.0 }, range(0.02, 1000.0), "s";
-        /// Terminate when the trunk tilts more than this from upright.
-        max_tilt: f64 = 0.8, float_above(0.0, std::f64::consts::PI), "rad";
-        /// Terminate when the trunk origin is lower than this above the ground.
-        min_base_height: f64 = 0.05, float(-1.0, 0.3), "m";
-        /// Terminate when the trunk moves faster than this (a runaway simulation).
-        max_base_speed: f64 = 20.0, float_above(0.0, 1000.0), "m/s";
-        /// Uniform noise added to the starting joint angles, ±.
-        reset_noise_scale: f64 = 0.0, float(0.0, 0.5), "rad";
-        /// Feasible commands keep the robot's centre of mass this far inside the feet's support polygon.
-        stability_margin: f64 = crate::kinematics::DEFAULT_STABILITY_MARGIN, float(0.0, 0.2), "m";
-        /// Feasible commands keep the trunk box and the knees this high above the ground.
-        ground_clearance: f64 = 0.03, float(0.0, 0.2), "m";
-        /// Command filter: per-axis rate and acceleration limits, or none (raw steps).
-        command_filter: FilterMode = FilterMode::Limit, Kind::Choice(FilterMode::NAMES), "";
-        /// Largest roll rate of the filtered command.
-        command_rate_roll: f64 = 2.0, float_above(0.0, 100.0), "rad/s";
-        /// Largest pitch rate of the filtered command.
-        command_rate_pitch: f64 = 0.75, float_above(0.0, 100.0), "rad/s";
-        /// Largest yaw rate of the filtered command.
-        command_rate_yaw: f64 = 0.25, float_above(0.0, 100.0), "rad/s";
-        /// Largest height rate of the filtered command.
-        command_rate_height: f64 = 0.1, float_above(0.0, 100.0), "m/s";
-        /// Largest roll acceleration of the filtered command.
-        command_accel_roll: f64 = 10.0, float_above(0.0, 10000.0), "rad/s²";
-        /// Largest pitch acceleration of the filtered command.
-        command_accel_pitch: f64 = 3.0, float_above(0.0, 10000.0), "rad/s²";
-        /// Largest yaw acceleration of the filtered command.
-        command_accel_yaw: f64 = 2.0, float_above(0.0, 10000.0), "rad/s²";
-        /// Largest height acceleration of the filtered command.
-        command_accel_height: f64 = 0.3, float_above(0.0, 10000.0), "m/s²";
-    }
-}
-
-impl TaskConfig {
-    /// Builds a config from `(name, value)` pairs over the defaults, then fills in the
-    /// defaults that depend on other settings (`action_scale`: 0.1 with `residual`).
-    ///
-    /// A `randomize` preset is applied first, so that settings given beside it override it.
-    pub fn from_pairs(pairs: &[(String, crate::spec::Value)]) -> Result<Self> {
-        let mut c = TaskConfig::default();
-        if let Some((_, v)) = pairs.iter().rev().find(|(n, _)| n == "randomize") {
-            c.set("randomize", v)?;
-            let preset: Vec<(String, crate::spec::Value)> = c
-                .randomize
-                .randomize
-                .settings()
-                .iter()
-                .map(|(n, v)| (n.to_string(), v.value()))
-                .collect();
-            crate::spec::apply(&mut c, &preset)?;
-        }
-        crate::spec::apply(&mut c, pairs)?;
-        if c.residual && !pairs.iter().any(|(n, _)| n == "action_scale") {
-            c.action_scale = 0.1;
-        }
-        c.validate()?;
-        Ok(c)
-    }
-
-    /// Checks every setting against its declared range and the ones that depend on each other.
-    pub fn validate(&self) -> Result<()> {
-        for s in TaskConfig::settings() {
-            let v = self.get(s.name).expect("declared");
-            let mut probe = *self;
-            probe.set(s.name, &v)?;
-        }
-        crate::sim::check_joint_friction(self.sim.joint_model, self.randomize.joint_friction.hi)?;
-        if self.posture_integral > 0.0 && self.action_head != ActionHead::Posture {
-            return Err(Error::OutOfRange {
-                name: "posture_integral".into(),
-                expected: "0 unless action_head='posture' (it integrates the posture head's actions)".into(),
-                got: format!(
-                    "{} with action_head='joint'",
-                    crate::spec::short(self.posture_integral)
-                ),
-            });
-        }
-        if self.action_head == ActionHead::Posture && !self.residual {
-            return Err(Error::OutOfRange {
-                name: "action_head".into(),
-                expected: "'joint' with residual=False ('posture' corrects the IK controller's command)"
-                    .into(),
-                got: "'posture' with residual=False".into(),
-            });
-        }
-        self.sim.validate()
-    }
-
-    /// Length of the action vector: 12, or 16 with the posture head.
-    pub fn action_dim(&self) -> usize {
-        match self.action_head {
-            ActionHead::Joint => ACT_DIM,
-            ActionHead::Posture => MAX_ACT_DIM,
-        }
-    }
-
-    /// Posture correction per unit of posture-head action, (roll, pitch, yaw, height).
-    pub fn posture_scale(&self) -> [f64; 4] {
-        [
-            self.posture_scale_roll,
-            self.posture_scale_pitch,
-            self.posture_scale_yaw,
-            self.posture_scale_height,
-        ]
-    }
-
-    /// Rate limits of the command filter, (roll, pitch, yaw, height).
-    pub fn command_rates(&self) -> [f64; 4] {
-        [
-            self.command_rate_roll,
-            self.command_rate_pitch,
-            self.command_rate_yaw,
-            self.command_rate_height,
-        ]
-    }
-
-    /// Acceleration limits of the command filter, (roll, pitch, yaw, height).
-    pub fn command_accels(&self) -> [f64; 4] {
-        [
-            self.command_accel_roll,
-            self.command_accel_pitch,
-            self.command_accel_yaw,
-            self.command_accel_height,
-        ]
-    }
-}
-
-/// Everything a step reports besides observation and reward (see [`INFO`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct StepInfo {
-    /// Unweighted reward terms in [`REWARD`] order; reward = Σ weight · term.
-    pub reward_terms: [f64; REWARD.len()],
-    /// Measured (roll, pitch, yaw, height), rad and m.
-    pub posture: [f64; 4],
-    /// The command tracked this step: the goal after the command filter, projected.
-    pub command: [f64; 4],
-    /// The command as given or drawn, before projection.
-    pub command_raw: [f64; 4],
-    /// The command as given or drawn, projected onto the feasible set (the filter's goal).
-    pub command_goal: [f64; 4],
-    /// The command was infeasible and was clamped.
-    pub command_clamped: bool,
-    /// Joint targets sent to the PD controllers, rad.
-    pub joint_targets: [f64; 12],
-    /// PD torques, N·m.
-    pub joint_torque: [f64; 12],
-    /// Foot contacts (FR, FL, RR, RL).
-    pub foot_contact: [bool; 4],
-    /// Horizontal distance each foot moved this step while touching the ground, m.
-    pub foot_slip: [f64; 4],
-    /// The trunk touched the ground.
-    pub trunk_contact: bool,
-    /// The robot was pushed at the start of this step.
-    pub pushed: bool,
-    /// The push's velocity kick, m/s (zero without a push).
-    pub push_velocity: [f64; 3],
-    /// The observation after this step without noise or encoder bias.
-    pub observation_clean: [f64; OBS_DIM],
-}
-
-impl Default for StepInfo {
-    fn default() -> Self {
-        StepInfo {
-            reward_terms: [0.0; REWARD.len()],
-            posture: [0.0; 4],
-            command: [0.0; 4],
-            command_raw: [0.0; 4],
-            command_goal: [0.0; 4],
-            command_clamped: false,
-            joint_targets: [0.0; 12],
-            joint_torque: [0.0; 12],
-            foot_contact: [false; 4],
-            foot_slip: [0.0; 4],
-            trunk_contact: false,
-            pushed: false,
-            push_velocity: [0.0; 3],
-            observation_clean: [0.0; OBS_DIM],
-        }
-    }
-}
-
-/// The info record, one key each: the bindings build the info dicts from this list.
-pub const INFO: &[InfoField<StepInfo>] = &[
-    InfoField {
-        name: "posture",
-        size: 4,
-        unit: "rad, m",
-        doc: "measured (roll, pitch, yaw, height)",
-        read: Read::Float(|i| &i.posture),
-    },
-    InfoField {
-        name: "command",
-        size: 4,
-        unit: "rad, m",
-        doc: "the command tracked this step: the goal after the command filter, projected",
-        read: Read::Float(|i| &i.command),
-    },
-    InfoField {
-        name: "command_goal",
-        size: 4,
-        unit: "rad, m",
-        doc: "the command as given or drawn, projected onto the feasible set (the filter's goal)",
-        read: Read::Float(|i| &i.command_goal),
-    },
-    InfoField {
-        name: "command_raw",
-        size: 4,
-        unit: "rad, m",
-        doc: "the command as given or drawn, before projection",
-        read: Read::Float(|i| &i.command_raw),
-    },
-    InfoField {
-        name: "command_clamped",
-        size: 1,
-        unit: "",
-        doc: "the command was infeasible and was projected",
-        read: Read::Bool(|i| std::slice::from_ref(&i.command_clamped)),
-    },
-    InfoField {
-        name: "joint_targets",
-        size: 12,
-        unit: "rad",
-        doc: "joint targets sent to the PD controllers",
-        read: Read::Float(|i| &i.joint_targets),
-    },
-    InfoField {
-        name: "joint_torque",
-        size: 12,
-        unit: "N·m",
-        doc: "PD torques, clipped to the effort limits",
-        read: Read::Float(|i| &i.joint_torque),
-    },
-    InfoField {
-        name: "foot_contact",
-        size: 4,
-        unit: "",
-        doc: "each foot (FR, FL, RR, RL) touches the ground",
-        read: Read::Bool(|i| &i.foot_contact),
-    },
-    InfoField {
-        name: "foot_slip",
-        size: 4,
-        unit: "m",
-        doc: "horizontal travel of each foot this step while in contact",
-        read: Read::Float(|i| &i.foot_slip),
-    },
-    InfoField {
-        name: "trunk_contact",
-        size: 1,
-        unit: "",
-        doc: "the trunk touched the ground",
-        read: Read::Bool(|i| std::slice::from_ref(&i.trunk_contact)),
-    },
-    InfoField {
-        name: "pushed",
-        size: 1,
-        unit: "",
-        doc: "the robot was pushed at the start of this step",
-        read: Read::Bool(|i| std::slice::from_ref(&i.pushed)),
-    },
-    InfoField {
-        name: "push_velocity",
-        size: 3,
-        unit: "m/s",
-        doc: "the push's velocity kick (zero without a push)",
-        read: Read::Float(|i| &i.push_velocity),
-    },
-    InfoField {
-        name: "observation_clean",
-        size: OBS_DIM,
-        unit: "",
-        doc: "the observation without noise or encoder bias (for a privileged critic)",
-        read: Read::Float(|i| &i.observation_clean),
-    },
-];
-
-/// What the reward terms are computed from.
-#[derive(Debug, Clone, Copy)]
-pub struct RewardInputs {
-    /// Tracking error (roll, pitch, yaw wrapped; height), rad and m.
-    pub error: [f64; 4],
-    /// This step's applied action (clipped to [-1, 1], filtered), zero-padded.
-    pub action: [f64; MAX_ACT_DIM],
-    /// The previous step's applied action.
-    pub prev_action: [f64; MAX_ACT_DIM],
-    /// Joint angles after the step, rad.
-    pub joint_pos: [f64; 12],
-    /// PD torques of the step, N·m.
-    pub joint_torque: [f64; 12],
-    /// Joint limits, rad.
-    pub lower: [f64; 12],
-    pub upper: [f64; 12],
-    /// Horizontal foot travel in contact this step, m.
-    pub foot_slip: [f64; 4],
-    /// The step terminated the episode.
-    pub terminated: bool,
-    /// Kernel widths.
-    pub config: RewardConfig,
-}
-
-/// The reward terms, each reported unweighted as `info["reward_<name>"]`.
-pub const REWARD: &[RewardTerm<RewardInputs>] = &[
-    RewardTerm {
-        name: "orientation",
-        weight: "w_orientation",
-        doc: "exp(-|e_rpy|² / orientation_sigma²), e_rpy the wrapped roll, pitch, yaw errors",
-        compute: |r| {
-            let e = &r.error;
-            let s = r.config.orientation_sigma;
-            (-(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]) / (s * s)).exp()
-        },
-    },
-    RewardTerm {
-        name: "height",
-        weight: "w_height",
-        doc: "exp(-e_h² / height_sigma²), e_h the height error",
-        compute: |r| (-(r.error[3] * r.error[3]) / (r.config.height_sigma * r.config.height_sigma)).exp(),
-    },
-    RewardTerm {
-        name: "action_rate",
-        weight: "w_action_rate",
-        doc: "-|a_t - a_(t-1)|², the applied actions (clipped to [-1, 1], after the action filter)",
-        compute: |r| {
-            -(0..MAX_ACT_DIM)
-                .map(|i| (r.action[i] - r.prev_action[i]).powi(2))
-                .sum::<f64>()
-        },
-    },
-    RewardTerm {
-        name: "torque",
-        weight: "w_torque",
-        doc: "-|τ|², PD torques in (N·m)²",
-        compute: |r| -r.joint_torque.iter().map(|t| t * t).sum::<f64>(),
-    },
-    RewardTerm {
-        name: "joint_limit",
-        weight: "w_joint_limit",
-        doc: "-Σ max(0, 1 - d / joint_limit_margin), d each joint's distance to its nearer limit",
-        compute: |r| {
-            -(0..12)
-                .map(|i| {
-                    let q = r.joint_pos[i];
-                    let d = (q - r.lower[i]).min(r.upper[i] - q);
-                    (1.0 - d / r.config.joint_limit_margin).max(0.0)
-                })
-                .sum::<f64>()
-        },
-    },
-    RewardTerm {
-        name: "foot_slip",
-        weight: "w_foot_slip",
-        doc: "-Σ horizontal travel of the feet in contact this step, m",
-        compute: |r| -r.foot_slip.iter().sum::<f64>(),
-    },
-    RewardTerm {
-        name: "yaw",
-        weight: "w_yaw",
-        doc: "exp(-e_yaw² / yaw_sigma²), a wide kernel on the wrapped yaw error",
-        compute: |r| (-(r.error[2] * r.error[2]) / (r.config.yaw_sigma * r.config.yaw_sigma)).exp(),
-    },
-    RewardTerm {
-        name: "orientation_abs",
-        weight: "w_orientation_abs",
-        doc: "-(|e_roll| + |e_pitch| + |e_yaw|), rad: a gradient however small the error",
-        compute: |r| -(r.error[0].abs() + r.error[1].abs() + r.error[2].abs()),
-    },
-    RewardTerm {
-        name: "height_abs",
-        weight: "w_height_abs",
-        doc: "-|e_h|, m",
-        compute: |r| -r.error[3].abs(),
-    },
-    RewardTerm {
-        name: "fall",
-        weight: "w_fall",
-        doc: "-1 on the step that terminates the episode, else 0",
-        compute: |r| -f64::from(u8::from(r.terminated)),
-    },
-];
-
-/// The observation, segment by segment; [`Env::write_observation`] writes them in order.
-pub const OBSERVATION: &[ObsSegment<Env>] = &[
-    ObsSegment {
-        name: "command",
-        size: 4,
-        unit: "rad, m",
-        doc: "command (roll, pitch, yaw, height) after projection",
-        noise: "",
-        write: |e, out| out.copy_from_slice(&e.current.projected.map(|v| v as f32)),
-    },
-    ObsSegment {
-        name: "gravity_body",
-        size: 3,
-        unit: "unit vector",
-        doc: "gravity direction in the trunk frame",
-        noise: "noise_gravity",
-        write: |e, out| {
-            let g = base_rotation(&e.state).inverse() * Vector3::new(0.0, 0.0, -1.0);
-            put(out, g.as_slice());
-        },
-    },
-    ObsSegment {
-        name: "yaw_error",
-        size: 1,
-        unit: "rad",
-        doc: "yaw error (measured yaw - commanded), wrapped",
-        noise: "noise_yaw_error",
-        write: |e, out| {
-            let (_, _, yaw) = roll_pitch_yaw(&base_rotation(&e.state).to_rotation_matrix());
-            out[0] = wrap_angle(yaw - e.current.projected[2]) as f32;
-        },
-    },
-    ObsSegment {
-        name: "angular_velocity_body",
-        size: 3,
-        unit: "rad/s",
-        doc: "trunk angular velocity, trunk frame",
-        noise: "noise_angular_velocity",
-        write: |e, out| {
-            let w = base_rotation(&e.state).inverse() * Vector3::from(e.state.base_angvel);
-            put(out, w.as_slice());
-        },
-    },
-    ObsSegment {
-        name: "height",
-        size: 1,
-        unit: "m",
-        doc: "trunk height above the ground",
-        noise: "noise_height",
-        write: |e, out| out[0] = e.state.base_pos[2] as f32,
-    },
-    ObsSegment {
-        name: "joint_pos_rel",
-        size: 12,
-        unit: "rad",
-        doc: "joint angles minus the standing pose",
-        noise: "noise_joint_pos",
-        write: |e, out| {
-            let stand = standing_pose();
-            for i in 0..12 {
-                out[i] = (e.state.joint_pos[i] - stand[i]) as f32;
-            }
-        },
-    },
-    ObsSegment {
-        name: "joint_vel",
-        size: 12,
-        unit: "rad/s",
-        doc: "joint velocities",
-        noise: "noise_joint_vel",
-        write: |e, out| put(out, &e.state.joint_vel),
-    },
-    ObsSegment {
-        name: "prev_action",
-        size: 12,
-        unit: "",
-        doc: "previous applied joint action (clipped to [-1, 1], after the action filter)",
-        noise: "",
-        write: |e, out| put(out, e.joint_part(&e.prev_action)),
-    },
-    ObsSegment {
-        name: "command_rate",
-        size: 4,
-        unit: "rad/s, m/s",
-        doc: "rate of the tracked command (the command filter's; zero without the filter)",
-        noise: "",
-        write: |e, out| match e.config.command_filter {
-            FilterMode::Limit => put(out, &e.filter.v),
-            FilterMode::None => out.fill(0.0),
-        },
-    },
-    ObsSegment {
-        name: "prev_posture_action",
-        size: 4,
-        unit: "",
-        doc: "previous applied posture correction of the posture head (zero without it)",
-        noise: "",
-        write: |e, out| match e.config.action_head {
-            ActionHead::Posture => put(out, &e.prev_action[..4]),
-            ActionHead::Joint => out.fill(0.0),
-        },
-    },
-];
-
-/// Length of the observation vector.
-pub const OBS_DIM: usize = obs_dim(OBSERVATION);
-
-/// Offset of the observation segment `name`.
-fn obs_offset(name: &str) -> usize {
-    let mut o = 0;
-    for seg in OBSERVATION {
-        if seg.name == name {
-            return o;
-        }
-        o += seg.size;
-    }
-    panic!("no observation segment {name}")
-}
-
-fn put(out: &mut [f32], values: &[f64]) {
-    for (o, v) in out.iter_mut().zip(values) {
-        *o = *v as f32;
-    }
-}
+use super::commands::{next_command, Command, CommandFilter, RandomCommands, Source};
+use super::config::{ActionHead, CommandMode, FilterMode, TaskConfig, ACT_DIM, MAX_ACT_DIM};
+use super::info::StepInfo;
+use super::observation::{obs_offset, OBSERVATION, OBS_DIM};
+use super::reward::{RewardInputs, REWARD};
 
 /// The result of one control step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -689,7 +39,7 @@ pub fn wrap_angle(a: f64) -> f64 {
     }
 }
 
-fn base_rotation(state: &RobotState) -> UnitQuaternion<f64> {
+pub(super) fn base_rotation(state: &RobotState) -> UnitQuaternion<f64> {
     let [w, x, y, z] = state.base_quat;
     UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z))
 }
@@ -698,192 +48,6 @@ fn base_rotation(state: &RobotState) -> UnitQuaternion<f64> {
 pub fn measured_posture(state: &RobotState) -> [f64; 4] {
     let (r, p, y) = roll_pitch_yaw(&base_rotation(state).to_rotation_matrix());
     [r, p, y, state.base_pos[2]]
-}
-
-/// The random command generator: holds of 1–3 s joined by steps, sweeps and fast drags.
-///
-/// An episode opens with a 0.5–1.5 s hold at the nominal posture. Half of the targets move
-/// one axis (one slider of the report's demo), the other half move all four at once; every
-/// target is feasible. Sweeps follow a cosine ramp over 0.5–2 s, fast drags over 0.15–0.4 s.
-/// Commands are produced a segment at a time, so an episode of any length costs the same
-/// memory.
-#[derive(Clone, Serialize, Deserialize)]
-pub struct RandomCommands {
-    rng: ChaCha8Rng,
-    dt: f64,
-    /// Hold of each target, s.
-    hold: Range,
-    current: [f64; 4],
-    queue: VecDeque<[f64; 4]>,
-}
-
-impl RandomCommands {
-    /// A generator for control step `dt`, starting at the nominal posture, holding each
-    /// target 1–3 s.
-    pub fn new(kin: &Kinematics, rng: ChaCha8Rng, dt: f64) -> Self {
-        Self::with_options(kin, rng, dt, StartMode::Nominal, Range { lo: 1.0, hi: 3.0 })
-    }
-
-    /// A generator for control step `dt` that starts as `start` says and holds each target
-    /// for a duration drawn from `hold` seconds.
-    pub fn with_options(
-        kin: &Kinematics,
-        mut rng: ChaCha8Rng,
-        dt: f64,
-        start: StartMode,
-        hold: Range,
-    ) -> Self {
-        let current = match start {
-            StartMode::Nominal => kin.nominal_posture().to_array(),
-            StartMode::Random => sample_target(kin, &mut rng).to_array(),
-        };
-        let mut g = Self {
-            rng,
-            dt,
-            hold,
-            current,
-            queue: VecDeque::new(),
-        };
-        let hold = g.draw_steps(0.5..1.5);
-        g.queue.extend(std::iter::repeat_n(g.current, hold));
-        g
-    }
-
-    /// Draws a duration in `range` seconds, in control steps (at least one).
-    fn draw_steps(&mut self, range: std::ops::Range<f64>) -> usize {
-        let seconds = self.rng.random_range(range);
-        ((seconds / self.dt).round() as usize).max(1)
-    }
-
-    /// The next control step's command.
-    pub fn next(&mut self, kin: &Kinematics) -> [f64; 4] {
-        if self.queue.is_empty() {
-            self.push_segment(kin);
-        }
-        self.queue.pop_front().expect("a segment has at least one step")
-    }
-
-    fn push_segment(&mut self, kin: &Kinematics) {
-        let target = sample_target(kin, &mut self.rng).to_array();
-        let kind: f64 = self.rng.random();
-        let ramp = if kind < 0.35 {
-            0
-        } else if kind < 0.85 {
-            self.draw_steps(0.5..2.0)
-        } else {
-            self.draw_steps(0.15..0.4)
-        };
-        let a = self.current;
-        for k in 1..=ramp {
-            let s = 0.5 - 0.5 * (std::f64::consts::PI * k as f64 / ramp as f64).cos();
-            self.queue
-                .push_back(std::array::from_fn(|i| a[i] + s * (target[i] - a[i])));
-        }
-        let hold = if self.hold.is_fixed() {
-            ((self.hold.lo / self.dt).round() as usize).max(1)
-        } else {
-            self.draw_steps(self.hold.lo..self.hold.hi)
-        };
-        self.queue.extend(std::iter::repeat_n(target, hold));
-        self.current = target;
-    }
-}
-
-/// The first `steps` commands of a [`RandomCommands`] generator.
-pub fn random_schedule(kin: &Kinematics, rng: ChaCha8Rng, steps: usize, dt: f64) -> Vec<[f64; 4]> {
-    let mut g = RandomCommands::new(kin, rng, dt);
-    (0..steps).map(|_| g.next(kin)).collect()
-}
-
-fn sample_target(kin: &Kinematics, rng: &mut ChaCha8Rng) -> Posture {
-    let nominal = kin.nominal_posture();
-    let (lo, hi) = (kin.limits.lower.to_array(), kin.limits.upper.to_array());
-    if rng.random_bool(0.5) {
-        let axis = rng.random_range(0..4);
-        let range = kin
-            .feasible_range(PostureAxis::from_index(axis).expect("axis < 4"), &nominal)
-            .unwrap_or((lo[axis], hi[axis]));
-        let mut p = nominal.to_array();
-        p[axis] = rng.random_range(range.0..=range.1);
-        Posture::from_array(p)
-    } else {
-        let p: [f64; 4] = std::array::from_fn(|i| rng.random_range(lo[i]..=hi[i]));
-        kin.project(&Posture::from_array(p)).0
-    }
-}
-
-/// Where this episode's commands come from.
-#[derive(Clone, Serialize, Deserialize)]
-enum Source {
-    /// One row per control step; the episode truncates after the last.
-    Schedule(Vec<[f64; 4]>),
-    Random(Box<RandomCommands>),
-    /// Held until changed.
-    Live([f64; 4]),
-}
-
-/// The command of the current step, projected, with its IK solution.
-#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
-struct Command {
-    raw: [f64; 4],
-    projected: [f64; 4],
-    clamped: bool,
-    ik: [f64; 12],
-}
-
-impl Command {
-    fn new(kin: &Kinematics, raw: [f64; 4]) -> Self {
-        let (p, clamped) = kin.project(&Posture::from_array(raw));
-        Self {
-            raw,
-            projected: p.to_array(),
-            clamped,
-            ik: kin.posture_ik(&p).0,
-        }
-    }
-}
-
-/// The command filter's state: per axis (roll, pitch, yaw, height) a position and a rate.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct CommandFilter {
-    /// The filtered command.
-    pub x: [f64; 4],
-    /// Its rate, per second.
-    pub v: [f64; 4],
-}
-
-impl CommandFilter {
-    /// At rest at `x`.
-    pub fn at(x: [f64; 4]) -> Self {
-        CommandFilter { x, v: [0.0; 4] }
-    }
-
-    /// One control step of `dt` towards `goal`: per axis the fastest approach whose rate
-    /// stays within `rate` and whose acceleration within `accel`, braking in time to stop at
-    /// the goal (a time-optimal second-order limiter). Returns the new filtered command.
-    pub fn advance(&mut self, goal: &[f64; 4], rate: &[f64; 4], accel: &[f64; 4], dt: f64) -> [f64; 4] {
-        for k in 0..4 {
-            let (x, v) = (self.x[k], self.v[k]);
-            let e = goal[k] - x;
-            let dv_max = accel[k] * dt;
-            if e == 0.0 && v == 0.0 {
-                continue;
-            }
-            // Arrive when the last stretch and the stop after it are both within the limits.
-            let last = e / dt;
-            if last.abs() <= dv_max && (last - v).abs() <= dv_max {
-                self.x[k] = goal[k];
-                self.v[k] = 0.0;
-                continue;
-            }
-            let speed = rate[k].min((2.0 * accel[k] * e.abs()).sqrt()).min(e.abs() / dt);
-            let v_des = speed.copysign(e);
-            let v_new = v + (v_des - v).clamp(-dv_max, dv_max);
-            self.v[k] = v_new;
-            self.x[k] = x + v_new * dt;
-        }
-        self.x
-    }
 }
 
 /// Stream of an episode's seed that its randomisation is drawn from (commands use stream 0).
@@ -900,44 +64,44 @@ const PUSH_STREAM: u64 = 3;
 /// and `Deserialize`; an array longer than 32 needs `#[serde(with = "serde_arrays")]`.
 #[derive(Clone, Serialize, Deserialize)]
 pub struct Env {
-    model: Model,
+    pub(super) model: Model,
     /// The kinematics of this episode's robot (the stability check uses its masses).
-    kin: Kinematics,
+    pub(super) kin: Kinematics,
     /// The kinematics of the nominal robot.
-    nominal_kin: Kinematics,
-    config: TaskConfig,
-    weights: [f64; REWARD.len()],
-    robot: Robot,
-    rng: ChaCha8Rng,
-    source: Source,
+    pub(super) nominal_kin: Kinematics,
+    pub(super) config: TaskConfig,
+    pub(super) weights: [f64; REWARD.len()],
+    pub(super) robot: Robot,
+    pub(super) rng: ChaCha8Rng,
+    pub(super) source: Source,
     /// The command given or drawn, projected (`raw` as given); its `ik` is unused.
-    goal: Command,
+    pub(super) goal: Command,
     /// The command tracked by the next step (the goal after the filter).
-    current: Command,
-    filter: CommandFilter,
+    pub(super) current: Command,
+    pub(super) filter: CommandFilter,
     /// This episode's randomised values.
-    params: EpisodeParams,
+    pub(super) params: EpisodeParams,
     /// Noise (and encoder bias) added to the observation of the current step.
     #[serde(with = "serde_arrays")]
-    obs_noise: [f32; OBS_DIM],
+    pub(super) obs_noise: [f32; OBS_DIM],
     /// This episode's encoder bias in observation slots (zero outside the joint angles).
     #[serde(with = "serde_arrays")]
-    obs_bias: [f64; OBS_DIM],
+    pub(super) obs_bias: [f64; OBS_DIM],
     /// Noise scale of each observation slot.
     #[serde(with = "serde_arrays")]
-    noise_scale: [f64; OBS_DIM],
-    noise_rng: ChaCha8Rng,
-    push_rng: ChaCha8Rng,
+    pub(super) noise_scale: [f64; OBS_DIM],
+    pub(super) noise_rng: ChaCha8Rng,
+    pub(super) push_rng: ChaCha8Rng,
     /// Control step at which the next push comes.
-    next_push: Option<usize>,
-    t: usize,
+    pub(super) next_push: Option<usize>,
+    pub(super) t: usize,
     /// The action applied last step (clipped, after the action filter), zero-padded to
     /// [`MAX_ACT_DIM`]; at reset, the action that holds the starting pose.
-    prev_action: [f64; MAX_ACT_DIM],
-    state: RobotState,
-    feet: [Vector3<f64>; 4],
-    lower: [f64; 12],
-    upper: [f64; 12],
+    pub(super) prev_action: [f64; MAX_ACT_DIM],
+    pub(super) state: RobotState,
+    pub(super) feet: [Vector3<f64>; 4],
+    pub(super) lower: [f64; 12],
+    pub(super) upper: [f64; 12],
 }
 
 impl Env {
@@ -1232,7 +396,7 @@ impl Env {
 
     /// The joint part of a zero-padded action: all of it, or what follows the posture head's
     /// four corrections.
-    fn joint_part<'a>(&self, action: &'a [f64; MAX_ACT_DIM]) -> &'a [f64] {
+    pub(super) fn joint_part<'a>(&self, action: &'a [f64; MAX_ACT_DIM]) -> &'a [f64] {
         match self.config.action_head {
             ActionHead::Joint => &action[..ACT_DIM],
             ActionHead::Posture => &action[4..],
@@ -1491,15 +655,6 @@ pub fn trunk_half_extents(model: &Model) -> Vector3<f64> {
             _ => None,
         })
         .unwrap_or_else(Vector3::zeros)
-}
-
-/// The command of control step `t` from `source`.
-fn next_command(source: &mut Source, kin: &Kinematics, t: usize) -> [f64; 4] {
-    match source {
-        Source::Schedule(rows) => rows[t.min(rows.len() - 1)],
-        Source::Random(g) => g.next(kin),
-        Source::Live(c) => *c,
-    }
 }
 
 #[cfg(test)]
@@ -2062,3 +1217,4 @@ mod tests {
         assert_eq!(a, b);
     }
 }
+
