@@ -21,6 +21,7 @@ import gymnasium as gym
 from . import evaluation, kinematics, spec
 from ._model import model_path
 from ._native import A1PostureError
+from .controller import Controller
 from .env import ENV_KWARGS, A1PostureEnv
 from .simulator import IMPULSE_JOINTS, Simulator
 from .vector import A1PostureVectorEnv
@@ -31,6 +32,7 @@ __all__ = [
     "A1PostureError",
     "A1PostureEnv",
     "A1PostureVectorEnv",
+    "Controller",
     "Simulator",
     "evaluation",
     "kinematics",

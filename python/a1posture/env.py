@@ -230,6 +230,15 @@ class A1PostureEnv(gym.Env):
         """This episode's randomised values (`spec.EPISODE_INFO`), also in the reset info."""
         return self._native.episode_parameters()
 
+    def sensors(self) -> dict[str, np.ndarray]:
+        """The sensor record after the last step or reset, as the controller read it (noise
+        and encoder bias included): what `a1posture.Controller.step` takes."""
+        return self._native.sensors()
+
+    def privileged(self) -> np.ndarray:
+        """The privileged observation after the last step or reset (`a1posture.spec.PRIVILEGED`)."""
+        return self._native.privileged()
+
     def observation_clean(self) -> np.ndarray:
         """The current observation without noise or encoder bias, (OBS_DIM,)."""
         return self._native.observation_clean()

@@ -24,12 +24,16 @@ __all__ = [
     "EPISODE_INFO",
     "INFO",
     "OBSERVATION",
+    "OBSERVATION_GROUPS",
     "PHYSICS_KWARGS",
+    "PRIVILEGED",
     "REWARD",
+    "SENSORS",
     "SETTINGS",
     "InfoKey",
     "ObsSegment",
     "RewardTerm",
+    "Sensor",
     "Setting",
     "check_kwargs",
     "env_defaults",
@@ -66,6 +70,19 @@ class ObsSegment:
     unit: str
     doc: str
     noise: str = ""  # the setting holding its noise scale ("" for none)
+    sensors: str = ""  # the sensors of the record it is computed from, comma-separated ("" for none)
+
+
+@dataclass(frozen=True)
+class Sensor:
+    """One reading of the sensor record the controller reads each control step."""
+
+    name: str
+    size: int
+    unit: str
+    frame: str
+    required: bool
+    doc: str
 
 
 @dataclass(frozen=True)
@@ -92,6 +109,16 @@ SETTINGS: tuple[Setting, ...] = tuple(
     Setting(**{**row, "choices": tuple(row.get("choices", ()))}) for row in _native.SETTINGS
 )
 OBSERVATION: tuple[ObsSegment, ...] = tuple(ObsSegment(**row) for row in _native.OBSERVATION)
+#: The privileged observation (`info["privileged"]`): the simulator's truth, for critics.
+PRIVILEGED: tuple[ObsSegment, ...] = tuple(ObsSegment(**row) for row in _native.PRIVILEGED)
+#: The observation groups: the policy's (`obs`), and the critic's (`info["observation_clean"]`
+#: followed by `info["privileged"]`).
+OBSERVATION_GROUPS: dict[str, tuple[str, ...]] = {
+    "policy": tuple(seg.name for seg in OBSERVATION),
+    "critic": tuple(seg.name for seg in OBSERVATION) + tuple(seg.name for seg in PRIVILEGED),
+}
+#: The sensor record of the controller (`a1posture.Controller`).
+SENSORS: tuple[Sensor, ...] = tuple(Sensor(**row) for row in _native.SENSORS)
 INFO: tuple[InfoKey, ...] = tuple(InfoKey(**row) for row in _native.INFO)
 #: The episode's randomised values, in the reset info and `episode_parameters()`.
 EPISODE_INFO: tuple[InfoKey, ...] = tuple(InfoKey(**row) for row in _native.EPISODE_INFO)
@@ -162,14 +189,23 @@ def arguments_table(groups: tuple[str, ...] = ("task", "reward", "physics", "ran
     return "\n".join(lines)
 
 
-def observation_table() -> str:
-    """A Markdown table of the observation segments."""
-    lines = ["| index | name | meaning | unit | noise |", "|---|---|---|---|---|"]
-    for seg in OBSERVATION:
+def observation_table(segments: tuple[ObsSegment, ...] = OBSERVATION) -> str:
+    """A Markdown table of the observation segments (or of the privileged ones)."""
+    lines = ["| index | name | meaning | unit | sensors | noise |", "|---|---|---|---|---|---|"]
+    for seg in segments:
         end = seg.start + seg.size - 1
         index = str(seg.start) if seg.size == 1 else f"{seg.start}-{end}"
         noise = f"`{seg.noise}`" if seg.noise else "-"
-        lines.append(f"| {index} | `{seg.name}` | {seg.doc} | {seg.unit} | {noise} |")
+        sensors = ", ".join(f"`{s}`" for s in seg.sensors.split(", ")) if seg.sensors else "-"
+        lines.append(f"| {index} | `{seg.name}` | {seg.doc} | {seg.unit} | {sensors} | {noise} |")
+    return "\n".join(lines)
+
+
+def sensors_table() -> str:
+    """A Markdown table of the sensor record."""
+    lines = ["| key | shape | unit | frame | required | meaning |", "|---|---|---|---|---|---|"]
+    for s in SENSORS:
+        lines.append(f"| `{s.name}` | ({s.size},) | {s.unit} | {s.frame or '-'} | {'yes' if s.required else 'no'} | {s.doc} |")
     return "\n".join(lines)
 
 

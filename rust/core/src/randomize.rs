@@ -73,19 +73,17 @@ crate::settings! {
         push_velocity: Range = Range::fixed(0.0), range(0.0, 10.0), "m/s";
         /// Time between pushes, drawn anew after each push.
         push_interval: Range = Range { lo: 3.0, hi: 6.0 }, range(0.02, 1000.0), "s";
-        /// Distribution of the observation noise: uniform in ±scale or Gaussian with σ = scale.
+        /// Distribution of the sensor noise: uniform in ±scale or Gaussian with σ = scale.
         noise_distribution: NoiseDistribution = NoiseDistribution::Uniform, Kind::Choice(NoiseDistribution::NAMES), "";
-        /// Noise scale of the observed gravity direction.
+        /// Noise of the IMU attitude: a tilt about the trunk's x and y axes, rad (the observed gravity direction's noise).
         noise_gravity: f64 = 0.0, float(0.0, 1.0), "";
-        /// Noise scale of the observed yaw error.
+        /// Noise of the IMU attitude: a turn about the vertical (the observed yaw's noise).
         noise_yaw_error: f64 = 0.0, float(0.0, 1.0), "rad";
-        /// Noise scale of the observed trunk angular velocity.
+        /// Noise of the gyroscope.
         noise_angular_velocity: f64 = 0.0, float(0.0, 10.0), "rad/s";
-        /// Noise scale of the observed trunk height.
-        noise_height: f64 = 0.0, float(0.0, 0.2), "m";
-        /// Noise scale of the observed joint angles (on top of the encoder bias).
+        /// Noise of the joint encoders (on top of the encoder bias).
         noise_joint_pos: f64 = 0.0, float(0.0, 1.0), "rad";
-        /// Noise scale of the observed joint velocities.
+        /// Noise of the joint velocities.
         noise_joint_vel: f64 = 0.0, float(0.0, 20.0), "rad/s";
         /// Share of episodes run as the nominal robot (no drawn values, noise, latency or
         /// pushes) among the randomised ones: a training mixture.
@@ -112,7 +110,6 @@ pub const ROBUST: &[(&str, PresetValue)] = &[
     ("noise_gravity", PresetValue::Float(0.05)),
     ("noise_yaw_error", PresetValue::Float(0.01)),
     ("noise_angular_velocity", PresetValue::Float(0.2)),
-    ("noise_height", PresetValue::Float(0.005)),
     ("noise_joint_pos", PresetValue::Float(0.01)),
     ("noise_joint_vel", PresetValue::Float(1.5)),
 ];

@@ -448,6 +448,9 @@ pub struct ObsSegment<C> {
     pub doc: &'static str,
     /// The setting holding its noise scale ("" for a segment without noise).
     pub noise: &'static str,
+    /// What it is computed from: the sensors of the record, comma-separated ("" for the
+    /// controller's own state, or for a privileged segment the simulator's truth).
+    pub sensors: &'static str,
     /// Writes exactly `size` floats, noise-free.
     pub write: fn(&C, &mut [f32]),
 }

@@ -84,7 +84,6 @@ fn observation_noise_changes_the_observation_only_within_its_scale() {
         ("noise_gravity", 0.05),
         ("noise_yaw_error", 0.01),
         ("noise_angular_velocity", 0.2),
-        ("noise_height", 0.005),
         ("noise_joint_pos", 0.01),
         ("noise_joint_vel", 1.5),
     ];

@@ -268,6 +268,31 @@ impl NativeEnv {
         PyArray1::from_vec(py, obs)
     }
 
+    /// The sensor record after the last step or reset, as the controller read it (noise and
+    /// encoder bias included): a dict of arrays keyed as `a1posture.spec.SENSORS`.
+    fn sensors<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let s = self.batch.envs()[0].sensors();
+        let d = PyDict::new(py);
+        d.set_item("imu_quat", PyArray1::from_slice(py, &s.imu_quat))?;
+        d.set_item("gyro", PyArray1::from_slice(py, &s.gyro))?;
+        if let Some(a) = &s.accel {
+            d.set_item("accel", PyArray1::from_slice(py, a))?;
+        }
+        d.set_item("q", PyArray1::from_slice(py, &s.q))?;
+        d.set_item("dq", PyArray1::from_slice(py, &s.dq))?;
+        if let Some(c) = &s.foot_contact {
+            d.set_item("foot_contact", PyArray1::from_slice(py, c))?;
+        }
+        Ok(d)
+    }
+
+    /// The privileged observation after the last step or reset, (PRIV_DIM,).
+    fn privileged<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
+        let mut out = vec![0.0f32; a1posture_core::task::PRIV_DIM];
+        self.batch.envs()[0].write_privileged(&mut out);
+        PyArray1::from_vec(py, out)
+    }
+
     /// This episode's randomised values (friction, payload, link masses, gains, torque
     /// limits, joint damping and friction, encoder bias, latency) as a dict.
     fn episode_parameters<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {

@@ -10,6 +10,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
+mod controller;
 mod env;
 mod kinematics;
 mod render;
@@ -154,6 +155,9 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<env::NativeEnv>()?;
     m.add_class::<env::NativeVecEnv>()?;
     m.add_class::<env::EnvState>()?;
+    m.add_class::<controller::NativeController>()?;
+    m.add("SENSORS", spec::sensors_table(m.py())?)?;
+    m.add("PRIVILEGED", spec::privileged_table(m.py())?)?;
     kinematics::register(m)?;
     Ok(())
 }

@@ -4,7 +4,9 @@
 use crate::to_py;
 use a1posture_core::randomize::{EpisodeParams, EPISODE_INFO};
 use a1posture_core::spec::{Dtype, InfoField, Kind, Read, Setting, Settings, Value};
-use a1posture_core::task::{all_settings, StepInfo, TaskConfig, INFO, OBSERVATION, REWARD};
+use a1posture_core::controller::SENSORS;
+use a1posture_core::spec::ObsSegment;
+use a1posture_core::task::{all_settings, StepInfo, TaskConfig, INFO, OBSERVATION, PRIVILEGED, REWARD};
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
@@ -192,9 +194,34 @@ pub fn settings_table<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
 
 /// The observation segments with their offsets.
 pub fn observation_table<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+    segment_table(py, OBSERVATION)
+}
+
+/// The privileged observation's segments with their offsets.
+pub fn privileged_table<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+    segment_table(py, PRIVILEGED)
+}
+
+/// The declared sensor record.
+pub fn sensors_table<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+    let rows = PyList::empty(py);
+    for s in SENSORS {
+        let d = PyDict::new(py);
+        d.set_item("name", s.name)?;
+        d.set_item("size", s.size)?;
+        d.set_item("unit", s.unit)?;
+        d.set_item("frame", s.frame)?;
+        d.set_item("required", s.required)?;
+        d.set_item("doc", s.doc)?;
+        rows.append(d)?;
+    }
+    Ok(rows)
+}
+
+fn segment_table<'py, C>(py: Python<'py>, segments: &[ObsSegment<C>]) -> PyResult<Bound<'py, PyList>> {
     let rows = PyList::empty(py);
     let mut start = 0;
-    for seg in OBSERVATION {
+    for seg in segments {
         let d = PyDict::new(py);
         d.set_item("name", seg.name)?;
         d.set_item("start", start)?;
@@ -202,6 +229,7 @@ pub fn observation_table<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
         d.set_item("unit", seg.unit)?;
         d.set_item("doc", seg.doc)?;
         d.set_item("noise", seg.noise)?;
+        d.set_item("sensors", seg.sensors)?;
         rows.append(d)?;
         start += seg.size;
     }

@@ -1,5 +1,6 @@
-//! Posture commands: the random generator ([`RandomCommands`]), where an episode's commands
-//! come from, the projected command with its IK solution, and the command filter.
+//! Where an episode's commands come from: the random generator ([`RandomCommands`]), a
+//! fixed schedule, or a live command. The controller projects and filters them
+//! ([`crate::controller::command`]).
 
 use crate::kinematics::{Kinematics, Posture, PostureAxis};
 use crate::spec::Range;
@@ -52,7 +53,7 @@ impl RandomCommands {
             dt,
             hold,
             current,
-            pub(super) queue: VecDeque::new(),
+            queue: VecDeque::new(),
         };
         let hold = g.draw_steps(0.5..1.5);
         g.queue.extend(std::iter::repeat_n(g.current, hold));
@@ -132,70 +133,6 @@ pub(super) enum Source {
     Live([f64; 4]),
 }
 
-/// The command of the current step, projected, with its IK solution.
-#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
-pub(super) struct Command {
-    pub(super) raw: [f64; 4],
-    pub(super) projected: [f64; 4],
-    pub(super) clamped: bool,
-    pub(super) ik: [f64; 12],
-}
-
-impl Command {
-    pub(super) fn new(kin: &Kinematics, raw: [f64; 4]) -> Self {
-        let (p, clamped) = kin.project(&Posture::from_array(raw));
-        Self {
-            raw,
-            projected: p.to_array(),
-            clamped,
-            ik: kin.posture_ik(&p).0,
-        }
-    }
-}
-
-/// The command filter's state: per axis (roll, pitch, yaw, height) a position and a rate.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct CommandFilter {
-    /// The filtered command.
-    pub x: [f64; 4],
-    /// Its rate, per second.
-    pub v: [f64; 4],
-}
-
-impl CommandFilter {
-    /// At rest at `x`.
-    pub fn at(x: [f64; 4]) -> Self {
-        CommandFilter { x, v: [0.0; 4] }
-    }
-
-    /// One control step of `dt` towards `goal`: per axis the fastest approach whose rate
-    /// stays within `rate` and whose acceleration within `accel`, braking in time to stop at
-    /// the goal (a time-optimal second-order limiter). Returns the new filtered command.
-    pub fn advance(&mut self, goal: &[f64; 4], rate: &[f64; 4], accel: &[f64; 4], dt: f64) -> [f64; 4] {
-        for k in 0..4 {
-            let (x, v) = (self.x[k], self.v[k]);
-            let e = goal[k] - x;
-            let dv_max = accel[k] * dt;
-            if e == 0.0 && v == 0.0 {
-                continue;
-            }
-            // Arrive when the last stretch and the stop after it are both within the limits.
-            let last = e / dt;
-            if last.abs() <= dv_max && (last - v).abs() <= dv_max {
-                self.x[k] = goal[k];
-                self.v[k] = 0.0;
-                continue;
-            }
-            let speed = rate[k].min((2.0 * accel[k] * e.abs()).sqrt()).min(e.abs() / dt);
-            let v_des = speed.copysign(e);
-            let v_new = v + (v_des - v).clamp(-dv_max, dv_max);
-            self.v[k] = v_new;
-            self.x[k] = x + v_new * dt;
-        }
-        self.x
-    }
-}
-
 /// The command of control step `t` from `source`.
 pub(super) fn next_command(source: &mut Source, kin: &Kinematics, t: usize) -> [f64; 4] {
     match source {
@@ -204,4 +141,3 @@ pub(super) fn next_command(source: &mut Source, kin: &Kinematics, t: usize) -> [
         Source::Live(c) => *c,
     }
 }
-

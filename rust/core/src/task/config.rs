@@ -9,13 +9,7 @@ use crate::spec::{float, float_above, int, range, Group, Kind, Range, Settings};
 use serde::{Deserialize, Serialize};
 
 use super::reward::RewardConfig;
-
-/// Length of the joint action: one per joint.
-pub const ACT_DIM: usize = 12;
-
-/// Length of the longest action vector: the posture head's four posture corrections and
-/// twelve joint residuals.
-pub const MAX_ACT_DIM: usize = 16;
+pub use crate::controller::{ActionHead, ControllerConfig, FilterMode, ACT_DIM, MAX_ACT_DIM};
 
 /// Where an episode's commands come from when `reset` is given no schedule.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -30,37 +24,6 @@ pub enum CommandMode {
 crate::choice_setting!(CommandMode {
     CommandMode::Random => "random",
     CommandMode::Live => "live",
-});
-
-/// What happens between the command given (or drawn) and the command tracked.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-pub enum FilterMode {
-    /// The projected command is tracked as it is, jumps included.
-    None,
-    /// Each axis follows the projected command within its rate and acceleration limits.
-    #[default]
-    Limit,
-}
-
-crate::choice_setting!(FilterMode {
-    FilterMode::None => "none",
-    FilterMode::Limit => "limit",
-});
-
-/// What the action vector holds.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-pub enum ActionHead {
-    /// Twelve joint actions.
-    #[default]
-    Joint,
-    /// Four posture corrections (roll, pitch, yaw, height) added to the command before the IK,
-    /// then twelve joint residuals; residual mode only.
-    Posture,
-}
-
-crate::choice_setting!(ActionHead {
-    ActionHead::Joint => "joint",
-    ActionHead::Posture => "posture",
 });
 
 /// Where the random command generator starts an episode.
@@ -207,9 +170,26 @@ impl TaskConfig {
 
     /// Length of the action vector: 12, or 16 with the posture head.
     pub fn action_dim(&self) -> usize {
-        match self.action_head {
-            ActionHead::Joint => ACT_DIM,
-            ActionHead::Posture => MAX_ACT_DIM,
+        self.controller().action_dim()
+    }
+
+    /// The settings of the robot side.
+    pub fn controller(&self) -> ControllerConfig {
+        ControllerConfig {
+            control_dt: self.sim.control_dt,
+            kp: self.sim.kp,
+            kd: self.sim.kd,
+            residual: self.residual,
+            action_scale: self.action_scale,
+            action_head: self.action_head,
+            posture_scale: self.posture_scale(),
+            action_filter: self.action_filter,
+            posture_integral: self.posture_integral,
+            command_filter: self.command_filter,
+            command_rates: self.command_rates(),
+            command_accels: self.command_accels(),
+            stability_margin: self.stability_margin,
+            ground_clearance: self.ground_clearance,
         }
     }
 

@@ -1,22 +1,26 @@
-//! One posture-tracking environment ([`Env`]): the simulated robot, the commands, the
-//! controller's action map, the observation, the reward and the info record of each step.
+//! One posture-tracking environment ([`Env`]): the simulated [`World`], the [`Controller`]
+//! that drives it from the world's sensor record, and the reward and info record of each
+//! step computed from the world's truth.
 
+use crate::controller::{Command, Controller, SensorRecord, OBS_DIM};
 use crate::error::{check_finite, Error, Result};
 use crate::kinematics::{roll_pitch_yaw, Kinematics, Leg, Posture};
 use crate::model::Model;
-use crate::randomize::{unit_noise, EpisodeParams};
-use crate::sim::{standing_pose, Actuators, Robot, RobotState, SimConfig};
+use crate::randomize::EpisodeParams;
+use crate::sim::{standing_pose, Robot, RobotState};
 use crate::spec::Settings;
-use nalgebra::{Quaternion, Rotation3, UnitQuaternion, Vector3};
+use nalgebra::{Rotation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::commands::{next_command, Command, CommandFilter, RandomCommands, Source};
-use super::config::{ActionHead, CommandMode, FilterMode, TaskConfig, ACT_DIM, MAX_ACT_DIM};
+pub use crate::controller::{absolute_action, absolute_targets, trunk_half_extents, wrap_angle};
+
+use super::commands::{next_command, RandomCommands, Source};
+use super::config::{CommandMode, TaskConfig};
 use super::info::StepInfo;
-use super::observation::{obs_offset, OBSERVATION, OBS_DIM};
 use super::reward::{RewardInputs, REWARD};
+use super::world::{episode_kinematics, World, PRIV_DIM};
 
 /// The result of one control step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -29,77 +33,50 @@ pub struct StepResult {
     pub truncated: bool,
 }
 
-/// Wraps an angle to (-π, π].
-pub fn wrap_angle(a: f64) -> f64 {
-    let w = (a + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI;
-    if w <= -std::f64::consts::PI {
-        w + 2.0 * std::f64::consts::PI
-    } else {
-        w
-    }
-}
-
-pub(super) fn base_rotation(state: &RobotState) -> UnitQuaternion<f64> {
-    let [w, x, y, z] = state.base_quat;
-    UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z))
-}
-
-/// Measured (roll, pitch, yaw, height) of a robot state.
+/// Measured (roll, pitch, yaw, height) of a robot state: the simulator's truth.
 pub fn measured_posture(state: &RobotState) -> [f64; 4] {
-    let (r, p, y) = roll_pitch_yaw(&base_rotation(state).to_rotation_matrix());
+    let (r, p, y) = roll_pitch_yaw(&crate::controller::attitude(&state.base_quat).to_rotation_matrix());
     [r, p, y, state.base_pos[2]]
+}
+
+/// The kinematics the task projects commands with (see [`crate::controller::task_kinematics`]).
+pub fn task_kinematics(model: &Model, config: &TaskConfig) -> Kinematics {
+    episode_kinematics(model, config)
 }
 
 /// Stream of an episode's seed that its randomisation is drawn from (commands use stream 0).
 const RANDOMIZE_STREAM: u64 = 1;
-/// Stream of the observation noise.
+/// Stream of the sensor noise.
 const NOISE_STREAM: u64 = 2;
 /// Stream of the pushes.
 const PUSH_STREAM: u64 = 3;
 
-/// One posture-tracking environment.
+/// One posture-tracking environment: world + controller + reward.
+///
+/// Each step the controller turns the action into joint targets, the world steps the physics
+/// with them and reads its sensors, the reward is computed from the world's truth, and the
+/// controller reads the sensors and the next command and builds the next observation.
 ///
 /// Cloning and serialising copy the whole state, world and task: the copy steps on bit for
 /// bit as the original does ([`crate::snapshot`]). A field's type must be `Clone`, `Serialize`
 /// and `Deserialize`; an array longer than 32 needs `#[serde(with = "serde_arrays")]`.
 #[derive(Clone, Serialize, Deserialize)]
 pub struct Env {
-    pub(super) model: Model,
-    /// The kinematics of this episode's robot (the stability check uses its masses).
-    pub(super) kin: Kinematics,
+    model: Model,
+    /// The kinematics of this episode's robot (the random commands are feasible for its masses).
+    kin: Kinematics,
     /// The kinematics of the nominal robot.
-    pub(super) nominal_kin: Kinematics,
-    pub(super) config: TaskConfig,
-    pub(super) weights: [f64; REWARD.len()],
-    pub(super) robot: Robot,
-    pub(super) rng: ChaCha8Rng,
+    nominal_kin: Kinematics,
+    config: TaskConfig,
+    weights: [f64; REWARD.len()],
+    world: World,
+    pub(super) controller: Controller,
+    rng: ChaCha8Rng,
     pub(super) source: Source,
-    /// The command given or drawn, projected (`raw` as given); its `ik` is unused.
-    pub(super) goal: Command,
-    /// The command tracked by the next step (the goal after the filter).
-    pub(super) current: Command,
-    pub(super) filter: CommandFilter,
-    /// This episode's randomised values.
-    pub(super) params: EpisodeParams,
-    /// Noise (and encoder bias) added to the observation of the current step.
+    t: usize,
+    /// The observation of the noise-free sensors.
     #[serde(with = "serde_arrays")]
-    pub(super) obs_noise: [f32; OBS_DIM],
-    /// This episode's encoder bias in observation slots (zero outside the joint angles).
-    #[serde(with = "serde_arrays")]
-    pub(super) obs_bias: [f64; OBS_DIM],
-    /// Noise scale of each observation slot.
-    #[serde(with = "serde_arrays")]
-    pub(super) noise_scale: [f64; OBS_DIM],
-    pub(super) noise_rng: ChaCha8Rng,
-    pub(super) push_rng: ChaCha8Rng,
-    /// Control step at which the next push comes.
-    pub(super) next_push: Option<usize>,
-    pub(super) t: usize,
-    /// The action applied last step (clipped, after the action filter), zero-padded to
-    /// [`MAX_ACT_DIM`]; at reset, the action that holds the starting pose.
-    pub(super) prev_action: [f64; MAX_ACT_DIM],
-    pub(super) state: RobotState,
-    pub(super) feet: [Vector3<f64>; 4],
+    clean_obs: [f32; OBS_DIM],
     pub(super) lower: [f64; 12],
     pub(super) upper: [f64; 12],
 }
@@ -125,41 +102,26 @@ impl Env {
             &stand,
         )?;
         let nominal = kin.nominal_posture().to_array();
-        let mut noise_scale = [0.0; OBS_DIM];
-        let mut o = 0;
-        for seg in OBSERVATION {
-            if !seg.noise.is_empty() {
-                let scale = match config.get(seg.noise) {
-                    Some(crate::spec::Value::Float(x)) => x,
-                    other => panic!("noise setting {} is not a float setting: {other:?}", seg.noise),
-                };
-                noise_scale[o..o + seg.size].fill(scale);
-            }
-            o += seg.size;
-        }
+        let zero = ChaCha8Rng::seed_from_u64(0);
+        let world = World::new(
+            robot,
+            EpisodeParams::default(),
+            zero.clone(),
+            zero.clone(),
+            &config,
+        );
         let mut env = Env {
             model: model.clone(),
-            goal: Command::new(&kin, nominal),
-            current: Command::new(&kin, nominal),
-            filter: CommandFilter::at(nominal),
-            params: EpisodeParams::default(),
-            obs_noise: [0.0; OBS_DIM],
-            obs_bias: [0.0; OBS_DIM],
-            noise_scale,
-            noise_rng: ChaCha8Rng::seed_from_u64(0),
-            push_rng: ChaCha8Rng::seed_from_u64(0),
-            next_push: None,
+            controller: Controller::new(model, config.controller()),
+            world,
             nominal_kin: kin.clone(),
             kin,
             config,
             weights,
-            robot,
-            rng: ChaCha8Rng::seed_from_u64(0),
+            rng: zero,
             source: Source::Live(nominal),
             t: 0,
-            prev_action: [0.0; MAX_ACT_DIM],
-            state: RobotState::default(),
-            feet: [Vector3::zeros(); 4],
+            clean_obs: [0.0; OBS_DIM],
             lower: std::array::from_fn(|i| model.joints[i].lower),
             upper: std::array::from_fn(|i| model.joints[i].upper),
         };
@@ -177,14 +139,29 @@ impl Env {
         &self.model
     }
 
-    /// The kinematics the task and its IK controller use.
+    /// The kinematics the controller projects commands with and solves the IK of.
     pub fn kinematics(&self) -> &Kinematics {
-        &self.kin
+        self.controller.kinematics()
     }
 
     /// The simulated robot.
     pub fn robot(&self) -> &Robot {
-        &self.robot
+        &self.world.robot
+    }
+
+    /// The simulated world.
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// The controller (the robot side).
+    pub fn controller(&self) -> &Controller {
+        &self.controller
+    }
+
+    /// The sensor record the controller read last (noise and encoder bias included).
+    pub fn sensors(&self) -> &SensorRecord {
+        self.world.sensors()
     }
 
     /// Control steps taken in this episode.
@@ -245,8 +222,9 @@ impl Env {
             sim.solver_substep(),
             &mut randomize_rng,
         );
-        let (model, sim, actuators) = self.episode_robot(&params);
-        // The stability check follows this episode's masses (a payload moves the centre of mass).
+        let (model, sim, actuators) = World::episode_robot(&self.model, &self.config, &params);
+        // The commands drawn are feasible for this episode's masses (a payload moves the
+        // centre of mass).
         let kin = match &model {
             Some(m) => task_kinematics(m, &self.config),
             None => self.nominal_kin.clone(),
@@ -263,9 +241,11 @@ impl Env {
                 CommandMode::Live => Source::Live(kin.nominal_posture().to_array()),
             },
         };
-        let current = Command::new(&kin, next_command(&mut source, &kin, 0));
-        let start = Posture::from_array(current.projected);
-        let mut q = current.ik;
+        let raw = next_command(&mut source, &kin, 0);
+        // The robot starts in the IK pose of the first command.
+        let first = Command::new(&kin, raw);
+        let start = Posture::from_array(first.projected);
+        let mut q = first.ik;
         let noise = self.config.reset_noise_scale;
         for (i, qi) in q.iter_mut().enumerate() {
             let n = if noise > 0.0 {
@@ -283,84 +263,28 @@ impl Env {
         // A fresh world each episode keeps episodes bit-identical whatever came before.
         let model = model.as_ref().unwrap_or(&self.model);
         let robot = Robot::with_actuators(model, &sim, [0.0, 0.0, start.height], rot, &q, &actuators)?;
-        self.robot = robot;
+        let world = World::new(
+            robot,
+            params,
+            stream(NOISE_STREAM),
+            stream(PUSH_STREAM),
+            &self.config,
+        );
+        let mut controller = self.controller.clone();
+        controller.reset(world.sensors(), raw)?;
+        self.world = world;
+        self.controller = controller;
         self.kin = kin;
         self.rng = rng;
         self.source = source;
-        self.goal = current;
-        self.filter = CommandFilter::at(current.projected);
-        self.current = current;
-        let joints = obs_offset("joint_pos_rel");
-        self.obs_bias = [0.0; OBS_DIM];
-        self.obs_bias[joints..joints + 12].copy_from_slice(&params.encoder_bias);
-        self.params = params;
-        self.noise_rng = stream(NOISE_STREAM);
-        self.push_rng = stream(PUSH_STREAM);
-        self.next_push = None;
-        self.schedule_push(0);
         self.t = 0;
-        self.prev_action = [0.0; MAX_ACT_DIM];
-        if !self.config.residual {
-            // The action filter starts from the action that holds the starting pose.
-            let hold = absolute_action(&current.ik, &self.lower, &self.upper, self.config.action_scale);
-            self.prev_action[..ACT_DIM].copy_from_slice(&hold);
-        }
-        self.robot.write_state(&mut self.state);
-        self.feet = self.robot.foot_positions();
-        self.draw_observation_noise();
+        self.write_clean();
         Ok(())
-    }
-
-    /// The model (`None`: the nominal one), physics settings and actuators of an episode
-    /// with `params`.
-    fn episode_robot(&self, params: &EpisodeParams) -> (Option<Model>, SimConfig, Actuators) {
-        let nominal_masses = params.payload_mass == 0.0
-            && params.link_mass_scale.iter().all(|&s| s == 1.0)
-            && params.torque_limit_scale.iter().all(|&s| s == 1.0);
-        let model = (!nominal_masses).then(|| params.apply_to_model(&self.model));
-        let mut sim = self.config.sim;
-        sim.friction = params.friction;
-        let mut actuators = Actuators::nominal(&sim);
-        for i in 0..12 {
-            actuators.kp[i] = sim.kp * params.gain_scale[i];
-            actuators.kd[i] = sim.kd * params.gain_scale[i] + params.joint_damping[i];
-        }
-        actuators.friction = params.joint_friction;
-        actuators.delay_substeps = params.latency_substeps;
-        (model, sim, actuators)
-    }
-
-    /// Sets the step of the next push, `interval` after `from`, if pushes are on (a nominal
-    /// episode of the mixture has none).
-    fn schedule_push(&mut self, from: usize) {
-        let r = &self.config.randomize;
-        if r.push_velocity.hi > 0.0 && !self.params.nominal_episode[0] {
-            let seconds = r.push_interval.at(self.push_rng.random());
-            let steps = ((seconds / self.config.sim.control_dt).round() as usize).max(1);
-            self.next_push = Some(from + steps);
-        }
-    }
-
-    /// Draws the observation noise of the current step (plus the encoder bias on the joint
-    /// angles), so that every read of this step's observation sees the same values. A
-    /// nominal episode of the mixture has no noise (and no bias).
-    fn draw_observation_noise(&mut self) {
-        let dist = self.config.randomize.noise_distribution;
-        let exact = self.params.nominal_episode[0];
-        for (k, n) in self.obs_noise.iter_mut().enumerate() {
-            let scale = if exact { 0.0 } else { self.noise_scale[k] };
-            let noise = if scale > 0.0 {
-                scale * unit_noise(dist, &mut self.noise_rng)
-            } else {
-                0.0
-            };
-            *n = (noise + self.obs_bias[k]) as f32;
-        }
     }
 
     /// This episode's randomised values.
     pub fn episode_params(&self) -> &EpisodeParams {
-        &self.params
+        &self.world.params
     }
 
     /// Tracks `command` (roll, pitch, yaw, height) from the next step on, until changed or
@@ -370,62 +294,24 @@ impl Env {
     /// With the command filter on, the tracked command moves towards it from the next step
     /// on, within the filter's limits.
     pub fn set_command(&mut self, command: [f64; 4]) -> Result<([f64; 4], bool)> {
-        check_finite("command", &command)?;
+        let out = self.controller.set_command(command)?;
         self.source = Source::Live(command);
-        self.goal = Command::new(&self.kin, command);
-        if self.config.command_filter == FilterMode::None {
-            self.current = self.goal;
-        }
-        Ok((self.goal.projected, self.goal.clamped))
+        Ok(out)
     }
 
     /// The command the next step tracks, after projection.
     pub fn command(&self) -> [f64; 4] {
-        self.current.projected
+        self.controller.command().projected
     }
 
     /// The analytic IK controller's joint targets for the command of the next step.
     pub fn ik_targets(&self) -> [f64; 12] {
-        self.current.ik
+        self.controller.command().ik
     }
 
     /// Length of the action vector (see [`TaskConfig::action_dim`]).
     pub fn action_dim(&self) -> usize {
         self.config.action_dim()
-    }
-
-    /// The joint part of a zero-padded action: all of it, or what follows the posture head's
-    /// four corrections.
-    pub(super) fn joint_part<'a>(&self, action: &'a [f64; MAX_ACT_DIM]) -> &'a [f64] {
-        match self.config.action_head {
-            ActionHead::Joint => &action[..ACT_DIM],
-            ActionHead::Posture => &action[4..],
-        }
-    }
-
-    /// Joint targets of an applied (clipped, filtered) action.
-    fn joint_targets(&self, a: &[f64; MAX_ACT_DIM]) -> [f64; 12] {
-        let c = &self.config;
-        let joints = self.joint_part(a);
-        let q: [f64; 12] = if !c.residual {
-            absolute_targets(joints, &self.lower, &self.upper, c.action_scale)
-        } else {
-            let base = match c.action_head {
-                ActionHead::Joint => self.current.ik,
-                ActionHead::Posture => {
-                    let scale = c.posture_scale();
-                    let corrected: [f64; 4] =
-                        std::array::from_fn(|k| self.current.projected[k] + scale[k] * a[k]);
-                    if corrected == self.current.projected {
-                        self.current.ik
-                    } else {
-                        Command::new(&self.kin, corrected).ik
-                    }
-                }
-            };
-            std::array::from_fn(|i| base[i] + c.action_scale * joints[i])
-        };
-        std::array::from_fn(|i| q[i].clamp(self.lower[i], self.upper[i]))
     }
 
     /// Applies one action (length [`Env::action_dim`]) and advances a control step.
@@ -434,134 +320,78 @@ impl Env {
     /// the trunk touches the ground, tilts more than `max_tilt`, its origin drops below
     /// `min_base_height`, it moves faster than `max_base_speed`, or the state is not finite.
     pub fn step(&mut self, action: &[f64], info: &mut StepInfo) -> Result<StepResult> {
-        crate::error::check_len("action", action, self.action_dim())?;
-        check_finite("action", action)?;
-        let alpha = self.config.action_filter;
-        // With `posture_integral`, the posture head's four actions are rates of its correction.
-        let integral = match self.config.action_head {
-            ActionHead::Posture if self.config.posture_integral > 0.0 => 4,
-            _ => 0,
-        };
-        let rate = self.config.posture_integral;
-        let mut a = [0.0; MAX_ACT_DIM];
-        for (k, v) in action.iter().enumerate() {
-            let v = v.clamp(-1.0, 1.0);
-            a[k] = if k < integral {
-                (self.prev_action[k] + rate * v).clamp(-1.0, 1.0)
-            } else if alpha > 0.0 {
-                alpha * self.prev_action[k] + (1.0 - alpha) * v
-            } else {
-                v
-            };
-        }
-        let targets = self.joint_targets(&a);
-        let mut push_velocity = [0.0; 3];
-        let pushed = self.next_push == Some(self.t);
-        if pushed {
-            let r = &self.config.randomize;
-            let speed = r.push_velocity.at(self.push_rng.random());
-            let heading = std::f64::consts::TAU * self.push_rng.random::<f64>();
-            push_velocity = [speed * heading.cos(), speed * heading.sin(), 0.0];
-            self.robot.push(push_velocity);
-            self.schedule_push(self.t);
-        }
-        // The PD loop acts on the measured angle q + bias: the same as targets shifted by -bias.
-        let bias = &self.params.encoder_bias;
-        let applied: [f64; 12] = std::array::from_fn(|i| targets[i] - bias[i]);
-        self.robot.step(&applied)?;
-        self.robot.write_state(&mut self.state);
+        let prev_action = *self.controller.prev_action();
+        let command = self.controller.command().projected;
+        let (targets, a) = self.controller.act(action)?;
+        let w = self.world.step(&self.config, self.t, &targets)?;
         self.t += 1;
 
-        let posture = measured_posture(&self.state);
-        let command = self.current.projected;
+        let state = &self.world.state;
+        let posture = measured_posture(state);
         let error = [
             wrap_angle(posture[0] - command[0]),
             wrap_angle(posture[1] - command[1]),
             wrap_angle(posture[2] - command[2]),
             posture[3] - command[3],
         ];
-        let feet = self.robot.foot_positions();
-        let mut foot_slip = [0.0; 4];
-        for (leg, (now, before)) in feet.iter().zip(&self.feet).enumerate() {
-            if self.state.foot_contact[leg] {
-                foot_slip[leg] = (now - before).xy().norm();
-            }
-        }
-        self.feet = feet;
-        let trunk_contact = self.robot.trunk_touches_ground();
-        let up = base_rotation(&self.state) * Vector3::z();
+        let up = crate::controller::attitude(&state.base_quat) * Vector3::z();
         let tilt = up.z.clamp(-1.0, 1.0).acos();
-        let speed = Vector3::from(self.state.base_linvel).norm();
-        let finite = self
-            .state
+        let speed = Vector3::from(state.base_linvel).norm();
+        let finite = state
             .base_pos
             .iter()
-            .chain(&self.state.base_quat)
-            .chain(&self.state.base_linvel)
+            .chain(&state.base_quat)
+            .chain(&state.base_linvel)
             .all(|v| v.is_finite())
-            && self.state.joint_pos.iter().all(|v| v.is_finite());
+            && state.joint_pos.iter().all(|v| v.is_finite());
         let c = &self.config;
-        let terminated = trunk_contact
+        let terminated = w.trunk_contact
             || !finite
             || tilt > c.max_tilt
-            || self.state.base_pos[2] < c.min_base_height
+            || state.base_pos[2] < c.min_base_height
             || speed > c.max_base_speed;
 
         let inputs = RewardInputs {
             error,
             action: a,
-            prev_action: self.prev_action,
-            joint_pos: self.state.joint_pos,
-            joint_torque: self.state.joint_torque,
+            prev_action,
+            joint_pos: state.joint_pos,
+            joint_torque: state.joint_torque,
             lower: self.lower,
             upper: self.upper,
-            foot_slip,
+            foot_slip: w.foot_slip,
             terminated,
             config: self.config.reward,
         };
         let terms: [f64; REWARD.len()] = std::array::from_fn(|k| (REWARD[k].compute)(&inputs));
         let reward = terms.iter().zip(&self.weights).map(|(t, w)| t * w).sum();
 
-        self.prev_action = a;
-        let (goal_raw, goal, goal_clamped) = (self.goal.raw, self.goal.projected, self.goal.clamped);
+        let goal = *self.controller.goal();
         let truncated = self.episode_steps().is_some_and(|n| self.t >= n);
+        let (joint_torque, foot_contact) = (state.joint_torque, state.foot_contact);
         // The command of the next step (a schedule holds its last row once it runs out).
         let raw = next_command(&mut self.source, &self.kin, self.t);
-        if raw != self.goal.raw {
-            self.goal = Command::new(&self.kin, raw);
-        }
-        match self.config.command_filter {
-            FilterMode::None => self.current = self.goal,
-            FilterMode::Limit => {
-                let (rate, accel) = (self.config.command_rates(), self.config.command_accels());
-                let dt = self.config.sim.control_dt;
-                let x = self.filter.advance(&self.goal.projected, &rate, &accel, dt);
-                if x != self.current.projected {
-                    // A point between two feasible postures need not be feasible: project it.
-                    self.current = Command::new(&self.kin, x);
-                }
-            }
-        }
-        self.draw_observation_noise();
+        self.controller.observe(self.world.sensors(), raw)?;
+        self.write_clean();
+        let mut privileged = [0.0f32; PRIV_DIM];
+        self.world.write_privileged(&mut privileged);
         *info = StepInfo {
             reward_terms: terms,
             posture,
             command,
-            command_raw: goal_raw,
-            command_goal: goal,
-            command_clamped: goal_clamped,
+            command_raw: goal.raw,
+            command_goal: goal.projected,
+            command_clamped: goal.clamped,
             joint_targets: targets,
-            joint_torque: self.state.joint_torque,
-            foot_contact: self.state.foot_contact,
-            foot_slip,
-            trunk_contact,
-            pushed,
-            push_velocity,
-            observation_clean: [0.0; OBS_DIM],
+            joint_torque,
+            foot_contact,
+            foot_slip: w.foot_slip,
+            trunk_contact: w.trunk_contact,
+            pushed: w.pushed,
+            push_velocity: w.push_velocity,
+            observation_clean: self.clean_obs.map(f64::from),
+            privileged: privileged.map(f64::from),
         };
-        let mut clean = [0.0f32; OBS_DIM];
-        self.write_clean_observation(&mut clean);
-        info.observation_clean = clean.map(f64::from);
         Ok(StepResult {
             reward,
             terminated,
@@ -569,33 +399,38 @@ impl Env {
         })
     }
 
-    /// Writes the observation ([`OBSERVATION`]) into `out`: the values with this step's
-    /// observation noise and the encoder bias added.
-    pub fn write_observation(&self, out: &mut [f32]) {
-        self.write_clean_observation(out);
-        for (o, n) in out.iter_mut().zip(&self.obs_noise) {
-            *o += *n;
-        }
+    /// The controller's observation of the noise-free sensors.
+    fn write_clean(&mut self) {
+        let mut clean = [0.0f32; OBS_DIM];
+        let sensors = *self.world.clean_sensors();
+        self.controller.write_observation_of(&sensors, &mut clean);
+        self.clean_obs = clean;
     }
 
-    /// Writes the observation without noise or encoder bias into `out`.
+    /// Writes the observation ([`OBSERVATION`](crate::controller::OBSERVATION)) into `out`:
+    /// the controller's, from the sensors as read (noise and encoder bias included).
+    pub fn write_observation(&self, out: &mut [f32]) {
+        self.controller.write_observation(out);
+    }
+
+    /// Writes the observation of the noise-free sensors into `out`.
     pub fn write_clean_observation(&self, out: &mut [f32]) {
-        assert_eq!(out.len(), OBS_DIM, "observation buffer");
-        let mut o = 0;
-        for seg in OBSERVATION {
-            (seg.write)(self, &mut out[o..o + seg.size]);
-            o += seg.size;
-        }
+        out.copy_from_slice(&self.clean_obs);
+    }
+
+    /// Writes the privileged observation ([`PRIVILEGED`](super::PRIVILEGED)) into `out`.
+    pub fn write_privileged(&self, out: &mut [f32]) {
+        self.world.write_privileged(out);
     }
 
     /// Measured state of the robot after the last step or reset.
     pub fn state(&self) -> &RobotState {
-        &self.state
+        &self.world.state
     }
 
     /// Positions of the foot centres in the world, for slip metrics and tests.
     pub fn feet(&self) -> [Vector3<f64>; 4] {
-        self.feet
+        self.world.robot.foot_positions()
     }
 
     /// Leg order used by foot arrays.
@@ -604,62 +439,13 @@ impl Env {
     }
 }
 
-/// Joint targets of an absolute joint action: per joint and per side, [-1, 1] × `scale`
-/// onto the range from the standing pose to the joint limit (zero action = standing).
-pub fn absolute_targets(action: &[f64], lower: &[f64; 12], upper: &[f64; 12], scale: f64) -> [f64; 12] {
-    let stand = standing_pose();
-    std::array::from_fn(|i| {
-        let side = if action[i] >= 0.0 {
-            upper[i] - stand[i]
-        } else {
-            stand[i] - lower[i]
-        };
-        stand[i] + scale * action[i] * side
-    })
-}
-
-/// The absolute joint action whose targets are `q` (the inverse of [`absolute_targets`]),
-/// clipped to [-1, 1].
-pub fn absolute_action(q: &[f64; 12], lower: &[f64; 12], upper: &[f64; 12], scale: f64) -> [f64; 12] {
-    let stand = standing_pose();
-    std::array::from_fn(|i| {
-        let d = q[i] - stand[i];
-        let side = if d >= 0.0 {
-            upper[i] - stand[i]
-        } else {
-            stand[i] - lower[i]
-        };
-        if scale * side > 0.0 {
-            (d / (scale * side)).clamp(-1.0, 1.0)
-        } else {
-            0.0
-        }
-    })
-}
-
-/// The kinematics the task projects commands with: reach, static stability with
-/// `stability_margin` and `ground_clearance` for the trunk's collision box and the knees.
-pub fn task_kinematics(model: &Model, config: &TaskConfig) -> Kinematics {
-    Kinematics::new(model.leg_geometry())
-        .with_model_stability(model, config.stability_margin)
-        .with_ground_clearance(config.ground_clearance, trunk_half_extents(model))
-}
-
-/// Half extents of the trunk's collision box about the trunk origin (its offset included), m.
-pub fn trunk_half_extents(model: &Model) -> Vector3<f64> {
-    model.links[0]
-        .collisions
-        .iter()
-        .find_map(|c| match c.geometry {
-            crate::model::Geometry::Box { size } => Some(size / 2.0 + c.xyz.abs()),
-            _ => None,
-        })
-        .unwrap_or_else(Vector3::zeros)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::controller::obs_offset;
+    use crate::spec::{Group, Range};
+    use crate::task::commands::sample_target;
+    use crate::task::{random_schedule, FilterMode, StartMode, OBSERVATION};
     use crate::spec::Value;
 
     /// A default task env with `residual: true` (a zero action is the IK controller).
@@ -1160,7 +946,7 @@ mod tests {
         for _ in 0..10 {
             env.step(&[0.0; 12], &mut info).unwrap();
             env.write_observation(&mut obs);
-            assert_eq!(obs[rate] as f64, env.filter.v[0] as f32 as f64);
+            assert_eq!(obs[rate] as f64, env.controller.filter().v[0] as f32 as f64);
         }
         assert!(obs[rate] > 0.0);
         let mut raw = env_with(&[
@@ -1217,4 +1003,3 @@ mod tests {
         assert_eq!(a, b);
     }
 }
-

@@ -3,7 +3,8 @@
 use crate::spec::{InfoField, Read};
 
 use super::reward::REWARD;
-use super::observation::OBS_DIM;
+use super::world::PRIV_DIM;
+use crate::controller::OBS_DIM;
 
 /// Everything a step reports besides observation and reward (see [`INFO`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -36,6 +37,8 @@ pub struct StepInfo {
     pub push_velocity: [f64; 3],
     /// The observation after this step without noise or encoder bias.
     pub observation_clean: [f64; OBS_DIM],
+    /// The privileged observation ([`PRIVILEGED`](super::PRIVILEGED)): the simulator's truth.
+    pub privileged: [f64; PRIV_DIM],
 }
 
 impl Default for StepInfo {
@@ -55,6 +58,7 @@ impl Default for StepInfo {
             pushed: false,
             push_velocity: [0.0; 3],
             observation_clean: [0.0; OBS_DIM],
+            privileged: [0.0; PRIV_DIM],
         }
     }
 }
@@ -149,8 +153,14 @@ pub const INFO: &[InfoField<StepInfo>] = &[
         name: "observation_clean",
         size: OBS_DIM,
         unit: "",
-        doc: "the observation without noise or encoder bias (for a privileged critic)",
+        doc: "the observation of the noise-free sensors (the critic group's first part)",
         read: Read::Float(|i| &i.observation_clean),
     },
+    InfoField {
+        name: "privileged",
+        size: PRIV_DIM,
+        unit: "",
+        doc: "the privileged observation: the simulator's truth the robot cannot measure (for critics)",
+        read: Read::Float(|i| &i.privileged),
+    },
 ];
-

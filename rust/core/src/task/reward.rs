@@ -143,4 +143,3 @@ pub const REWARD: &[RewardTerm<RewardInputs>] = &[
         compute: |r| -f64::from(u8::from(r.terminated)),
     },
 ];
-
