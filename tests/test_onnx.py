@@ -241,15 +241,32 @@ def test_shipped_onnx_matches_the_checkpoint():
     assert onnx_export.max_difference(SHIPPED / "policy.onnx", policy, obs) <= TOLERANCE
 
 
+def _run_deployment_doc(onnx_file: Path, tmp_path: Path, monkeypatch) -> dict:
+    text = (ROOT / "docs" / "deployment.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert len(blocks) == 1
+    target = tmp_path / "training" / "checkpoints" / "residual_ppo" / "policy.onnx"
+    target.parent.mkdir(parents=True)
+    target.write_bytes(onnx_file.read_bytes())
+    monkeypatch.chdir(tmp_path)
+    scope = {"__name__": "deployment_doc"}
+    exec(compile(blocks[0], "docs/deployment.md", "exec"), scope)
+    return scope
+
+
 @pytest.mark.parametrize("name", ["sac_relu_posture_head", "silu_tanh_output_absolute", "ppo_tanh_joint_residual",
                                   "tanh_integrating_posture_head"])
 def test_deployment_doc_runs(exported, name, tmp_path, monkeypatch):
-    """docs/deployment.md's Python blocks, run in order on an export at the shipped path."""
-    text = (ROOT / "docs" / "deployment.md").read_text()
-    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
-    assert len(blocks) == 2
-    target = tmp_path / "training" / "checkpoints" / "residual_ppo" / "policy.onnx"
-    target.parent.mkdir(parents=True)
-    target.write_bytes(exported[name][1].read_bytes())
-    monkeypatch.chdir(tmp_path)
-    exec(compile("\n".join(blocks), "docs/deployment.md", "exec"), {"__name__": "deployment_doc"})
+    """docs/deployment.md's loop, from the ONNX file alone, on an export of every action head,
+    filter and integrator: targets within 1e-6 rad and observations within 1e-5 of the env's."""
+    _run_deployment_doc(exported[name][1], tmp_path, monkeypatch)
+
+
+@pytest.mark.parametrize("name", ["residual_ppo", "residual_ppo_nominal"])
+def test_deployment_doc_runs_each_shipped_policy(name, tmp_path, monkeypatch):
+    """The same loop, 500 steps, on each shipped policy's export."""
+    onnx_file = ROOT / "training" / "checkpoints" / name / "policy.onnx"
+    if not onnx_file.is_file():
+        pytest.skip(f"no export of {name}")
+    scope = _run_deployment_doc(onnx_file, tmp_path, monkeypatch)
+    assert scope["k"] == 499 and not scope["terminated"], "500 steps without a fall"

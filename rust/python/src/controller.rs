@@ -110,7 +110,11 @@ impl NativeController {
     }
 
     /// Joint targets (12,) rad of the policy's action.
-    fn act<'py>(&mut self, py: Python<'py>, action: PyReadonlyArray1<'_, f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn act<'py>(
+        &mut self,
+        py: Python<'py>,
+        action: PyReadonlyArray1<'_, f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let a = action.as_slice()?.to_vec();
         let (targets, _) = guarded(|| self.inner.act(&a).map_err(to_py))?;
         Ok(PyArray1::from_slice(py, &targets))

@@ -1,8 +1,8 @@
 //! Frames of a robot from the core's software renderer, as (H, W, 3) uint8 arrays.
 
+use a1posture_core::render::RenderConfig;
 use a1posture_core::render::{Camera, Primitive, Renderer};
 use a1posture_core::sim::Robot;
-use a1posture_core::render::RenderConfig;
 use nalgebra::Point3;
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::PyValueError;

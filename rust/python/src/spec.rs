@@ -2,10 +2,10 @@
 //! declaration tables (`SETTINGS`, `OBSERVATION`, `INFO`, `REWARD`) as lists of dicts.
 
 use crate::to_py;
-use a1posture_core::randomize::{EpisodeParams, EPISODE_INFO};
-use a1posture_core::spec::{Dtype, InfoField, Kind, Read, Setting, Settings, Value};
 use a1posture_core::controller::SENSORS;
+use a1posture_core::randomize::{EpisodeParams, EPISODE_INFO};
 use a1posture_core::spec::ObsSegment;
+use a1posture_core::spec::{Dtype, InfoField, Kind, Read, Setting, Settings, Value};
 use a1posture_core::task::{all_settings, StepInfo, TaskConfig, INFO, OBSERVATION, PRIVILEGED, REWARD};
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};

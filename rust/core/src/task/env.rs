@@ -443,10 +443,10 @@ impl Env {
 mod tests {
     use super::*;
     use crate::controller::obs_offset;
+    use crate::spec::Value;
     use crate::spec::{Group, Range};
     use crate::task::commands::sample_target;
     use crate::task::{random_schedule, FilterMode, StartMode, OBSERVATION};
-    use crate::spec::Value;
 
     /// A default task env with `residual: true` (a zero action is the IK controller).
     fn residual_env() -> Env {
@@ -1001,5 +1001,64 @@ mod tests {
         );
         let b: Vec<[f64; 4]> = (0..400).map(|_| g.next(&kin)).collect();
         assert_eq!(a, b);
+    }
+
+    /// A controller of its own, fed the env's sensor record and commands, gives the env's
+    /// observation and joint targets: both action heads, the action filter, the integrator,
+    /// randomisation and sensor noise on.
+    #[test]
+    fn a_standalone_controller_fed_the_sensor_record_gives_the_envs_observation_and_targets() {
+        let cases: &[&[(&str, Value)]] = &[
+            &[
+                ("residual", Value::Bool(true)),
+                ("action_filter", Value::Float(0.5)),
+            ],
+            &[
+                ("residual", Value::Bool(true)),
+                ("action_head", Value::Str("posture".into())),
+                ("posture_integral", Value::Float(0.1)),
+                ("action_filter", Value::Float(0.5)),
+                ("randomize", Value::Str("robust".into())),
+            ],
+            &[("action_filter", Value::Float(0.3))],
+        ];
+        for pairs in cases {
+            let mut env = env_with(pairs);
+            let kin = env.kinematics().clone();
+            let mut rng = ChaCha8Rng::seed_from_u64(4);
+            let rows: Vec<[f64; 4]> = random_schedule(&kin, rng.clone(), 300, 0.02);
+            env.reset(Some(3), Some(rows.clone())).unwrap();
+            let mut ctrl = Controller::new(env.model(), env.config().controller());
+            ctrl.reset(env.sensors(), rows[0]).unwrap();
+            let (mut a, mut b) = (vec![0.0f32; OBS_DIM], vec![0.0f32; OBS_DIM]);
+            let mut info = StepInfo::default();
+            for t in 0..299 {
+                env.write_observation(&mut a);
+                ctrl.write_observation(&mut b);
+                assert_eq!(a, b, "{pairs:?} step {t}: observation");
+                let action: Vec<f64> = (0..env.action_dim())
+                    .map(|_| rng.random_range(-1.0..1.0))
+                    .collect();
+                let (targets, _) = ctrl.act(&action).unwrap();
+                env.step(&action, &mut info).unwrap();
+                assert_eq!(targets, info.joint_targets, "{pairs:?} step {t}: targets");
+                ctrl.observe(env.sensors(), rows[(t + 1).min(rows.len() - 1)])
+                    .unwrap();
+            }
+        }
+    }
+
+    #[test]
+    fn the_height_estimate_tracks_the_true_height() {
+        let mut env = residual_env();
+        let mut info = StepInfo::default();
+        let mut sq = 0.0;
+        for _ in 0..300 {
+            env.step(&[0.0; 12], &mut info).unwrap();
+            let e = env.controller().height() - env.state().base_pos[2];
+            sq += e * e;
+        }
+        let rms = (sq / 300.0).sqrt();
+        assert!(rms < 0.005, "RMS height error {rms}");
     }
 }
