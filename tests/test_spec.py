@@ -75,11 +75,14 @@ def test_observation_structure_follows_the_declared_segments():
     starts = np.cumsum([0] + list(structure.values()))[:-1]
     assert [seg.start for seg in spec.OBSERVATION] == list(starts)
     seg = {s.name: slice(s.start, s.start + s.size) for s in spec.OBSERVATION}
+    priv = {s.name: slice(s.start, s.start + s.size) for s in spec.PRIVILEGED}
     obs, _ = env.reset(seed=4)
     for _ in range(30):
         a = np.full(12, 0.1, np.float32)
         obs, _, _, _, info = env.step(a)
-        assert obs[seg["height"]][0] == pytest.approx(info["posture"][3], abs=1e-6)
+        # The observed height is the controller's estimate; the truth is privileged.
+        assert obs[seg["height"]][0] == pytest.approx(info["posture"][3], abs=2e-3)
+        assert info["privileged"][priv["true_height"]][0] == pytest.approx(info["posture"][3], abs=1e-6)
         np.testing.assert_allclose(obs[seg["prev_action"]], a)
         np.testing.assert_allclose(obs[seg["command"]], env.unwrapped._native.command(), atol=1e-6)
     assert A1PostureVectorEnv(2).observation_structure == structure
