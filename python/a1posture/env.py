@@ -119,9 +119,16 @@ class A1PostureEnv(gym.Env):
 
 {episode_info_table}
 
-    Observation noise is drawn every step for the segments that name a noise setting above;
-    `info["observation_clean"]` and `observation_clean()` give the same observation without
-    noise or encoder bias. Latency delays the joint targets by whole solver substeps
+    Sensor noise is drawn every step on the sensor record the controller reads (the IMU
+    attitude, the gyroscope, the joint angles and velocities; each segment above names its
+    noise setting and the sensors it is computed from); `info["observation_clean"]` and
+    `observation_clean()` give the controller's observation of the noise-free sensors.
+    `sensors()` is the record as read, `a1posture.Controller` the controller alone.
+    `info["privileged"]` and `privileged()` hold what no sensor gives, for critics:
+
+{privileged_table}
+
+    Latency delays the joint targets by whole solver substeps
     (`physics_dt / solver_iterations`, 5 ms by default): a physics step in which targets
     change is split there into two rapier steps of the same substep length.
 
@@ -345,6 +352,7 @@ def _generated_doc(template: str) -> str:
     tables = {
         "{obs_dim}": str(_native.OBS_DIM),
         "{observation_table}": spec.observation_table(),
+        "{privileged_table}": spec.observation_table(spec.PRIVILEGED),
         "{reward_table}": spec.reward_table(),
         "{info_table}": spec.info_table(),
         "{arguments_table}": spec.arguments_table(),
