@@ -347,7 +347,9 @@ mod tests {
             let path = entry.unwrap().path();
             let text = std::fs::read_to_string(&path).unwrap();
             files += 1;
-            for (n, line) in text.lines().enumerate() {
+            // This test's own list of names ends the scan.
+            let code_lines = text.lines().take_while(|l| !l.starts_with("#[cfg(test)]"));
+            for (n, line) in code_lines.enumerate() {
                 let code = line.split("//").next().unwrap_or("");
                 for f in forbidden {
                     assert!(
