@@ -105,12 +105,15 @@ fn observation_noise_changes_the_observation_only_within_its_scale() {
         let f64_free: Vec<f64> = free.iter().map(|&v| v as f64).collect();
         assert_eq!(a.observation_clean.to_vec(), f64_free);
         // Segments in order: command 4, gravity 3, yaw 1, angvel 3, height 1, joints 12, 12, prev 12.
+        // The noise is on the sensors: the attitude's tilt about two axes moves the gravity
+        // direction by at most √2 · 0.05; the height estimate carries the noise of the joint
+        // angles and the attitude it is computed from.
         let bounds = [
             (0..4, 0.0),
-            (4..7, 0.05),
+            (4..7, 0.05 * std::f64::consts::SQRT_2),
             (7..8, 0.01),
             (8..11, 0.2),
-            (11..12, 0.005),
+            (11..12, 0.02),
             (12..24, 0.01),
             (24..36, 1.5),
             (36..48, 0.0),
