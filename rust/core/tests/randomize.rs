@@ -111,7 +111,7 @@ fn observation_noise_changes_the_observation_only_within_its_scale() {
         let bounds = [
             (0..4, 0.0),
             (4..7, 0.05 * std::f64::consts::SQRT_2),
-            (7..8, 0.01),
+            (7..8, 0.01 + 0.05), // the turn, and the tilt seen as yaw when the trunk leans
             (8..11, 0.2),
             (11..12, 0.02),
             (12..24, 0.01),
