@@ -15,6 +15,8 @@ __all__ = [
     "EPISODE_INFO",
     "PRESETS",
     "REWARD",
+    "SENSORS",
+    "PRIVILEGED",
     "JOINT_NAMES",
     "MODEL_URDF",
     "STANDING_POSE",
@@ -24,6 +26,7 @@ __all__ = [
     "Simulator",
     "NativeVecEnv",
     "EnvState",
+    "NativeController",
     "Kinematics",
     "A1PostureError",
     "_panic",
@@ -43,6 +46,8 @@ OBSERVATION: list[dict[str, Any]]
 INFO: list[dict[str, Any]]
 EPISODE_INFO: list[dict[str, Any]]
 PRESETS: dict[str, dict[str, Any]]
+SENSORS: list[dict[str, Any]]
+PRIVILEGED: list[dict[str, Any]]
 REWARD: list[dict[str, Any]]
 
 class A1PostureError(Exception):
@@ -82,6 +87,38 @@ class EnvState:
     def __deepcopy__(self, memo: Any, /) -> EnvState: ...
 
 @final
+class NativeController:
+    def __new__(cls, model_urdf: str, **kwargs: Any) -> NativeController: ...
+    def reset(
+        self,
+        command: npt.NDArray[np.float64],
+        imu_quat: npt.NDArray[np.float64],
+        gyro: npt.NDArray[np.float64],
+        q: npt.NDArray[np.float64],
+        dq: npt.NDArray[np.float64],
+        accel: npt.NDArray[np.float64] | None = None,
+        foot_contact: npt.NDArray[np.bool_] | None = None,
+    ) -> None: ...
+    def observe(
+        self,
+        command: npt.NDArray[np.float64],
+        imu_quat: npt.NDArray[np.float64],
+        gyro: npt.NDArray[np.float64],
+        q: npt.NDArray[np.float64],
+        dq: npt.NDArray[np.float64],
+        accel: npt.NDArray[np.float64] | None = None,
+        foot_contact: npt.NDArray[np.bool_] | None = None,
+    ) -> None: ...
+    def observation(self) -> npt.NDArray[np.float32]: ...
+    def act(self, action: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
+    def action_dim(self) -> int: ...
+    def command(self) -> npt.NDArray[np.float64]: ...
+    def kp(self) -> npt.NDArray[np.float64]: ...
+    def kd(self) -> npt.NDArray[np.float64]: ...
+    def control_dt(self) -> float: ...
+    def height(self) -> float: ...
+
+@final
 class NativeVecEnv:
     def __new__(
         cls, model_urdf: str, num_envs: int, num_threads: int | None = None, seed: int | None = None, **kwargs: Any
@@ -113,6 +150,8 @@ class NativeVecEnv:
     def set_state(self, index: int, state: EnvState) -> None: ...
     def episode_parameters(self, index: int | None = None) -> dict[str, Any]: ...
     def observation_clean(self) -> Any: ...
+    def privileged(self) -> npt.NDArray[np.float32]: ...
+    def sensors(self, index: int) -> dict[str, npt.NDArray[Any]]: ...
     def reset_one(self, index: int, command_schedule: npt.NDArray[np.float64] | None, seed: int | None = None) -> npt.NDArray[np.float32]: ...
     def link_poses(self, index: int) -> npt.NDArray[np.float64]: ...
     def render(

@@ -2,14 +2,12 @@
 //!
 //! Each setting is declared once, with its type, default, valid range, unit, group and a
 //! one-line doc, in a [`settings!`] block beside the struct that holds it (`SimConfig` in
-//! `sim.rs`, `RenderConfig` in `render.rs`, `RandomizeConfig` in `randomize.rs`,
-//! `TaskConfig` in `task.rs`, which nests the others). The bindings parse and emit configs
-//! through [`Setting`] and [`Settings::get`]/[`Settings::set`]; Python builds its keyword
-//! arguments, defaults and docstring tables from `task::all_settings`. The observation
-//! ([`ObsSegment`]), the info record ([`InfoField`]) and the reward ([`RewardTerm`]) are
-//! declared the same way in `task.rs`.
-//!
-//! This module is a leaf: it knows no config, so every module may declare settings with it.
+//! `sim.rs`, `RenderConfig` in `render.rs`, `TaskConfig` in `task/config.rs`). The bindings
+//! parse and emit configs through [`Setting`] and [`Settings::get`]/[`Settings::set`]; Python
+//! builds its keyword arguments, defaults and docstring tables from `task::all_settings`. The
+//! observation ([`ObsSegment`]), the info record ([`InfoField`]) and the reward
+//! ([`RewardTerm`]) are declared the same way in `task/`. This module is a leaf: it imports
+//! nothing of the crate but the error type.
 
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
@@ -450,6 +448,9 @@ pub struct ObsSegment<C> {
     pub doc: &'static str,
     /// The setting holding its noise scale ("" for a segment without noise).
     pub noise: &'static str,
+    /// What it is computed from: the sensors of the record, comma-separated ("" for the
+    /// controller's own state, or for a privileged segment the simulator's truth).
+    pub sensors: &'static str,
     /// Writes exactly `size` floats, noise-free.
     pub write: fn(&C, &mut [f32]),
 }

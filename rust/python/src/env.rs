@@ -369,6 +369,38 @@ impl NativeVecEnv {
         })
     }
 
+    /// Each env's privileged observation after the last step or reset, (N, PRIV_DIM).
+    fn privileged<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        use a1posture_core::task::PRIV_DIM;
+        guarded(|| {
+            let mut flat = vec![0.0f32; PRIV_DIM * self.batch.len()];
+            for (e, out) in self.batch.envs().iter().zip(flat.chunks_mut(PRIV_DIM)) {
+                e.write_privileged(out);
+            }
+            Ok(PyArray1::from_vec(py, flat)
+                .reshape([self.batch.len(), PRIV_DIM])?
+                .into_any())
+        })
+    }
+
+    /// The sensor record of env `index` after the last step or reset, as the controller read
+    /// it (noise and encoder bias included): a dict of arrays keyed as `a1posture.spec.SENSORS`.
+    fn sensors<'py>(&self, py: Python<'py>, index: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+        let s = self.batch.envs()[index_arg("index", index, self.batch.len())?].sensors();
+        let d = PyDict::new(py);
+        d.set_item("imu_quat", PyArray1::from_slice(py, &s.imu_quat))?;
+        d.set_item("gyro", PyArray1::from_slice(py, &s.gyro))?;
+        if let Some(a) = &s.accel {
+            d.set_item("accel", PyArray1::from_slice(py, a))?;
+        }
+        d.set_item("q", PyArray1::from_slice(py, &s.q))?;
+        d.set_item("dq", PyArray1::from_slice(py, &s.dq))?;
+        if let Some(c) = &s.foot_contact {
+            d.set_item("foot_contact", PyArray1::from_slice(py, c))?;
+        }
+        Ok(d)
+    }
+
     /// Steps after which each env's episode truncates (None: never).
     fn episode_steps(&self) -> Vec<Option<usize>> {
         self.batch.envs().iter().map(|e| e.episode_steps()).collect()
