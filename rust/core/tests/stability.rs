@@ -7,7 +7,7 @@
 //! faster than the task's `max_base_speed`, or its origin rises above `MAX_BASE_HEIGHT`.
 use a1posture_core::model::Model;
 use a1posture_core::sim::{standing_pose, JointModel, Robot, SimConfig, JOINT_SPEED_BOUND, MAX_BASE_HEIGHT};
-use a1posture_core::spec::Kind;
+use a1posture_core::spec::{Kind, Settings};
 use a1posture_core::task::TaskConfig;
 use nalgebra::UnitQuaternion;
 use rand::{Rng, SeedableRng};
