@@ -70,8 +70,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--steps", type=int, default=2000, help="W1 steps per timed run (default 2000)")
     ap.add_argument("--repeats", type=int, default=5, help="timed runs per setting (default 5)")
     ap.add_argument("--json", type=Path, default=OUT, help=f"results file (default {OUT})")
+    ap.add_argument("--w1-bench", type=Path, default=None,
+                    help="a built w1_bench example (default: cargo builds target/release/examples/w1_bench)")
     args = ap.parse_args(argv)
-    bench = w1_bench()
+    bench = args.w1_bench or w1_bench()
     rows = {}
     for name, (kw, bench_args) in SETTINGS.items():
         count = instructions(bench, bench_args)

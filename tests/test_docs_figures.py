@@ -87,7 +87,7 @@ def test_the_command_generator_named_in_the_docs_is_the_one_the_env_uses():
     source = "".join(text(p) for p in (ROOT / "rust" / "core" / "src").rglob("*.rs"))
     call = named[1] + "("
     # the env's reset builds it for CommandMode::Random
-    random_arm = source[source.index("CommandMode::Random =>"):][:600]
+    random_arm = source[source.index("CommandMode::Random => {"):][:600]
     assert call in random_arm, f"docs/task.md names {named[1]}, the env calls another generator"
 
 
