@@ -599,10 +599,14 @@ fn foot_friction_scale_acts_on_each_foot() {
         slippery > nominal,
         "slip {slippery} at friction scale 0.02, {nominal} at 1"
     );
-    let mut articulated = env(&[
+    // The articulated solver has one friction coefficient: refused when the env is built.
+    let articulated = pairs(&[
         ("joint_model", Value::Str("articulated".into())),
         ("foot_friction_scale", range(0.5, 0.5)),
     ]);
-    let err = articulated.reset(Some(0), None).unwrap_err().to_string();
+    let err = Env::new(&Model::a1(), TaskConfig::from_pairs(&articulated).unwrap())
+        .err()
+        .expect("refused")
+        .to_string();
     assert!(err.contains("foot_friction_scale"), "{err}");
 }
