@@ -100,7 +100,7 @@ def test_table_says_under_which_settings_each_row_ran(evaluate_script, tmp_path,
     assert "  IK baseline  residual=True\n" in out
     assert "  edited       residual=True, friction=0.4, action_head='posture', " in out
     assert "  IK baseline  residual=True, payload_mass=3.0\n" in out
-    assert "edited vs IK baseline: RMS orientation error" in out
+    assert "edited vs IK baseline: goal RMS orientation error" in out
     assert out.count("(in another env: friction 1.0 vs 0.4)") == 2  # one comparison per condition
 
 

@@ -119,7 +119,7 @@ def test_record_writes_a_video_of_the_session(tmp_path):
 def test_bad_policy_is_a_clear_error(tmp_path):
     res = subprocess.run([sys.executable, "-m", "a1posture.play", "--headless", "--script", "--policy",
                           str(tmp_path / "nothing")], capture_output=True, text=True, timeout=120)
-    assert res.returncode != 0 and "expected 'baseline', a checkpoint directory" in res.stderr
+    assert res.returncode != 0 and "expected 'baseline', 'feedback', a checkpoint directory" in res.stderr
 
 
 def test_the_window_opens_under_xvfb(xvfb, tmp_path):

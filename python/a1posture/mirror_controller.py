@@ -171,7 +171,7 @@ class MirrorController:
         if self._policy_reset is not None:
             self._policy_reset()
         self.max_target_error = 0.0
-        self.command = np.asarray(self._env._native.command(), dtype=np.float64)
+        self.command = np.asarray(self._env._native.command()[0], dtype=np.float64)
         self.observation = self._observation(s, self._env.observation())
         self.action = np.zeros(self.action_dim, np.float32)
         return self.observation
@@ -195,7 +195,7 @@ class MirrorController:
             side_obs = self._env.observation()
         obs = self._observation(s, side_obs)
         action = np.asarray(self._act(obs), dtype=np.float32).reshape(self.action_dim)
-        self.command = np.asarray(self._env._native.command(), dtype=np.float64)
+        self.command = np.asarray(self._env._native.command()[0], dtype=np.float64)
         self.applied = self._filter(action)
         targets = self._targets(self.command, self.applied)
         self._pending = (action, targets)

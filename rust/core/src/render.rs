@@ -166,21 +166,6 @@ crate::choice_setting!(View {
     View::Bottom => "bottom",
 });
 
-crate::settings! {
-    /// Frame size and camera of `render()`.
-    pub struct RenderConfig [crate::spec::Group::Render] {
-        nested {}
-        /// Width of rendered frames.
-        render_width: usize = 640, crate::spec::int(16, 4096), "px";
-        /// Height of rendered frames.
-        render_height: usize = 480, crate::spec::int(16, 4096), "px";
-        /// Camera of rendered frames.
-        camera_view: View = View::Follow, crate::spec::Kind::Choice(View::NAMES), "";
-        /// Distance of the camera from the trunk.
-        camera_distance: f64 = 1.2, crate::spec::float(0.2, 20.0), "m";
-    }
-}
-
 impl View {
     /// Every view, in the order the docs list them.
     pub const ALL: [View; 6] = [

@@ -103,7 +103,7 @@ fn run(config: &SimConfig, targets: Targets, seed: u64) -> Option<String> {
         let s = robot.state();
         let (_, joint_vel) = robot.joint_state();
         for i in 0..12 {
-            if !(joint_vel[i].abs() <= JOINT_SPEED_BOUND * vmax[i]) {
+            if beyond(joint_vel[i].abs(), JOINT_SPEED_BOUND * vmax[i]) {
                 return Some(format!(
                     "step {step}: joint {i} at {:.4e} rad/s (limit {} rad/s)",
                     joint_vel[i], vmax[i]
@@ -111,10 +111,10 @@ fn run(config: &SimConfig, targets: Targets, seed: u64) -> Option<String> {
             }
         }
         let speed = s.base_linvel.iter().map(|v| v * v).sum::<f64>().sqrt();
-        if !(speed <= max_speed) {
+        if beyond(speed, max_speed) {
             return Some(format!("step {step}: trunk at {speed:.4e} m/s"));
         }
-        if !(s.base_pos[2] <= MAX_BASE_HEIGHT) {
+        if beyond(s.base_pos[2], MAX_BASE_HEIGHT) {
             return Some(format!("step {step}: trunk {:.4e} m up", s.base_pos[2]));
         }
     }
@@ -167,4 +167,9 @@ fn impulse_joints_stay_physical_over_the_declared_ranges() {
 #[ignore = "joints still pass 1.5 x their velocity limit under limit-to-limit targets; run with --ignored"]
 fn articulated_stays_physical_over_the_declared_ranges() {
     check(JointModel::Articulated);
+}
+
+/// `value` past `bound`, or not a number.
+fn beyond(value: f64, bound: f64) -> bool {
+    value.is_nan() || value > bound
 }
