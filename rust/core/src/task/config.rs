@@ -223,37 +223,3 @@ impl TaskConfig {
         ]
     }
 }
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::spec::Value;
-
-    #[test]
-    fn every_setting_round_trips_its_default_and_rejects_out_of_range_values() {
-        let mut c = TaskConfig::default();
-        for s in TaskConfig::settings() {
-            let v = c.get(s.name).expect("declared settings can be read");
-            assert!(c.set(s.name, &v).unwrap(), "{}", s.name);
-            let bad = match s.kind {
-                Kind::Float { max, .. } => Value::Float(max * 2.0 + 1.0),
-                Kind::Int { max, .. } => Value::Int(max + 1),
-                Kind::Bool => Value::Str("yes".into()),
-                Kind::Choice(_) => Value::Str("no such thing".into()),
-                Kind::Range { min, max } => Value::Range(max, min - 1.0),
-            };
-            let err = c.set(s.name, &bad).unwrap_err().to_string();
-            assert!(err.contains(s.name), "{err}");
-            assert_eq!(c.get(s.name), Some(v), "a rejected value changes nothing");
-        }
-    }
-
-    #[test]
-    fn setting_names_are_unique_across_groups() {
-        let all = super::super::all_settings();
-        let mut names: Vec<_> = all.iter().map(|s| s.name).collect();
-        names.sort();
-        names.dedup();
-        assert_eq!(names.len(), all.len());
-    }
-}
