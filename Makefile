@@ -20,6 +20,10 @@ REQS    := $(VPY) tools/requirements.py
 WVENV   ?= .venv-rllib
 WPY     := $(WVENV)/bin/python
 NOCARGO := env PATH=$(abspath $(WVENV))/bin:/usr/local/bin:/usr/bin:/bin HOME=$(HOME)
+# rsl_rl gets a wheel venv of its own: its pins and ray's are resolved apart.
+RVENV   ?= .venv-rsl-rl
+RPY     := $(RVENV)/bin/python
+RNOCARGO := env PATH=$(abspath $(RVENV))/bin:/usr/local/bin:/usr/bin:/bin HOME=$(HOME)
 
 .PHONY: help run test test-rust test-python test-rllib test-rsl-rl wheel bench-rllib vendor-check build xvfb lint lint-rust lint-python stubtest bench reference train train-seeds onnx clean
 
@@ -77,11 +81,15 @@ test-rllib: wheel | $(WPY)  ## RLlib on a local Ray cluster (2 runners x 32 envs
 	cd $(WVENV) && A1POSTURE_FROM_WHEEL=1 $(NOCARGO) $(abspath $(WPY)) -m pytest -q -p no:cacheprovider \
 	    --rootdir=$(abspath .) $(abspath tests/test_rllib.py)
 
-# rsl_rl's OnPolicyRunner in the same wheel venv (the wheel with its rsl_rl, test and onnx extras).
-test-rsl-rl: wheel | $(WPY)  ## rsl_rl's OnPolicyRunner on the native batch, in the wheel's own venv
-	$(NOCARGO) $(WPY) -m pip install --quiet "$$(ls dist/a1posture-*.whl)[rsl_rl,test,onnx]"
-	$(NOCARGO) $(WPY) -m pip install --quiet --force-reinstall --no-deps "$$(ls dist/a1posture-*.whl)"
-	cd $(WVENV) && A1POSTURE_FROM_WHEEL=1 $(NOCARGO) $(abspath $(WPY)) -m pytest -q -p no:cacheprovider \
+$(RPY):
+	$(PY) -m venv $(RVENV)
+	$(RNOCARGO) $(RPY) -m pip install --quiet --upgrade pip
+
+# rsl_rl's OnPolicyRunner from the wheel (with its rsl_rl, test and onnx extras), in its own venv.
+test-rsl-rl: wheel | $(RPY)  ## rsl_rl's OnPolicyRunner on the native batch, in a wheel venv of its own
+	$(RNOCARGO) $(RPY) -m pip install --quiet "$$(ls dist/a1posture-*.whl)[rsl_rl,test,onnx]"
+	$(RNOCARGO) $(RPY) -m pip install --quiet --force-reinstall --no-deps "$$(ls dist/a1posture-*.whl)"
+	cd $(RVENV) && A1POSTURE_FROM_WHEEL=1 $(RNOCARGO) $(abspath $(RPY)) -m pytest -q -p no:cacheprovider \
 	    --rootdir=$(abspath .) $(abspath tests/test_rsl_rl.py)
 
 bench-rllib: test-rllib  ## RLlib (1 and 2 env runners) beside SB3: env steps/s sampled and trained
@@ -123,4 +131,4 @@ onnx: build $(OSTAMP)  ## export the shipped policy as ONNX with its deployment 
 
 clean:  ## remove build products and the venv
 	cargo clean
-	rm -rf $(VENV) $(WVENV) dist
+	rm -rf $(VENV) $(WVENV) $(RVENV) dist
