@@ -36,6 +36,7 @@ def hold_error(policy, env_kwargs: dict, seconds: float = 6.0) -> np.ndarray:
 
 
 def test_the_posture_error_from_the_observation_is_the_measured_minus_the_commanded_posture():
+    """Angles exactly; height within the estimate's error (the truth is privileged)."""
     env = A1PostureEnv(residual=True, action_head="posture", posture_integral=0.1, payload_mass=3.0)
     obs, _ = env.reset(seed=5)
     rng = np.random.default_rng(0)
@@ -43,7 +44,9 @@ def test_the_posture_error_from_the_observation_is_the_measured_minus_the_comman
         obs, _, _, _, info = env.step(rng.uniform(-0.3, 0.3, env.action_space.shape).astype(np.float32))
         expected = info["posture"] - info["command"]
         expected[2] = (expected[2] + np.pi) % (2 * np.pi) - np.pi
-        np.testing.assert_allclose(measured_posture_error(obs), expected, atol=2e-6)
+        got = measured_posture_error(obs)
+        np.testing.assert_allclose(got[:3], expected[:3], atol=2e-6)
+        assert abs(got[3] - expected[3]) < 1e-3  # the observed height is the kinematic estimate
     env.close()
 
 

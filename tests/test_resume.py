@@ -65,12 +65,11 @@ def test_a_sigkilled_run_resumes_from_its_last_checkpoint(tmp_path):
     rows = (out / "learning_curve.csv").read_text().strip().splitlines()
     assert rows[0].startswith("timesteps,") and int(rows[1].split(",")[0]) == 0
     assert int(rows[-1].split(",")[0]) >= 8192
-    # The timestep count went on from the checkpoint's.
+    # The checkpoint's model holds the count the run went on from (the shipped model.zip is
+    # the selected policy's, which may be an earlier one).
     from stable_baselines3 import PPO
 
-    before = PPO.load(last / "model.zip", device="cpu")
-    after = PPO.load(out / "model.zip", device="cpu")
-    assert after.num_timesteps >= 8192 > before.num_timesteps
+    assert PPO.load(last / "model.zip", device="cpu").num_timesteps == at
 
 
 _WRITER = r"""
