@@ -122,7 +122,8 @@ mod tests {
         let (m, kp, h) = (1e-3, 1000.0, 0.005);
         let run = |floor: bool| {
             let (mut q, mut v) = (0.5f64, 0.0f64);
-            for _ in 0..2000 {
+            // 200 steps: the explicit spring grows about 23-fold a step, past f64 by 2000.
+            for _ in 0..200 {
                 let (f, d) = if floor {
                     implicit_pd(kp, 0.0, 0.0, q, v, h, 1e9, None)
                 } else {
