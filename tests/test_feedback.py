@@ -8,11 +8,7 @@ from _scripts import import_script
 from a1posture import A1PostureEnv, _native, evaluation, spec
 from a1posture.policies import FeedbackController, measured_posture_error
 
-SEGMENTS = {}
-_start = 0
-for _seg in spec.OBSERVATION:
-    SEGMENTS[_seg.name] = slice(_start, _start + _seg.size)
-    _start += _seg.size
+SEGMENTS = {seg.name: slice(seg.start, seg.start + seg.size) for seg in spec.OBSERVATION}
 
 
 def hold_error(policy, env_kwargs: dict, seconds: float = 6.0) -> np.ndarray:

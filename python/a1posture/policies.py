@@ -51,13 +51,8 @@ class IKBaseline:
         return absolute_action(q, self.action_scale).astype(np.float32), None
 
 
-def _segments() -> dict[str, slice]:
-    """Observation segment name -> its slice of the observation vector."""
-    out, start = {}, 0
-    for seg in _spec.OBSERVATION:
-        out[seg.name] = slice(start, start + seg.size)
-        start += seg.size
-    return out
+#: Observation segment name -> its slice of the observation vector.
+_SEGMENTS = {seg.name: slice(seg.start, seg.start + seg.size) for seg in _spec.OBSERVATION}
 
 
 def measured_posture_error(observation: np.ndarray) -> np.ndarray:
@@ -65,7 +60,7 @@ def measured_posture_error(observation: np.ndarray) -> np.ndarray:
     m), from the policy observation alone: roll and pitch from the gravity direction in the
     trunk frame (the roll-pitch-yaw convention of `a1posture.kinematics`), yaw from the
     wrapped yaw error, height from the height segment."""
-    seg = _segments()
+    seg = _SEGMENTS
     obs = np.asarray(observation, dtype=np.float64)
     g = obs[..., seg["gravity_body"]]
     cmd = obs[..., seg["command"]]
@@ -228,7 +223,7 @@ class FeedbackController:
         hi = np.where(self.ki > 0, (self.scale - p) / ki, np.inf)
         self._z = np.clip(z_next, np.minimum(lo, self._z), np.maximum(hi, self._z))
         want = np.clip(-(p + self.ki * self._z) / self.scale, -1.0, 1.0)
-        held = batch[:, _segments()["prev_posture_action"]]
+        held = batch[:, _SEGMENTS["prev_posture_action"]]
         actions = np.zeros((n, 16), np.float32)
         actions[:, :4] = np.clip((want - held) / self.rate, -1.0, 1.0)
         return (actions[0] if obs.ndim == 1 else actions), None
