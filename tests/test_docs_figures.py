@@ -154,3 +154,27 @@ def test_the_one_env_call_time_in_the_docs_is_the_measured_one():
     measured = json.loads(text(ROOT / "benchmarks" / "results" / "step_cost.json"))["rows"]["default"]["call_us"]
     stated = re.search(r"`Simulator\.step` call took (\d+) µs", text(ROOT / "docs" / "performance.md"))
     assert stated and int(stated[1]) == round(measured), (stated and stated[1], measured)
+
+
+def test_the_throughput_figures_in_the_docs_are_the_committed_benchmark_run():
+    """README.md, docs/performance.md and docs/physics.md state `make bench`'s figures only
+    inside blocks that benchmarks/perf_doc.py renders from benchmarks/results/throughput.json,
+    and every such block is what that JSON gives."""
+    from _scripts import import_script
+
+    perf_doc = import_script("benchmarks", "perf_doc")
+    blocks = [m["name"] for p in perf_doc.PAGES for m in perf_doc.BLOCK.finditer(text(p))]
+    assert {"readme-speed", "summary", "table", "overhead", "memory"} <= set(blocks), blocks
+    assert perf_doc.stale() == [], "run benchmarks/perf_doc.py after make bench"
+
+
+def test_no_throughput_table_outside_a_generated_block():
+    """A table with an env steps/s column in the README or docs/ sits inside a figures block
+    (history under docs/notes/ excepted)."""
+    from _scripts import import_script
+
+    perf_doc = import_script("benchmarks", "perf_doc")
+    for page in PAGES:
+        body = perf_doc.BLOCK.sub("", text(page))
+        loose = [line for line in body.splitlines() if line.startswith("|") and "env steps/s |" in line]
+        assert not loose, f"{page.name}: a throughput table outside a generated block: {loose}"

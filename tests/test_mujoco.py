@@ -1,6 +1,7 @@
 """The A1 in MuJoCo (a1posture.mujoco): its sensor record, its conditions, its fidelity against
 the rapier env on F1-F3, and the evaluation set run in it."""
 
+import json
 import sys
 from pathlib import Path
 
@@ -193,27 +194,63 @@ def test_conditions_from_a_rapier_episode_take_its_draws():
     assert Conditions.from_episode(params, env.config, pushes=False).push_velocity == (0.0, 0.0)
 
 
-def test_mirror_controller_targets_equal_the_env_map_and_the_residual_stands_in_mujoco(world):
-    """The shipped residual driven by the MuJoCo world's sensors on two evaluation
-    episodes: its joint targets equal the rapier env's map for the same actions and commands
-    (float rounding), the height estimate is within a few mm of the truth, and it tracks
-    better than the IK controller."""
-    from a1posture import evaluation
-    from a1posture.mujoco_evaluation import evaluate_mujoco
-    from a1posture.policies import load_policy
+class Recording:
+    """A controller that records the joint targets of the one it wraps."""
 
-    policy = load_policy(ROOT / "training" / "checkpoints" / "residual_ppo")
-    schedules = {k: v for k, v in evaluation.evaluation_set(2).items() if k in ("combined", "random_12345")}
-    kwargs = evaluation.deployment_kwargs(policy.env_kwargs)
-    res, _, report = evaluate_mujoco(policy, kwargs, schedules, world=world)
-    base, _, base_report = evaluate_mujoco(None, {"residual": True}, schedules, world=world)
-    assert report["max_target_error"] < 1e-6 and report["incomplete"] == []
-    assert base_report["height_estimate_rms_mm"] < 5.0
-    assert not any(m.fell for m in res + base)
-    assert len(res) == 2 and all(m.steps == 500 for m in res)
-    r, b = evaluation.summarize(res), evaluation.summarize(base)
-    assert r["rms_height_mm"] < 0.6 * b["rms_height_mm"]
-    assert r["rms_orientation_deg"] < b["rms_orientation_deg"]
+    def __init__(self, inner):
+        self.inner, self.targets = inner, []
+
+    def reset(self, sensors, command):
+        self.targets = []
+        return self.inner.reset(sensors, command)
+
+    def step(self, sensors, command):
+        t = np.asarray(self.inner.step(sensors, command), dtype=np.float64)
+        self.targets.append(t.copy())
+        return t
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+
+@pytest.mark.parametrize("policy", ["baseline", "feedback", "residual_ppo"])
+def test_the_controller_in_mujoco_gives_the_targets_of_a_second_implementation_checked_against_the_env(world, policy):
+    """`a1posture.Controller` (the core's controller) drives the MuJoCo world on an evaluation
+    episode; the numpy controller of tests/_mirror.py, whose map is checked against the rapier
+    env's `info["joint_targets"]` every step, driven beside it on the same world state, gives
+    the same joint targets every step (float rounding); the residual stands and beats the IK."""
+    from _mirror import MirrorController
+    from a1posture import Controller, evaluation
+    from a1posture.mujoco_evaluation import command_streams, evaluate_mujoco, run_episode
+    from a1posture.onnx_export import resolved_env_kwargs
+    from a1posture.policies import FeedbackController, load_policy
+
+    source = {"baseline": "baseline", "feedback": FeedbackController.default(),
+              "residual_ppo": load_policy(ROOT / "training" / "checkpoints" / "residual_ppo")}[policy]
+    kwargs = evaluation.deployment_kwargs(getattr(source, "env_kwargs", {"residual": True}))
+    ctrl = Recording(Controller.from_policy(source, **kwargs))
+    mirror = Recording(MirrorController.from_policy(source, **kwargs))
+    schedules = {"combined": evaluation.named_scenarios()["combined"][:200]}
+    stream = command_streams(kwargs, schedules, 0)[0]
+    config = resolved_env_kwargs(kwargs)
+    limits = {k: float(config[k]) for k in ("max_tilt", "min_base_height", "max_base_speed")}
+    a, ta = run_episode(world, ctrl, stream, Conditions(), 0, limits)
+    b, tb = run_episode(world, mirror, stream, Conditions(), 0, limits)
+    assert a.steps == b.steps == 200 and not a.fell
+    assert mirror.max_target_error < 1e-6
+    np.testing.assert_allclose(np.array(ctrl.targets), np.array(mirror.targets), rtol=0, atol=1e-6)
+    np.testing.assert_allclose(ta["posture"], tb["posture"], rtol=0, atol=1e-5)
+    np.testing.assert_allclose(ta["command"], tb["command"], rtol=0, atol=1e-9)
+    if policy == "residual_ppo":
+        two = {k: v for k, v in evaluation.evaluation_set(2).items() if k in ("combined", "random_12345")}
+        res, _, report = evaluate_mujoco(source, kwargs, two, world=world)
+        base, _, base_report = evaluate_mujoco(None, {"residual": True}, two, world=world)
+        assert report["max_target_error"] is None and report["incomplete"] == []
+        assert base_report["height_estimate_rms_mm"] < 5.0
+        assert not any(m.fell for m in res + base)
+        r, bs = evaluation.summarize(res), evaluation.summarize(base)
+        assert r["rms_height_mm"] < 0.6 * bs["rms_height_mm"]
+        assert r["rms_orientation_deg"] < bs["rms_orientation_deg"]
 
 
 def test_baseline_in_mujoco_meets_the_rapier_baseline_on_a_hold():
@@ -234,22 +271,23 @@ def test_onnx_file_runs_in_mujoco_with_the_targets_of_its_checkpoint(world):
     """The exported model and its metadata alone drive the MuJoCo world: the same episode as
     the checkpoint it was exported from, to the ONNX graph's rounding."""
     pytest.importorskip("onnxruntime", reason="the onnx extra is not installed")
-    from a1posture import evaluation
-    from a1posture.mirror_controller import MirrorController
+    from a1posture import Controller, evaluation
     from a1posture.mujoco_evaluation import command_streams, run_episode
     from a1posture.onnx_export import resolved_env_kwargs
 
     path = ROOT / "training" / "checkpoints" / "residual_ppo"
-    onnx_ctrl = MirrorController.from_onnx(path / "policy.onnx")
-    ctrl = MirrorController.from_policy(path)
-    assert onnx_ctrl.env_kwargs == ctrl.env_kwargs
+    onnx_ctrl = Recording(Controller.from_onnx(path / "policy.onnx"))
+    ctrl = Recording(Controller.from_policy(path))
+    same = [json.dumps(resolved_env_kwargs(c.env_kwargs), sort_keys=True) for c in (onnx_ctrl, ctrl)]
+    assert same[0] == same[1]
     schedules = {"steps": evaluation.named_scenarios()["steps"][:120]}
     stream = command_streams(ctrl.env_kwargs, schedules, 0)[0]
     config = resolved_env_kwargs(ctrl.env_kwargs)
     limits = {k: float(config[k]) for k in ("max_tilt", "min_base_height", "max_base_speed")}
     a, ta = run_episode(world, onnx_ctrl, stream, Conditions(), 0, limits)
     b, tb = run_episode(world, ctrl, stream, Conditions(), 0, limits)
-    assert a.steps == b.steps == 120 and onnx_ctrl.max_target_error < 1e-6
+    assert a.steps == b.steps == 120
+    np.testing.assert_allclose(np.array(onnx_ctrl.targets), np.array(ctrl.targets), rtol=0, atol=1e-5)
     np.testing.assert_allclose(ta["posture"], tb["posture"], atol=1e-4)
 
 
@@ -263,7 +301,7 @@ def test_evaluate_cli_puts_the_engines_side_by_side(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "== condition nominal: the policy's env kwargs; engine MuJoCo" in out
     assert "engines side by side" in out and "RMS orient° rapier / MuJoCo" in out
-    import json
+
 
     report = json.loads((tmp_path / "e.json").read_text())
     assert report["nominal [MuJoCo]"]["IK baseline"]["engine"] == "mujoco"

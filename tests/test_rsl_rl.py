@@ -57,10 +57,16 @@ def test_it_is_an_rsl_rl_vecenv_with_tensordict_groups():
     assert env.num_envs == 6 and env.num_actions == 16 and env.device == torch.device("cpu")
     obs = env.get_observations()
     assert sorted(obs.keys()) == ["critic", "policy"] and tuple(obs.batch_size) == (6,)
-    for group in ("policy", "critic"):
-        assert obs[group].shape == (6, _native.OBS_DIM) and obs[group].dtype == torch.float32
+    from a1posture import spec
+
+    critic_dim = sum(seg.size for seg in (*spec.OBSERVATION, *spec.PRIVILEGED))
+    assert obs["policy"].shape == (6, _native.OBS_DIM) and obs["critic"].shape == (6, critic_dim)
+    assert obs["policy"].dtype == obs["critic"].dtype == torch.float32
     # the actor's group has the noise of the robust preset, the critic's is the clean observation
-    assert not torch.equal(obs["policy"], obs["critic"])
+    # followed by the privileged one (the true height first)
+    assert not torch.equal(obs["policy"], obs["critic"][:, : _native.OBS_DIM])
+    height = next(seg for seg in spec.PRIVILEGED if "height" in seg.name)
+    assert torch.all(obs["critic"][:, _native.OBS_DIM + height.start] > 0.15)
     np.testing.assert_array_equal(obs["critic"].numpy(), privileged_observation(env._native))
     out, rew, dones, extras = env.step(torch.zeros(6, 16))
     assert rew.shape == (6,) and rew.dtype == torch.float32 and dones.shape == (6,)

@@ -91,6 +91,8 @@ class Controller:
         self.kd: np.ndarray = self._native.kd()
         self.observation: np.ndarray = np.zeros(_native.OBS_DIM, np.float32)
         self.action: np.ndarray = np.zeros(self.action_dim, np.float32)
+        # A policy with state (the feedback controller's integrators) starts each episode fresh.
+        self._policy_reset: Callable[[], Any] | None = None
 
     @classmethod
     def from_policy(cls, policy: Any, **env_kwargs: Any) -> Controller:
@@ -108,7 +110,10 @@ class Controller:
         def act(obs: np.ndarray) -> np.ndarray:
             return policy.predict(obs, deterministic=True)[0]
 
-        return cls(act, **kwargs)
+        ctrl = cls(act, **kwargs)
+        reset = getattr(policy, "reset", None)
+        ctrl._policy_reset = reset if callable(reset) else None
+        return ctrl
 
     @classmethod
     def from_onnx(cls, path: str | Path, providers: list[str] | None = None) -> Controller:
@@ -134,6 +139,8 @@ class Controller:
         """Starts an episode at `command` (tracked as it is, projected) with the sensors read;
         returns the observation."""
         self._native.reset(_command(command), **sensor_arrays(sensors))
+        if self._policy_reset is not None:
+            self._policy_reset()
         self.observation = self._native.observation()
         self.action = np.zeros(self.action_dim, np.float32)
         return self.observation

@@ -35,9 +35,9 @@ from typing import Any
 import numpy as np
 
 from . import evaluation, spec
+from .controller import Controller
 from .evaluation import EpisodeMetrics, episode_metrics, evaluation_set
 from .fidelity import quat_to_rpy
-from .mirror_controller import MirrorController as Controller
 from .mujoco import Conditions, MujocoWorld
 from .onnx_export import resolved_env_kwargs
 from .vector import A1PostureVectorEnv
@@ -129,15 +129,17 @@ def run_episode(world: MujocoWorld, controller: Any, stream: dict[str, Any], con
 def evaluate_mujoco(policy: Any, env_kwargs: dict[str, Any] | None = None,
                     schedules: dict[str, np.ndarray | None] | None = None, seed: int = 12345, *,
                     world: MujocoWorld | None = None, record: str | None = None, num_threads: int | None = None,
-                    ) -> tuple[list[EpisodeMetrics], dict[str, np.ndarray], dict[str, Any]]:
+                    controller: Any = None) -> tuple[list[EpisodeMetrics], dict[str, np.ndarray], dict[str, Any]]:
     """`evaluation.evaluate` with the robot in MuJoCo. `policy`: None for the IK controller
     (the zero residual) or a policy with `predict` and `env_kwargs`; `env_kwargs` the env
     the evaluation's episodes are drawn in (the policy's deployment settings plus the
-    condition's). Returns the metrics per episode, the per-step trace of the episode named
+    condition's). `controller`: the robot side (default `a1posture.Controller.from_policy`
+    of `policy` at those settings; any object with its `reset`, `step`, `command`, `height`,
+    `kp` and `kd`). Returns the metrics per episode, the per-step trace of the episode named
     `record`, and a report: `height_estimate_rms_mm` (the controller's trunk-height estimate
     against the truth, RMS over every step of every episode), `max_target_error` (largest
-    difference of the controller's joint targets from the rapier env's map, rad, when the
-    controller checks it; else None) and
+    difference of the controller's joint targets from a reference map, rad, for a controller
+    that checks itself against one and has `max_target_error`; else None) and
     `incomplete` (episodes whose command stream the zero action could not finish in rapier)."""
     kwargs = dict(env_kwargs or {})
     dt = float(kwargs.get("control_dt", evaluation.DT))
@@ -148,7 +150,7 @@ def evaluate_mujoco(policy: Any, env_kwargs: dict[str, Any] | None = None,
     world = world or MujocoWorld(control_dt=dt)
     # The controller's settings: the env's, less what belongs to the world (randomisation).
     side = {k: v for k, v in kwargs.items() if spec.setting(k).group not in ("randomization", "reward")}
-    controller = Controller.from_policy("baseline" if policy is None else policy, **side)
+    controller = Controller.from_policy("baseline" if policy is None else policy, **side) if controller is None else controller
     metrics, trace, errors = [], {}, []
     worst: float | None = None
     for i, stream in enumerate(streams):

@@ -18,8 +18,10 @@ Observations: a `TensorDict` of batch size (N,) with two groups, routed by rsl_r
 
 - `"policy"` (N, OBS_DIM): what the actor sees, the env's observation (with its noise and
   encoder bias under randomisation).
-- `"critic"` (N, OBS_DIM): the privileged observation of the critic
-  (`privileged_observation`): the same quantities without noise or bias.
+- `"critic"` (N, OBS_DIM + PRIV_DIM): the critic's group of `a1posture.spec.OBSERVATION_GROUPS`
+  (`privileged_observation`): the policy's quantities without noise or bias, then the
+  privileged observation (`a1posture.spec.PRIVILEGED`: the true trunk height and velocity, foot
+  contacts, the episode's friction, payload and gains).
 
 Episodes: a finished env is reset inside the same step (same-step autoreset, as Isaac Lab's
 envs do): the returned observation of a done env is the first of its next episode. `dones` is
@@ -67,9 +69,13 @@ _TERMS = tuple(t.name for t in spec.REWARD)
 
 
 def privileged_observation(native: Any) -> np.ndarray:
-    """The critic's observation of every env of a native batch, (N, OBS_DIM) float32: the
-    observation without noise or encoder bias (`observation_clean`)."""
-    return np.asarray(native.observation_clean(), dtype=np.float32)
+    """The critic's observation of every env of a native batch, (N, OBS_DIM + PRIV_DIM)
+    float32, the critic group of `spec.OBSERVATION_GROUPS`: the observation without noise or
+    encoder bias (`observation_clean`), then the privileged observation (`spec.PRIVILEGED`)."""
+    return np.concatenate(
+        [np.asarray(native.observation_clean(), dtype=np.float32), np.asarray(native.privileged(), dtype=np.float32)],
+        axis=1,
+    )
 
 
 class A1PostureRslRlVecEnv(VecEnv):
@@ -126,7 +132,7 @@ class A1PostureRslRlVecEnv(VecEnv):
 
     # -- rsl_rl's VecEnv ------------------------------------------------------------------
     def get_observations(self) -> TensorDict:
-        """The current observations: groups "policy" and "critic", each (N, OBS_DIM)."""
+        """The current observations: groups "policy" (N, OBS_DIM) and "critic" (N, OBS_DIM + PRIV_DIM)."""
         return self._observations(self._obs)
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict[str, Any]]:

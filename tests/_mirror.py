@@ -1,24 +1,12 @@
-"""A controller for a robot outside rapier that borrows the env's command side.
+"""A second, independent controller for the parity tests: the controller written out in numpy.
 
-`MirrorController` turns a sensor record and a posture command into joint targets, as a
-controller on the robot's computer does, for any engine that reports the record
-(`a1posture.mujoco.MujocoWorld`, a real A1). The command projection, the command filter and
-the posture IK come from a rapier env stepped beside it with the same actions (the command
-a controller tracks does not depend on the robot); everything that depends on the robot is
-built here from the sensors alone:
-
-- the observation, segment by segment in the env's layout: the command and its rate from
-  the env beside it; the gravity direction and the yaw error from `imu_quat`; the angular
-  velocity from `gyro`; the trunk height estimated from the joint angles and the IMU (the
-  mean depth of the feet in contact below the trunk, plus the foot radius); the joint angles
-  and velocities from `q` and `dq`; the applied action as the filter below keeps it;
-- the policy's action through the action filter (or the posture head's integrator) and the
-  action map (residual on the IK targets or absolute on the joint limits), clipped to the
-  joint limits, as the ONNX model's metadata describes them (docs/deployment.md).
-
-Every step checks the map against the env beside it: `max_target_error` is the largest
-difference between these targets and the env's `info["joint_targets"]` for the same action
-and command (float rounding when the map is right).
+`MirrorController` turns a sensor record and a posture command into joint targets from the
+rules in docs/deployment.md, written here again in numpy, with the command side (projection,
+filter) taken from a rapier env stepped beside it with the same actions. Every step it checks
+its map against that env (`max_target_error`: the largest difference between its targets and
+the env's `info["joint_targets"]` for the same action and command). The tests run it beside
+`a1posture.Controller` (the Rust core's controller) in the MuJoCo world: two implementations,
+one checked against the env, agreeing step for step.
 
     ctrl = MirrorController.from_policy("training/checkpoints/residual_ppo")
     targets = ctrl.reset(sensors, command) or ctrl.step(sensors, command)
@@ -31,12 +19,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from . import _native, spec
-from ._checks import float_array
-from .env import A1PostureEnv
-from .kinematics import leg_fk, posture_ik, project
-from .onnx_export import resolved_env_kwargs
+from a1posture import _native, spec
+from a1posture._checks import float_array
+from a1posture.env import A1PostureEnv
+from a1posture.kinematics import leg_fk, posture_ik, project
+from a1posture.onnx_export import resolved_env_kwargs
 
 __all__ = ["MirrorController", "estimate_height", "HIP_OFFSETS"]
 
@@ -126,7 +113,7 @@ class MirrorController:
         """From "baseline" (the IK controller: the zero residual), a checkpoint path
         `load_policy` reads, or a policy with `predict` and `env_kwargs`; `env_kwargs`
         extend or override the policy's own settings."""
-        from .evaluation import deployment_kwargs
+        from a1posture.evaluation import deployment_kwargs
 
         if isinstance(policy, str) and policy == "baseline":
             kw = {"residual": True, **env_kwargs}
@@ -134,7 +121,7 @@ class MirrorController:
             return cls(lambda obs: np.zeros(dim, np.float32), kw, "IK baseline")
         label = "policy"
         if isinstance(policy, (str, Path)):
-            from .policies import load_policy
+            from a1posture.policies import load_policy
 
             label = Path(policy).stem
             policy = load_policy(policy)
@@ -150,7 +137,7 @@ class MirrorController:
     @classmethod
     def from_onnx(cls, path: str | Path, **env_kwargs: Any) -> MirrorController:
         """From an exported ONNX model and its metadata alone (needs onnxruntime)."""
-        from .onnx_export import OnnxPolicy
+        from a1posture.onnx_export import OnnxPolicy
 
         ctrl = cls.from_policy(OnnxPolicy(path), **env_kwargs)
         ctrl.label = f"{Path(path).parent.name}.onnx"
