@@ -262,7 +262,7 @@ def test_deployment_doc_runs(exported, name, tmp_path, monkeypatch):
     _run_deployment_doc(exported[name][1], tmp_path, monkeypatch)
 
 
-@pytest.mark.parametrize("name", ["residual_ppo", "residual_ppo_nominal"])
+@pytest.mark.parametrize("name", ["residual_ppo", "residual_ppo_nominal", "scratch_ppo"])
 def test_deployment_doc_runs_each_shipped_policy(name, tmp_path, monkeypatch):
     """The same loop, 500 steps, on each shipped policy's export."""
     onnx_file = ROOT / "training" / "checkpoints" / name / "policy.onnx"
