@@ -189,6 +189,19 @@ def test_the_untrained_policy_of_the_script_is_the_ik_controller():
     assert torch.allclose(log_std, torch.full_like(log_std, -2.5))
 
 
+def test_the_critic_reads_the_policy_group_unless_told_to_read_the_privileged_one():
+    train_rsl_rl = import_script("training", "train_rsl_rl")
+    common = train_rsl_rl.common
+    cfg = common.load_config(ROOT / "training" / "configs" / "residual_ppo.yaml", [],
+                             {**common.DEFAULTS, "rsl_rl": dict(train_rsl_rl.RSL_RL_DEFAULTS)})
+    assert train_rsl_rl.runner_config(cfg)["obs_groups"] == {"actor": ["policy"], "critic": ["policy"]}
+    cfg["rsl_rl"]["critic"] = "privileged"
+    assert train_rsl_rl.runner_config(cfg)["obs_groups"] == {"actor": ["policy"], "critic": ["critic"]}
+    cfg["rsl_rl"]["critic"] = "truth"
+    with pytest.raises(ValueError, match="rsl_rl.critic: expected 'privileged' or 'policy', got 'truth'"):
+        train_rsl_rl.runner_config(cfg)
+
+
 @pytest.mark.skipif(not os.environ.get("A1POSTURE_FROM_WHEEL"), reason="only in make test-rsl-rl's wheel venv")
 def test_runs_from_the_installed_wheel_without_a_rust_toolchain():
     import a1posture

@@ -7,7 +7,8 @@
 The same configs as `training/train.py` (`env`, `policy`, `ppo`, `normalize`, `eval`, `seed`,
 `total_timesteps`, `budget_seconds`, `num_envs`, `num_threads`), trained by rsl-rl-lib 5.x on
 `a1posture.rsl_rl.A1PostureRslRlVecEnv` (the native batch; the actor reads the "policy"
-observation group, the critic the privileged "critic" group):
+observation group; the critic the same group by default, or the privileged "critic"
+group with `rsl_rl.critic: privileged`):
 
 - the network: `policy.net_arch` hidden layers of `policy.activation` for actor and critic,
   orthogonal initialisation as SB3's (`policy.ortho_init`), the actor's output layer scaled by
@@ -55,6 +56,10 @@ RSL_RL_DEFAULTS: dict[str, Any] = {
     "schedule": None,  # None: ppo.lr_schedule; "adaptive": rsl_rl's KL-adaptive learning rate
     "desired_kl": 0.01,
     "chunk_iterations": 10,  # iterations per runner.learn() call (the schedule and budget step)
+    # The critic's observation group: "policy" (the actor's, as SB3's critic) or "privileged" (the
+    # clean observation + the privileged one). At the 5-minute budget the privileged critic cost
+    # 0.2 deg of tracked orientation over 3 seeds (docs/rsl_rl.md), so the default is "policy".
+    "critic": "policy",
 }
 
 
@@ -73,6 +78,11 @@ def runner_config(cfg: dict[str, Any]) -> dict[str, Any]:
     schedule = r["schedule"] or ("fixed" if a["lr_schedule"] in ("constant", "linear") else a["lr_schedule"])
     if schedule not in ("fixed", "adaptive"):
         raise ValueError(f"rsl_rl.schedule: expected None, 'fixed' or 'adaptive', got {r['schedule']!r}")
+    groups = copy.deepcopy(OBS_GROUPS)
+    if r["critic"] == "policy":
+        groups["critic"] = ["policy"]
+    elif r["critic"] != "privileged":
+        raise ValueError(f"rsl_rl.critic: expected 'privileged' or 'policy', got {r['critic']!r}")
 
     def model(std: bool) -> dict[str, Any]:
         m = {"class_name": "MLPModel", "hidden_dims": list(p["net_arch"]), "activation": str(p["activation"]).lower(),
@@ -86,7 +96,7 @@ def runner_config(cfg: dict[str, Any]) -> dict[str, Any]:
         "seed": int(cfg["seed"]),
         "num_steps_per_env": int(a["n_steps"]),
         "save_interval": 10**9,  # rsl_rl saves at the end of each learn() call; this script keeps its own
-        "obs_groups": copy.deepcopy(OBS_GROUPS),
+        "obs_groups": groups,
         "run_name": cfg["name"],
         "logger": "tensorboard",
         "algorithm": {
