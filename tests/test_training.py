@@ -271,3 +271,19 @@ def test_output_goes_to_runs_unless_shipping(tmp_path, capsys):
     assert common.output_dir(dict(shipped_cfg, out=None), None, ship=False) == Path("runs/residual_ppo")
     sac = common.load_config(ROOT / "training/configs/residual_sac.yaml", [])
     assert common.output_dir(sac, None, ship=False) == Path(sac["out"])
+
+
+def test_time_to_a_policy_is_the_first_quick_evaluation_at_the_shipped_quality():
+    common = import_script("training", "common")
+    row = {"fall_rate": 0.0, "rms_orientation_deg": 0.4, "rms_height_mm": 2.0, "wall_seconds": 50.0, "timesteps": 1000}
+    rows = [{**row, "rms_orientation_deg": 0.9, "wall_seconds": 10.0},           # too coarse
+            {**row, "fall_rate": 0.25, "wall_seconds": 20.0},                    # fell
+            {**row, "rms_height_mm": 2.404, "wall_seconds": 30.0, "timesteps": 3000},  # 2.40 at its decimals
+            {**row, "wall_seconds": 40.0}]
+    assert common.time_to_policy(rows) == {"wall_seconds": 30.0, "timesteps": 3000, "quality": common.POLICY_QUALITY}
+    assert common.time_to_policy(rows[:2]) is None
+    assert "time to a policy" in common.final_message(3000, 40.0, 75.0, 1.0, rows) and "30 s, at 3000" in \
+        common.final_message(3000, 40.0, 75.0, 1.0, rows)
+    shipped = common.read_curve(ROOT / "training" / "checkpoints" / "residual_ppo" / "learning_curve.csv")
+    reached = common.time_to_policy(shipped)
+    assert reached["timesteps"] == 1950016 and reached["wall_seconds"] == pytest.approx(335.35)

@@ -203,16 +203,39 @@ def append_curve(path: Path, row: dict[str, Any]) -> None:
         csv.DictWriter(f, CURVE_FIELDS).writerow(row)
 
 
+#: The quality "time to a policy" is measured to: the quick evaluation of the shipped residual
+#: (RMS orientation, deg; RMS height, mm; no fall).
+POLICY_QUALITY = {"rms_orientation_deg": 0.51, "rms_height_mm": 2.40}
+
+
+def time_to_policy(rows: list[dict[str, Any]], quality: dict[str, float] | None = None) -> dict[str, Any] | None:
+    """The first quick evaluation of a run at `quality` or better (every figure, at the two
+    decimals the threshold is stated in, at most its threshold; no fall): {"wall_seconds",
+    "timesteps", "quality"}, or None when the run never got there."""
+    quality = POLICY_QUALITY if quality is None else quality
+    for r in rows:
+        if float(r["fall_rate"]) == 0.0 and all(round(float(r[k]), 2) <= v for k, v in quality.items()):
+            return {"wall_seconds": float(r["wall_seconds"]), "timesteps": int(float(r["timesteps"])),
+                    "quality": dict(quality)}
+    return None
+
+
 def final_message(steps: int, wall: float, timesteps_per_second: float, eval_seconds: float,
                   rows: list[dict[str, Any]]) -> str:
-    """The line a training script prints at its end: speed and the last quick evaluation
-    against the first."""
+    """The lines a training script prints at its end: speed, the last quick evaluation against
+    the first, and the time to a policy (`time_to_policy`)."""
     first, last = rows[0], rows[-1]
+    reached = time_to_policy(rows)
+    q = POLICY_QUALITY
+    when = (f"{reached['wall_seconds']:.0f} s, at {reached['timesteps']} timesteps" if reached
+            else "not reached in this run")
     return (f"done: {steps} timesteps in {wall:.0f} s ({timesteps_per_second:.0f} timesteps/s "
             f"excluding {eval_seconds:.0f} s of evaluation); quick eval: RMS orientation "
             f"{last['rms_orientation_deg']:.2f} deg (start {first['rms_orientation_deg']:.2f}), "
             f"RMS height {last['rms_height_mm']:.1f} mm (start {first['rms_height_mm']:.1f}), "
-            f"falls {last['fall_rate']:.0%}")
+            f"falls {last['fall_rate']:.0%}\n"
+            f"time to a policy (quick eval <= {q['rms_orientation_deg']:.2f} deg and <= {q['rms_height_mm']:.2f} mm, "
+            f"no fall): {when}")
 
 
 # ------------------------------------------------------------------------------- plots

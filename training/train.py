@@ -320,6 +320,7 @@ def train(cfg: dict[str, Any], out: Path, logdir: Path, progress: bool = True, r
         policy.save(out, model)
         if vn is not None:
             vn.save(str(out / "vecnormalize.pkl"))
+    info["time_to_policy"] = common.time_to_policy(cb.rows)
     (out / "train_info.json").write_text(json.dumps(info, indent=2) + "\n")
     try:
         common.plot_curves([out / "learning_curve.csv"], out / "learning_curve.png", [cfg["name"]], cb.rows[0])

@@ -335,15 +335,13 @@ def train(cfg: dict[str, Any], out: Path, progress: bool = True) -> dict[str, An
         info["selected"] = {"by": "last", "timesteps": steps}
         trained_policy(runner.alg.get_policy(), env_kwargs, meta).save(out)
         runner.save(str(out / "model.pt"))
+    info["time_to_policy"] = common.time_to_policy(rows)
     (out / "train_info.json").write_text(json.dumps(info, indent=2) + "\n")
     try:
         common.plot_curves([curve_path], out / "learning_curve.png", [f"{cfg['name']} (rsl_rl)"], rows[0])
     except ImportError:
         pass
-    print(f"done: {steps} timesteps in {wall:.0f} s ({info['timesteps_per_second']:.0f} timesteps/s excluding "
-          f"{clock['eval']:.0f} s of evaluation); quick eval: RMS orientation {rows[-1]['rms_orientation_deg']:.2f} deg "
-          f"(start {rows[0]['rms_orientation_deg']:.2f}), RMS height {rows[-1]['rms_height_mm']:.1f} mm "
-          f"(start {rows[0]['rms_height_mm']:.1f}), falls {rows[-1]['fall_rate']:.0%}", file=sys.stderr)
+    print(common.final_message(steps, wall, info["timesteps_per_second"], clock["eval"], rows), file=sys.stderr)
     if info["selected"]["by"] != "last":
         print(f"kept the best quick evaluation, at {info['selected']['timesteps']} timesteps "
               f"(validation score {info['selected']['score']:.3f})", file=sys.stderr)
