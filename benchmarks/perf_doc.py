@@ -23,10 +23,11 @@ import json
 import re
 import sys
 from collections.abc import Callable
-from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
-SOURCE = REPO / "benchmarks" / "results" / "throughput.json"
+from common import REPO, RESULTS_DIR
+from peers import kilo as k
+
+SOURCE = RESULTS_DIR / "throughput.json"
 PAGES = (REPO / "README.md", REPO / "docs" / "performance.md", REPO / "docs" / "physics.md")
 BLOCK = re.compile(
     r"(<!-- figures: (?P<name>[\w-]+) \(benchmarks/results/throughput\.json\) -->\n)(?P<body>.*?)(<!-- /figures -->)",
@@ -34,19 +35,8 @@ BLOCK = re.compile(
 )
 
 
-def k(rate: float) -> str:
-    return f"{rate / 1e3:.3g}k"
-
-
 def _rate(data: dict, key: str) -> float:
     return data["results"][key]["median"]
-
-
-def _per_round(data: dict, num: str, den: str) -> float:
-    a, b = data["results"][num]["samples"], data["results"][den]["samples"]
-    ratios = sorted(x / y for x, y in zip(a, b))
-    n = len(ratios)
-    return ratios[n // 2] if n % 2 else 0.5 * (ratios[n // 2 - 1] + ratios[n // 2])
 
 
 def when(data: dict) -> str:

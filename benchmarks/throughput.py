@@ -436,10 +436,6 @@ def in_child(fn, *args):
 # ---------------------------------------------------------------- report
 
 
-def kilo(rate: float | None) -> str | None:
-    return None if rate is None else f"{rate / 1e3:.3g}k"
-
-
 def report(measured: dict[str, peers.Case]) -> None:
     headers = ["workload", "engine", "setup", "procs x thr", "env steps/s", "per CPU-s", "WORKLOAD.md"]
     headers += [f"/ {name}" for _, name in BASELINES]
@@ -457,9 +453,9 @@ def report(measured: dict[str, peers.Case]) -> None:
                 ),
                 case.setup,
                 f"{case.processes} x {case.threads}",
-                kilo(rate),
-                kilo(case.result["per_cpu_second"]),
-                kilo(case.workload_md),
+                peers.kilo(rate),
+                peers.kilo(case.result["per_cpu_second"]),
+                peers.kilo(case.workload_md),
             ]
             + [
                 f"{case.result['ratios'][key]:.2f}" if key in case.result["ratios"] else None

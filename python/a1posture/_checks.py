@@ -7,6 +7,31 @@ from typing import Any
 import numpy as np
 
 
+def _is_int(value: Any) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+
+def num_envs_arg(num_envs: Any) -> int:
+    """A batch size: an integer >= 1."""
+    if not _is_int(num_envs) or num_envs < 1:
+        raise ValueError(f"num_envs: expected an integer >= 1, got {num_envs!r}")
+    return int(num_envs)
+
+
+def num_threads_arg(num_threads: Any) -> int | None:
+    """A thread count: None (all cores) or an integer >= 1."""
+    if num_threads is not None and (not _is_int(num_threads) or num_threads < 1):
+        raise ValueError(f"num_threads: expected None or an integer >= 1, got {num_threads!r}")
+    return None if num_threads is None else int(num_threads)
+
+
+def seed_arg(seed: Any) -> int | None:
+    """A seed: None (fresh entropy or the env's own generator) or a non-negative integer."""
+    if seed is not None and (not _is_int(seed) or seed < 0):
+        raise ValueError(f"seed: expected None or a non-negative integer, got {seed!r}")
+    return None if seed is None else int(seed)
+
+
 def float_array(name: str, value: Any, shape: tuple[int, ...] | None = None) -> np.ndarray:
     """`value` as a C-contiguous float64 array, checked for dtype, shape and finiteness.
 

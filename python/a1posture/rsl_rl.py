@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 
 from . import _native, spec
-from ._checks import missing_extra
+from ._checks import missing_extra, num_envs_arg, num_threads_arg, seed_arg
 from ._model import model_text
 from .env import check_kwargs
 from .policies import TrainedPolicy, _linear_stack, action_dim
@@ -102,20 +102,13 @@ class A1PostureRslRlVecEnv(VecEnv):
         **env_kwargs: Any,
     ):
         check_kwargs(env_kwargs, "a1posture.rsl_rl.A1PostureRslRlVecEnv")
-        if not isinstance(num_envs, (int, np.integer)) or isinstance(num_envs, bool) or num_envs < 1:
-            raise ValueError(f"num_envs: expected an integer >= 1, got {num_envs!r}")
-        if num_threads is not None and (
-            not isinstance(num_threads, (int, np.integer)) or isinstance(num_threads, bool) or num_threads < 1
-        ):
-            raise ValueError(f"num_threads: expected None or an integer >= 1, got {num_threads!r}")
-        if seed is not None and (not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0):
-            raise ValueError(f"seed: expected None or a non-negative integer, got {seed!r}")
-        n = int(num_envs)
+        num_envs, num_threads, seed = num_envs_arg(num_envs), num_threads_arg(num_threads), seed_arg(seed)
+        n = num_envs
         self.num_envs = n
         self.device = torch.device(device)
         self.clip_actions = bool(clip_actions)
         self._native = _native.NativeVecEnv(
-            model_text(model_path), n, num_threads, _fresh_seed(n) if seed is None else int(seed), **env_kwargs
+            model_text(model_path), n, num_threads, _fresh_seed(n) if seed is None else seed, **env_kwargs
         )
         #: The settings of the batch's envs (rsl_rl's logger stores it as the env config).
         self.cfg: dict[str, Any] = dict(self._native.config())
@@ -172,9 +165,7 @@ class A1PostureRslRlVecEnv(VecEnv):
     # -- the rest -------------------------------------------------------------------------
     def reset(self, seed: int | None = None) -> TensorDict:
         """Resets every env (seed s: env i gets s + i; None continues each env's generator)."""
-        if seed is not None and (not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0):
-            raise ValueError(f"seed: expected None or a non-negative integer, got {seed!r}")
-        self._obs = self._live().reset(None if seed is None else int(seed), None)
+        self._obs = self._live().reset(seed_arg(seed), None)
         self._ep_terms[:] = 0.0
         self._ep_return[:] = 0.0
         self._ep_length[:] = 0

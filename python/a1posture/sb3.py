@@ -28,7 +28,7 @@ import gymnasium as gym
 import numpy as np
 
 from . import _native, spec
-from ._checks import float_array, missing_extra
+from ._checks import float_array, missing_extra, num_envs_arg, num_threads_arg, seed_arg
 from ._model import model_text
 from .env import check_kwargs, render_fps
 from .vector import _fresh_seed
@@ -163,21 +163,14 @@ class A1PostureSB3VecEnv(VecEnv):
         **env_kwargs: Any,
     ):
         check_kwargs(env_kwargs, "a1posture.sb3.make_vec_env")
-        if not isinstance(num_envs, (int, np.integer)) or isinstance(num_envs, bool) or num_envs < 1:
-            raise ValueError(f"num_envs: expected an integer >= 1, got {num_envs!r}")
-        if num_threads is not None and (
-            not isinstance(num_threads, (int, np.integer)) or isinstance(num_threads, bool) or num_threads < 1
-        ):
-            raise ValueError(f"num_threads: expected None or an integer >= 1, got {num_threads!r}")
-        if seed is not None and (not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0):
-            raise ValueError(f"seed: expected None or a non-negative integer, got {seed!r}")
+        num_envs, num_threads, seed = num_envs_arg(num_envs), num_threads_arg(num_threads), seed_arg(seed)
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode: expected 'rgb_array' or None, got {render_mode!r}")
         self._render_mode = render_mode
         env_kwargs = dict(env_kwargs)
-        n = int(num_envs)
+        n = num_envs
         self._native = _native.NativeVecEnv(
-            model_text(model_path), n, num_threads, _fresh_seed(n) if seed is None else int(seed), **env_kwargs
+            model_text(model_path), n, num_threads, _fresh_seed(n) if seed is None else seed, **env_kwargs
         )
         self.config: dict[str, Any] = dict(self._native.config())
         #: The keyword arguments this batch was built with (what `gym.make` needs to rebuild one env).

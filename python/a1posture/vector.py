@@ -11,7 +11,7 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from . import _native, spec
-from ._checks import float_array
+from ._checks import float_array, num_envs_arg
 from ._model import model_text
 from .env import check_kwargs, render_fps
 
@@ -72,8 +72,7 @@ class A1PostureVectorEnv(gym.vector.VectorEnv):
         **kwargs: Any,
     ):
         check_kwargs(kwargs, "A1PostureVectorEnv")
-        if not isinstance(num_envs, (int, np.integer)) or isinstance(num_envs, bool) or num_envs < 1:
-            raise ValueError(f"num_envs: expected an integer >= 1, got {num_envs!r}")
+        num_envs = num_envs_arg(num_envs)
         mode = AutoresetMode(autoreset_mode) if not isinstance(autoreset_mode, str) else {
             "next_step": AutoresetMode.NEXT_STEP,
             "nextstep": AutoresetMode.NEXT_STEP,
