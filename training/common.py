@@ -295,9 +295,30 @@ def output_dir(cfg: dict[str, Any], cli_out: Path | None, ship: bool) -> Path:
     return out
 
 
+def add_run_arguments(ap, *, out_help: str, set_example: str, config_required: bool = True) -> None:
+    """The arguments every training script takes: --config, --seed, --timesteps, --out, --set,
+    --no-progress (`config_from_args` applies them)."""
+    ap.add_argument("--config", type=Path, required=config_required, help="YAML config (training/configs/*.yaml)")
+    ap.add_argument("--seed", type=int, help="override the config's seed")
+    ap.add_argument("--timesteps", type=int, help="override total_timesteps")
+    ap.add_argument("--out", type=Path, help=out_help)
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help=f"override any config entry, e.g. {set_example}")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def outside_shipped(ap, out: Path) -> Path:
+    """`out`, unless it lies inside the shipped checkpoints (a usage error)."""
+    if out.resolve().is_relative_to(SHIPPED.resolve()):
+        ap.error(f"--out: {out} is inside the shipped checkpoints; choose another directory")
+    return out
+
+
 def config_from_args(ap, args, defaults: dict[str, Any] | None = None) -> dict[str, Any]:
-    """The config of `--config` with `--set`, `--seed` and `--timesteps` applied; a bad one is
-    a usage error."""
+    """The config of `--config` with `--set`, `--seed` and `--timesteps` applied; a missing
+    file or a bad config is a usage error."""
+    if not args.config.is_file():
+        ap.error(f"--config: no such file {args.config}")
     try:
         cfg = load_config(args.config, args.set, defaults)
     except (KeyError, ValueError) as e:

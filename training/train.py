@@ -358,17 +358,12 @@ def breakdown(venv, cb, wall_train: float) -> dict[str, float]:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--config", type=Path, help="YAML config (training/configs/*.yaml)")
-    ap.add_argument("--seed", type=int, help="override the config's seed")
-    ap.add_argument("--timesteps", type=int, help="override total_timesteps")
-    ap.add_argument("--out", type=Path, help="final checkpoint directory (overrides the config's out)")
+    common.add_run_arguments(ap, out_help="final checkpoint directory (overrides the config's out)",
+                             set_example="--set ppo.n_steps=64 --set env.w_height=2", config_required=False)
     ap.add_argument("--logdir", type=Path, help="TensorBoard logs and periodic checkpoints (default: <out>/logs)")
     ap.add_argument("--ship", action="store_true",
                     help="allow writing into training/checkpoints/ (the shipped policies); without it such an "
                          "output goes to runs/<name>/")
-    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                    help="override any config entry, e.g. --set ppo.n_steps=64 --set env.w_height=2")
-    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     ap.add_argument("--resume", type=Path, metavar="RUN",
                     help="continue the run whose output directory is RUN from its last periodic checkpoint "
                          "(its config.yaml; --timesteps may raise the total)")
@@ -392,8 +387,6 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.config is None:
         ap.error("--config is required (or --plot-curves, --resume)")
-    if not args.config.is_file():
-        ap.error(f"--config: no such file {args.config}")
     cfg = common.config_from_args(ap, args)
     out = common.output_dir(cfg, args.out, args.ship)
     logdir = args.logdir or (Path(cfg["logdir"]) if cfg["logdir"] else out / "logs")

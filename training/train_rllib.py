@@ -216,31 +216,22 @@ def train(cfg: dict[str, Any], out: Path, progress: bool = True) -> dict[str, An
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--config", type=Path, required=True, help="YAML config (training/configs/*.yaml)")
-    ap.add_argument("--seed", type=int, help="override the config's seed")
-    ap.add_argument("--timesteps", type=int, help="override total_timesteps")
-    ap.add_argument("--out", type=Path, help="output directory (default: runs/<name>_rllib)")
+    common.add_run_arguments(ap, out_help="output directory (default: runs/<name>_rllib)",
+                             set_example="--set ppo.n_epochs=5 --set budget_seconds=null")
     ap.add_argument("--num-env-runners", type=int, help="RLlib env runners (0: sample in the driver)")
     ap.add_argument("--address", help="join this Ray cluster ('auto': the one this node belongs to)")
     ap.add_argument("--num-cpus", type=int, help="CPUs of the local Ray instance (without --address)")
-    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                    help="override any config entry, e.g. --set ppo.n_epochs=5 --set budget_seconds=null")
-    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = ap.parse_args(argv)
-    if not args.config.is_file():
-        ap.error(f"--config: no such file {args.config}")
+    cfg = common.config_from_args(ap, args, DEFAULTS)
     try:
         import ray
     except ImportError:
         ap.error("ray is not installed: pip install 'a1posture[rllib]'")
-    cfg = common.config_from_args(ap, args, DEFAULTS)
     if args.num_env_runners is not None:
         if args.num_env_runners < 0:
             ap.error(f"--num-env-runners: expected >= 0, got {args.num_env_runners}")
         cfg["rllib"]["num_env_runners"] = args.num_env_runners
-    out = args.out or Path("runs") / f"{cfg['name']}_rllib"
-    if out.resolve().is_relative_to(common.SHIPPED.resolve()):
-        ap.error(f"--out: {out} is inside the shipped checkpoints; choose another directory")
+    out = common.outside_shipped(ap, args.out or Path("runs") / f"{cfg['name']}_rllib")
     if args.address:
         ray.init(address=args.address)
     else:

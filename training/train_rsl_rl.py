@@ -352,24 +352,15 @@ def train(cfg: dict[str, Any], out: Path, progress: bool = True) -> dict[str, An
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--config", type=Path, required=True, help="YAML config (training/configs/*.yaml)")
-    ap.add_argument("--seed", type=int, help="override the config's seed")
-    ap.add_argument("--timesteps", type=int, help="override total_timesteps")
-    ap.add_argument("--out", type=Path, help="output directory (default: runs/<name>_rsl_rl)")
-    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                    help="override any config entry, e.g. --set ppo.n_epochs=5 --set rsl_rl.schedule=adaptive")
-    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    common.add_run_arguments(ap, out_help="output directory (default: runs/<name>_rsl_rl)",
+                             set_example="--set ppo.n_epochs=5 --set rsl_rl.schedule=adaptive")
     args = ap.parse_args(argv)
-    if not args.config.is_file():
-        ap.error(f"--config: no such file {args.config}")
+    cfg = common.config_from_args(ap, args, defaults={**common.DEFAULTS, "rsl_rl": dict(RSL_RL_DEFAULTS)})
     try:
         import rsl_rl  # noqa: F401
     except ImportError:
         ap.error("rsl_rl is not installed: pip install 'a1posture[rsl_rl]'")
-    cfg = common.config_from_args(ap, args, defaults={**common.DEFAULTS, "rsl_rl": dict(RSL_RL_DEFAULTS)})
-    out = args.out or Path("runs") / f"{cfg['name']}_rsl_rl"
-    if out.resolve().is_relative_to(common.SHIPPED.resolve()):
-        ap.error(f"--out: {out} is inside the shipped checkpoints; choose another directory")
+    out = common.outside_shipped(ap, args.out or Path("runs") / f"{cfg['name']}_rsl_rl")
     try:
         runner_config(cfg)
     except ValueError as e:
