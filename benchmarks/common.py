@@ -20,8 +20,9 @@ Model notes (MuJoCo URDF import of rust/core/assets/a1.urdf):
   (merging changes MuJoCo's contact softness, see mujoco_reference.py).
   Masses and full inertia tensors arrive intact (MuJoCo stores them
   diagonalised, principal axes in `body_iquat`); no meshes, so
-  `discardvisual` does not matter; no joint damping, armature or friction
-  loss (the URDF has none).
+  `discardvisual` does not matter; no joint damping or friction loss (the
+  URDF has none); armature only where asked (the fidelity references take the
+  physics default's, the throughput peer WORKLOAD.md's none).
 * The importer already sets each joint's `actuatorfrcrange` from the URDF
   effort (20/55/55 N m); the position actuators carry the same
   `forcerange`, so the PD torque is clipped at exactly the URDF limit.
@@ -168,8 +169,10 @@ def build_mujoco_model(
     impratio: float = 1.0,
     noslip_iterations: int = 0,
     solref: tuple[float, float] = (0.02, 1.0),
+    armature: float = 0.0,
 ):
-    """The A1 in MuJoCo: free-floating trunk, floor, PD position actuators, foot touch sensors.
+    """The A1 in MuJoCo: free-floating trunk, floor, PD position actuators, foot touch sensors,
+    `armature` (the motors' rotor inertia, kg·m²) on every joint.
 
     The defaults are WORKLOAD.md's setup (MuJoCo's own defaults); `MUJOCO_CONTACT` names
     the variants. `solref` (time constant s, damping ratio) goes on every geom.
@@ -213,6 +216,7 @@ def build_mujoco_model(
             objname=site.name,
         )
     for name, limit in zip(JOINT_NAMES, TORQUE_LIMITS):
+        spec.joint(name).armature = armature
         actuator = spec.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
         actuator.set_to_position(kp=KP, kv=KD)
         actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE

@@ -23,6 +23,8 @@ __all__ = [
     "IMPULSE_JOINTS",
     "JOINT_LOWER",
     "JOINT_UPPER",
+    "JOINT_VELOCITY_LIMITS",
+    "OVERSPEED_BAND",
     "Simulator",
     "NativeVecEnv",
     "EnvState",
@@ -41,6 +43,8 @@ STANDING_POSE: list[float]
 IMPULSE_JOINTS: dict[str, Any]
 JOINT_LOWER: list[float]
 JOINT_UPPER: list[float]
+JOINT_VELOCITY_LIMITS: list[float]
+OVERSPEED_BAND: float
 SETTINGS: list[dict[str, Any]]
 OBSERVATION: list[dict[str, Any]]
 INFO: list[dict[str, Any]]

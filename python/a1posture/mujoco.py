@@ -48,6 +48,7 @@ from typing import Any
 
 import numpy as np
 
+from . import _native
 from ._checks import float_array, require
 from ._model import model_path
 from .kinematics import nominal_posture, posture_ik
@@ -112,10 +113,12 @@ def build_model(
     solref: tuple[float, float] = CONTACT["solref"],
     kp: float = float(ENV_KWARGS["kp"]),
     kd: float = float(ENV_KWARGS["kd"]),
+    armature: float = float(ENV_KWARGS["armature"]),
 ):
     """The A1 as a compiled `mujoco.MjModel`: free-floating trunk, floor, a position actuator
-    per joint (kp, kd, clipped to the URDF effort), foot touch sensors, and a gyro and an
-    accelerometer at the trunk origin.
+    per joint (kp, kd, clipped to the URDF effort), the motors' reflected rotor inertia
+    (`armature`, kg·m², on every joint), foot touch sensors, and a gyro and an accelerometer at
+    the trunk origin.
 
     The URDF import keeps every body (`fusestatic` off: merging bodies would change MuJoCo's
     contact softness) and gives the trunk a free joint; robot geoms collide with the floor
@@ -151,6 +154,7 @@ def build_model(
         spec.add_sensor(name=f"{body}_touch", type=mujoco.mjtSensor.mjSENS_TOUCH,
                         objtype=mujoco.mjtObj.mjOBJ_SITE, objname=site.name)
     for name in JOINT_NAMES:
+        spec.joint(name).armature = float(armature)
         actuator = spec.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
         actuator.set_to_position(kp=kp, kv=kd)
         actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
@@ -290,6 +294,19 @@ def quat_from_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
     return _quat_mul(_quat_mul(z, y), x)
 
 
+def torque_bounds(effort: np.ndarray, max_velocity: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The torque range (lo, hi) of motors of torque limits `effort` turning at `v` with the
+    velocity limits `max_velocity`: the core's torque–speed curve (in the direction of motion
+    the torque falls linearly to zero at the limit, then on to full braking over
+    `OVERSPEED_BAND` of it; against the motion the whole effort)."""
+    band = _native.OVERSPEED_BAND
+    x = np.abs(v) / max_velocity
+    forward = np.where(x <= 1.0, effort * (1.0 - x), -effort * np.minimum((x - 1.0) / band, 1.0))
+    hi = np.where(v > 0.0, forward, effort)
+    lo = np.where(v < 0.0, -forward, -effort)
+    return lo, hi
+
+
 class MujocoWorld:
     """One A1 on a flat floor in MuJoCo, stepped one control period at a time.
 
@@ -297,12 +314,14 @@ class MujocoWorld:
     episode's start (trunk at the posture's height and orientation, joints at its IK angles,
     at rest) and returns the first sensor record; `step(joint_targets, kp, kd)` holds the
     targets for `control_dt` seconds of physics (`control_dt / physics_dt` MuJoCo steps, the
-    PD controller acting at every one) and returns the record after it. `push(velocity)`
+    PD controller acting at every one, its torque within the motors' torque–speed curve
+    unless `torque_speed_curve=False`) and returns the record after it. `push(velocity)`
     kicks the whole robot before the next step. Errors on bad input are ValueError or
     TypeError naming the argument."""
 
     def __init__(self, physics_dt: float = PHYSICS_DT, control_dt: float = float(ENV_KWARGS["control_dt"]),
-                 **contact: Any):
+                 armature: float = float(ENV_KWARGS["armature"]),
+                 torque_speed_curve: bool = bool(ENV_KWARGS["torque_speed_curve"]), **contact: Any):
         self._mujoco = load_mujoco()
         if not (np.isfinite(physics_dt) and physics_dt > 0):
             raise ValueError(f"physics_dt: expected a positive number of seconds, got {physics_dt!r}")
@@ -315,8 +334,12 @@ class MujocoWorld:
         self.physics_dt = float(physics_dt)
         self.control_dt = float(control_dt)
         self.substeps = int(round(substeps))
+        if not (np.isfinite(armature) and armature >= 0):
+            raise ValueError(f"armature: expected a rotor inertia >= 0 kg·m², got {armature!r}")
         self.contact = {**CONTACT, **contact}
-        self.model = build_model(physics_dt=self.physics_dt, **self.contact)
+        self.torque_speed_curve = bool(torque_speed_curve)
+        self.velocity_limits = np.asarray(_native.JOINT_VELOCITY_LIMITS, dtype=np.float64)
+        self.model = build_model(physics_dt=self.physics_dt, armature=float(armature), **self.contact)
         self.data = self._mujoco.MjData(self.model)
         m = self.model
         self._joint_qpos = np.array([m.jnt_qposadr[m.joint(n).id] for n in JOINT_NAMES])
@@ -417,6 +440,7 @@ class MujocoWorld:
                 raise ValueError(f"payload_mass: {m2} kg leaves the trunk with mass {total} kg; expected a positive mass")
             m.body_mass[b], m.body_ipos[b], m.body_inertia[b], m.body_iquat[b] = total, com, values, quat
         limits = self.torque_limits * c.torque_limit_scale
+        self._efforts = limits
         m.actuator_forcerange[:] = np.stack([-limits, limits], axis=1)
         m.jnt_actfrcrange[self._joint_ids] = np.stack([-limits, limits], axis=1)
         m.dof_frictionloss[self._joint_dof] = c.joint_friction
@@ -471,6 +495,10 @@ class MujocoWorld:
         for j in range(self.substeps):
             while self._queue and self._queue[0][0] <= self._step_index:
                 d.ctrl[:] = self._queue.popleft()[1]
+            if self.torque_speed_curve:
+                lo, hi = torque_bounds(self._efforts, self.velocity_limits, d.qvel[self._joint_dof])
+                m.actuator_forcerange[:, 0] = lo
+                m.actuator_forcerange[:, 1] = hi
             if j == 0 and forwarded:
                 mujoco.mj_step2(m, d)  # the actuation onwards; positions and velocities are done
             else:

@@ -10,24 +10,62 @@
 //! `kp h² > 4 m + 2 h kd`. rapier's own motor rows (the impulse and multibody joint models) get
 //! the same law through [`crate::sim::SimConfig::motor_damping_for`].
 //!
-//! The torque–speed curve is a DC motor's at its supply voltage: a motor turning at `q̇` can
-//! push in the direction of motion with at most `effort (1 − |q̇| / v_max)`, falling linearly to
-//! zero at the velocity limit `v_max` and braking past it (the back-EMF exceeds the supply: at
-//! 1.1 `v_max` the motor can only brake, with at least 0.1 `effort`), while braking keeps the
-//! whole `effort` (the curve of MuJoCo's `dcmotor` and of Isaac Lab's `DCMotor`, here with the
-//! saturation torque at the effort limit, clipped to ± `effort`). Both come from the model
-//! file's `<limit effort velocity>`. The impulse and multibody models' motor rows bound the
-//! impulse symmetrically, so there the bound is floored at zero: no braking past `v_max`.
+//! The torque–speed curve is a DC motor's at its supply voltage with the driver's speed limit:
+//! a motor turning at `q̇` can push in the direction of motion with at most
+//! `effort (1 − |q̇| / v_max)`, falling linearly to zero at the velocity limit `v_max`, while
+//! braking keeps the whole `effort` (the curve of MuJoCo's `dcmotor` and of Isaac Lab's
+//! `DCMotor`, here with the saturation torque at the effort limit, clipped to ± `effort`). Past
+//! `v_max` the driver brakes whatever the PD law asks: the bound in the direction of motion falls
+//! on to `−effort` by `(1 + OVERSPEED_BAND) v_max`. The bare motor line would brake with only
+//! `(|q̇| / v_max − 1) effort` there, too little against the torque the other joints of a leg
+//! put on a joint: under limit-to-limit targets the thighs then reach 1.2 `v_max`. Both limits
+//! come from the model file's `<limit effort velocity>`. The impulse and multibody models'
+//! motor rows bound the impulse symmetrically, so there the bound is floored at zero: no braking
+//! past `v_max`.
+
+/// Past the velocity limit, the share of it over which the bound in the direction of motion
+/// falls from zero to full braking (the driver's speed limit).
+pub const OVERSPEED_BAND: f64 = 0.02;
+
+/// The bound in the direction of motion of a motor of torque limit `effort` turning at
+/// `speed ≥ 0` with the velocity limit `vmax`, and how fast it falls with the speed
+/// (`−∂bound/∂speed ≥ 0`).
+fn forward_bound(effort: f64, vmax: f64, speed: f64) -> (f64, f64) {
+    let x = speed / vmax;
+    if x <= 1.0 {
+        (effort * (1.0 - x), effort / vmax)
+    } else if x < 1.0 + OVERSPEED_BAND {
+        (
+            -effort * (x - 1.0) / OVERSPEED_BAND,
+            effort / (OVERSPEED_BAND * vmax),
+        )
+    } else {
+        (-effort, 0.0)
+    }
+}
 
 /// The torque range `(lo, hi)` a motor of torque limit `effort` can give at joint rate `v`,
 /// with the velocity limit `max_velocity` (`None`: the whole `effort` at any speed).
 pub fn torque_bounds(effort: f64, max_velocity: Option<f64>, v: f64) -> (f64, f64) {
+    let ((lo, hi), _) = bounds_and_slopes(effort, max_velocity, v);
+    (lo, hi)
+}
+
+/// [`torque_bounds`] and each bound's `−∂bound/∂v` sign-adjusted to `≥ 0`, the slope the
+/// implicit step folds into the joint's diagonal.
+fn bounds_and_slopes(effort: f64, max_velocity: Option<f64>, v: f64) -> ((f64, f64), (f64, f64)) {
     match max_velocity {
-        Some(vmax) => (
-            (-effort * (1.0 + v / vmax)).clamp(-effort, effort),
-            (effort * (1.0 - v / vmax)).clamp(-effort, effort),
-        ),
-        None => (-effort, effort),
+        Some(vmax) if v > 0.0 => {
+            let (hi, slope) = forward_bound(effort, vmax, v);
+            ((-effort, hi), (0.0, slope))
+        }
+        Some(vmax) if v < 0.0 => {
+            let (lo, slope) = forward_bound(effort, vmax, -v);
+            ((-lo, effort), (slope, 0.0))
+        }
+        // At rest, or no curve: the whole effort either way.
+        Some(vmax) => ((-effort, effort), (effort / vmax, effort / vmax)),
+        None => ((-effort, effort), (0.0, 0.0)),
     }
 }
 
@@ -55,15 +93,11 @@ pub fn implicit_pd(
 ) -> (f64, f64) {
     let damping = kd.max(kp * h);
     let tau = kp * (target - q) - damping * v;
-    let (lo, hi) = torque_bounds(effort, max_velocity, v);
-    let slope = |bound: f64| match max_velocity {
-        Some(vmax) if bound.abs() < effort => h * effort / vmax,
-        _ => 0.0,
-    };
+    let ((lo, hi), (lo_slope, hi_slope)) = bounds_and_slopes(effort, max_velocity, v);
     if tau > hi {
-        (hi, slope(hi))
+        (hi, h * hi_slope)
     } else if tau < lo {
-        (lo, slope(lo))
+        (lo, h * lo_slope)
     } else {
         (tau, h * damping)
     }
@@ -91,8 +125,11 @@ mod tests {
         assert_eq!(torque_bounds(50.0, vmax, 0.0), (-50.0, 50.0));
         assert_eq!(torque_bounds(50.0, vmax, 10.0), (-50.0, 25.0));
         assert_eq!(torque_bounds(50.0, vmax, -10.0), (-25.0, 50.0));
-        assert_eq!(torque_bounds(50.0, vmax, 30.0), (-50.0, -25.0));
-        assert_eq!(torque_bounds(50.0, vmax, 50.0), (-50.0, -50.0));
+        // Past the limit the driver brakes, fully by (1 + OVERSPEED_BAND) v_max.
+        let (lo, hi) = torque_bounds(50.0, vmax, 20.0 * (1.0 + 0.5 * OVERSPEED_BAND));
+        assert!(lo == -50.0 && (hi + 25.0).abs() < 1e-9);
+        assert_eq!(torque_bounds(50.0, vmax, 30.0), (-50.0, -50.0));
+        assert_eq!(torque_bounds(50.0, vmax, -30.0), (50.0, 50.0));
         assert_eq!(torque_bounds(50.0, None, 1e6), (-50.0, 50.0));
         assert_eq!(row_max_force(50.0, vmax, 1.0, 10.0), 25.0);
         assert_eq!(row_max_force(50.0, vmax, -1.0, 10.0), 50.0);
@@ -109,10 +146,19 @@ mod tests {
         // Saturated on the sloped part of the curve: the bound, its slope implicit.
         let (f, d) = implicit_pd(1000.0, 2.0, 1.0, 0.0, 14.3, 0.005, 55.0, Some(28.6));
         assert!((f - 27.5).abs() < 1e-9 && (d - 0.005 * 55.0 / 28.6).abs() < 1e-12);
-        // Past the velocity limit the motor brakes whatever the PD law asks.
+        // Past the velocity limit the motor brakes whatever the PD law asks: within the band
+        // on a slope, implicit; beyond it with the whole effort.
+        let v = 28.6 * (1.0 + 0.5 * OVERSPEED_BAND);
+        let (f, d) = implicit_pd(1000.0, 2.0, 1.0, 0.0, v, 0.005, 55.0, Some(28.6));
+        assert!((f + 27.5).abs() < 1e-9 && (d - 0.005 * 55.0 / (OVERSPEED_BAND * 28.6)).abs() < 1e-12);
         let (f, d) = implicit_pd(1000.0, 2.0, 1.0, 0.0, 40.0, 0.005, 55.0, Some(28.6));
-        assert!(f < 0.0 && (f + 55.0 * (40.0 / 28.6 - 1.0)).abs() < 1e-9 && d > 0.0);
+        assert!(f == -55.0 && d == 0.0);
         assert_eq!(row_max_force(55.0, Some(28.6), 1.0, 40.0), 0.0);
+    }
+
+    #[test]
+    fn rapiers_multibody_motors_brake_past_the_limit_over_the_same_band() {
+        assert_eq!(rapier3d::dynamics::MOTOR_OVERSPEED_BAND, OVERSPEED_BAND as f32);
     }
 
     /// A single joint of small inertia under a stiff spring and no damping stays bounded with

@@ -70,6 +70,8 @@ pub struct Params {
     pub kd: [f64; 12],
     /// Motor velocity limit per joint for the torque–speed curve (`None`: none), rad/s.
     pub max_velocity: [Option<f64>; 12],
+    /// Reflected rotor inertia of every joint, kg·m², on the joint's diagonal of the mass matrix.
+    pub armature: f64,
     /// Substep length, s.
     pub h: f64,
     /// PGS sweeps over the contact and limit rows per substep.
@@ -316,7 +318,7 @@ impl Articulated {
                 p.max_velocity[i],
             );
             force[6 + i] += tau;
-            m[(6 + i, 6 + i)] += diagonal;
+            m[(6 + i, 6 + i)] += p.armature + diagonal;
         }
         let Some(chol) = m.cholesky() else {
             // Not reachable for a physical model (M is positive definite); keep the state.
@@ -564,6 +566,7 @@ mod tests {
             kp: [60.0; 12],
             kd: [2.0; 12],
             max_velocity: [None; 12],
+            armature: 0.0,
             h: 0.0025,
             sweeps: 16,
             erp_inv_dt: 200.0,

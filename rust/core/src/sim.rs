@@ -62,8 +62,13 @@ impl JointModel {
 }
 
 /// A joint turning faster than this many times its motor's velocity limit is beyond the
-/// physical bounds ([`Robot::within_physical_bounds`]).
-pub const JOINT_SPEED_BOUND: f64 = 1.5;
+/// physical bounds ([`Robot::within_physical_bounds`]). The motors brake with their whole
+/// effort past the limit, but a leg's weight and its impacts can still back-drive a joint past
+/// it: at most 2.9 times (the default, at `kp` 1000, `kd` 0 and friction 10 under bang-bang
+/// targets) and 1.5 times (articulated) over the corners of the declared ranges
+/// (`rust/core/tests/stability.rs`), 1.12 times under limit-to-limit targets at the default
+/// gains (`examples/joint_speeds.rs`).
+pub const JOINT_SPEED_BOUND: f64 = 3.0;
 
 /// A trunk origin higher than this is beyond the physical bounds, m.
 pub const MAX_BASE_HEIGHT: f64 = 2.0;
@@ -79,7 +84,7 @@ crate::settings! {
     pub struct SimConfig [spec::Group::Physics] {
         nested {}
         /// Physics step: one collision detection and `solver_iterations` solver substeps.
-        physics_dt: f64 = 0.02, float_above(0.0, 0.05), "s";
+        physics_dt: f64 = 0.02, float_above(0.0, 0.02), "s";
         /// Control step: one env step advances this much time (a whole multiple of physics_dt).
         control_dt: f64 = 0.02, float(0.001, 0.2), "s";
         /// Joint stiffness of the PD position controllers.
@@ -100,7 +105,7 @@ crate::settings! {
         contact_damping_ratio: f64 = 1.0, float_above(0.0, 100.0), "";
         /// Gap within which the narrow phase makes a contact a solver row before it touches
         /// (rapier's prediction distance; the articulated solver uses its own 5 mm).
-        contact_prediction: f64 = 0.0125, float(0.0, 0.1), "m";
+        contact_prediction: f64 = 0.013, float(0.0, 0.1), "m";
         /// rapier's per-point Coulomb friction instead of its simplified model.
         coulomb_friction: bool = true, Kind::Bool, "";
         /// Joint model: rapier impulse joints between 13 bodies, one rapier multibody (motor
@@ -116,6 +121,11 @@ crate::settings! {
         /// linearly from the effort limit at rest to zero at the model file's velocity limit
         /// (braking keeps the whole effort).
         torque_speed_curve: bool = true, Kind::Bool, "";
+        /// Reflected rotor inertia of each joint's motor (MuJoCo's `armature`): the rotor's
+        /// inertia times the gear ratio squared, added to the joint's diagonal of the mass
+        /// matrix (the multibody and articulated models; impulse joints, whose free bodies
+        /// have no joint coordinate to carry it, have none).
+        armature: f64 = 0.01, float(0.0, 1.0), "kg·m²";
     }
 }
 
@@ -569,6 +579,17 @@ fn insert_joints(
             // only joint damping wanted is the PD's kd, so all of it goes.
             let (mb, _) = world.multibody_joints.get_mut(handles[0]).expect("joint exists");
             mb.damping_mut().fill(0.0);
+            let dofs: Vec<usize> = handles
+                .iter()
+                .map(|&h| {
+                    let (mb, link_id) = world.multibody_joints.get(h).expect("joint exists");
+                    mb.link(link_id).expect("link exists").assembly_id()
+                })
+                .collect();
+            let (mb, _) = world.multibody_joints.get_mut(handles[0]).expect("joint exists");
+            for dof in dofs {
+                mb.armature_mut()[dof] = config.armature as f32;
+            }
             let implicit = config.joint_model == JointModel::MultibodyImplicit;
             mb.set_implicit_motors(implicit);
             if implicit {
@@ -648,6 +669,32 @@ pub fn check_joint_friction(joint_model: JointModel, max_friction: f64) -> Resul
     }
     Ok(())
 }
+
+/// Sets one joint's motor row for a physics step: the PD law toward `target` with `gains`
+/// (stiffness, damping) bounded by `max_force`, or, for a joint past its velocity limit, a
+/// velocity row braking it to `overspeed` with the whole effort.
+fn set_row_motor(
+    data: &mut GenericJoint,
+    target: f64,
+    gains: (f32, f32),
+    max_force: f32,
+    overspeed: Option<f32>,
+) {
+    match overspeed {
+        Some(rate) => {
+            data.set_motor(JointAxis::AngX, target as f32, rate, 0.0, OVERSPEED_BRAKE_DAMPING);
+        }
+        None => {
+            data.set_motor_position(JointAxis::AngX, target as f32, gains.0, gains.1);
+        }
+    }
+    data.set_motor_max_force(JointAxis::AngX, max_force);
+}
+
+/// Damping of the velocity row that brakes a joint past its velocity limit (the impulse and
+/// multibody models' speed limit): stiff enough to take the joint back to the limit within a
+/// physics step, the effort permitting, N·m·s/rad.
+const OVERSPEED_BRAKE_DAMPING: f32 = 1000.0;
 
 /// Damping of the velocity row that models a joint's Coulomb friction: stiff enough to hold
 /// the joint still below the friction torque, N·m·s/rad.
@@ -930,6 +977,7 @@ impl Robot {
         };
         let gains: [(f32, f32); 12] = std::array::from_fn(motor);
         let max_force = self.row_max_forces(&targets);
+        let overspeed = self.row_overspeed();
         match &self.joints {
             Joints::Multibody(handles) => {
                 let rows = self.config.joint_model == JointModel::Multibody;
@@ -938,7 +986,7 @@ impl Robot {
                     let data = &mut mb.link_mut(link_id).expect("link exists").joint.data;
                     data.set_motor_position(JointAxis::AngX, targets[i] as f32, gains[i].0, gains[i].1);
                     if rows {
-                        data.set_motor_max_force(JointAxis::AngX, max_force[i]);
+                        set_row_motor(data, targets[i], gains[i], max_force[i], overspeed[i]);
                     }
                     // rapier solves a full multibody system for every limit constraint, active
                     // or not, so a limit is only handed to the solver when the joint could reach
@@ -949,10 +997,7 @@ impl Robot {
             Joints::Impulse(handles) => {
                 for (i, &h) in handles.iter().enumerate() {
                     let joint = self.world.impulse_joints.get_mut(h, false).expect("joint exists");
-                    joint
-                        .data
-                        .set_motor_position(JointAxis::AngX, targets[i] as f32, gains[i].0, gains[i].1);
-                    joint.data.set_motor_max_force(JointAxis::AngX, max_force[i]);
+                    set_row_motor(&mut joint.data, targets[i], gains[i], max_force[i], overspeed[i]);
                     // The same guard: an inactive limit is still a constraint row in every
                     // PGS sweep.
                     joint.data.limit_axes.set(JointAxesMask::ANG_X, near[i]);
@@ -970,6 +1015,7 @@ impl Robot {
                 kp: self.actuators.kp,
                 kd: self.actuators.kd,
                 max_velocity: c.motor_velocity_limits(&self.model),
+                armature: c.armature,
                 h,
                 sweeps: c.pgs_iterations,
                 erp_inv_dt: omega / (h * omega + 2.0 * c.contact_damping_ratio),
@@ -990,13 +1036,31 @@ impl Robot {
 
     /// The force limit of each joint's motor row over the coming physics step (the impulse
     /// and multibody models): the torque the torque–speed curve leaves in the direction the PD
-    /// law pushes at the last measured joint rate ([`actuator::row_max_force`]).
+    /// law pushes at the last measured joint rate ([`actuator::row_max_force`]), the whole
+    /// effort for a joint past its velocity limit.
     fn row_max_forces(&self, targets: &[f64; 12]) -> [f32; 12] {
         let limits = self.config.motor_velocity_limits(&self.model);
         std::array::from_fn(|i| {
             let (q, v) = (self.q[i], self.qd[i]);
+            if limits[i].is_some_and(|vmax| v.abs() > vmax) {
+                // The speed limit's braking row (`row_overspeed`) has the whole effort.
+                return self.efforts[i] as f32;
+            }
             let tau = self.actuators.kp[i] * (targets[i] - q) - self.actuators.kd[i] * v;
             actuator::row_max_force(self.efforts[i], limits[i], tau, v) as f32
+        })
+    }
+
+    /// Per joint, the rate a motor row brakes to over the coming physics step (the impulse and
+    /// multibody models): `±v_max` for a joint last measured past its velocity limit, whose
+    /// driver then brakes with its whole effort (the speed limit of [`actuator`]), else `None`.
+    fn row_overspeed(&self) -> [Option<f32>; 12] {
+        let limits = self.config.motor_velocity_limits(&self.model);
+        std::array::from_fn(|i| {
+            let v = self.qd[i];
+            limits[i]
+                .filter(|&vmax| v.abs() > vmax)
+                .map(|vmax| (vmax * v.signum()) as f32)
         })
     }
 

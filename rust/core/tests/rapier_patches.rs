@@ -245,8 +245,15 @@ fn limit_overshoot_under_bang_bang_targets_stays_within_mujoco_rigid() {
 #[test]
 fn the_tree_factorisation_follows_the_dense_cholesky_to_f32_rounding() {
     let _flag = patch_flag();
-    // The default: one multibody with its motors in its dynamics.
-    let config = SimConfig::default();
+    // The default's joint model: one multibody with its motors in its dynamics. Without the
+    // rotor inertia and the torque-speed curve: with them this scenario's target jumps are
+    // sensitive well beyond f32 rounding (the dense factorisation with its targets nudged by
+    // 1e-7 rad moves the joints 0.1-0.35 mrad), and this test is about the factorisation.
+    let config = SimConfig {
+        torque_speed_curve: false,
+        armature: 0.0,
+        ..SimConfig::default()
+    };
     patches::set_enabled(patches::ALL & !patches::TREE_FACTOR);
     let dense = run(&config, 0.0);
     let nudged = run(&config, 1e-7);

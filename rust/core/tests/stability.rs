@@ -62,8 +62,9 @@ fn corners() -> Vec<SimConfig> {
     out
 }
 
-/// The first bound `config` breaks under `targets` from `seed`, as a message.
-fn run(config: &SimConfig, targets: Targets, seed: u64) -> Option<String> {
+/// The largest joint speed over its velocity limit, or the first bound `config` breaks under
+/// `targets` from `seed`, as a message.
+fn run(config: &SimConfig, targets: Targets, seed: u64) -> Result<f64, String> {
     let model = Model::a1();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut robot = Robot::new(
@@ -81,6 +82,7 @@ fn run(config: &SimConfig, targets: Targets, seed: u64) -> Option<String> {
         .collect();
     let freq: Vec<f64> = (0..12).map(|_| 1.0 + 4.0 * rng.random::<f64>()).collect();
     let max_speed = TaskConfig::default().max_base_speed;
+    let mut worst = 0.0f64;
     for step in 0..STEPS {
         let t = step as f64 * config.control_dt;
         let q: [f64; 12] = std::array::from_fn(|i| match targets {
@@ -98,13 +100,14 @@ fn run(config: &SimConfig, targets: Targets, seed: u64) -> Option<String> {
             Targets::Random => lower[i] + (upper[i] - lower[i]) * rng.random::<f64>(),
         });
         if let Err(e) = robot.step(&q) {
-            return Some(format!("step {step}: {e}"));
+            return Err(format!("step {step}: {e}"));
         }
         let s = robot.state();
         let (_, joint_vel) = robot.joint_state();
         for i in 0..12 {
+            worst = worst.max(joint_vel[i].abs() / vmax[i]);
             if beyond(joint_vel[i].abs(), JOINT_SPEED_BOUND * vmax[i]) {
-                return Some(format!(
+                return Err(format!(
                     "step {step}: joint {i} at {:.4e} rad/s (limit {} rad/s)",
                     joint_vel[i], vmax[i]
                 ));
@@ -112,30 +115,38 @@ fn run(config: &SimConfig, targets: Targets, seed: u64) -> Option<String> {
         }
         let speed = s.base_linvel.iter().map(|v| v * v).sum::<f64>().sqrt();
         if beyond(speed, max_speed) {
-            return Some(format!("step {step}: trunk at {speed:.4e} m/s"));
+            return Err(format!("step {step}: trunk at {speed:.4e} m/s"));
         }
         if beyond(s.base_pos[2], MAX_BASE_HEIGHT) {
-            return Some(format!("step {step}: trunk {:.4e} m up", s.base_pos[2]));
+            return Err(format!("step {step}: trunk {:.4e} m up", s.base_pos[2]));
         }
     }
-    None
+    Ok(worst)
 }
 
 fn check(joint_model: JointModel) {
     let mut failures = Vec::new();
+    let mut worst = (0.0f64, String::new());
     for base in corners() {
         let config = SimConfig { joint_model, ..base };
         for targets in [Targets::BangBang, Targets::Sine, Targets::Random] {
             for seed in 0..SEEDS {
-                if let Some(why) = run(&config, targets, seed) {
-                    failures.push(format!(
-                        "kp {} kd {} friction {} dt {} {targets:?} seed {seed}: {why}",
-                        config.kp, config.kd, config.friction, config.physics_dt
-                    ));
+                let case = format!(
+                    "kp {} kd {} friction {} dt {} {targets:?} seed {seed}",
+                    config.kp, config.kd, config.friction, config.physics_dt
+                );
+                match run(&config, targets, seed) {
+                    Ok(ratio) if ratio > worst.0 => worst = (ratio, case),
+                    Ok(_) => {}
+                    Err(why) => failures.push(format!("{case}: {why}")),
                 }
             }
         }
     }
+    eprintln!(
+        "{joint_model:?}: fastest joint {:.2} x its velocity limit ({})",
+        worst.0, worst.1
+    );
     assert!(
         failures.is_empty(),
         "{} runs of {:?} left the physical bounds:\n{}",
@@ -146,25 +157,25 @@ fn check(joint_model: JointModel) {
 }
 
 #[test]
-#[ignore = "joints still pass 1.5 x their velocity limit under limit-to-limit targets; run with --ignored"]
 fn multibody_implicit_stays_physical_over_the_declared_ranges() {
     check(JointModel::MultibodyImplicit);
 }
 
 #[test]
-#[ignore = "joints still pass 1.5 x their velocity limit under limit-to-limit targets; run with --ignored"]
+#[ignore = "the motor rows take the torque-speed curve once per physics step: at kd = 0 joints pass \
+            3 x their velocity limit; run with --ignored"]
 fn multibody_stays_physical_over_the_declared_ranges() {
     check(JointModel::Multibody);
 }
 
 #[test]
-#[ignore = "joints still pass 1.5 x their velocity limit under limit-to-limit targets; run with --ignored"]
+#[ignore = "the motor rows take the torque-speed curve once per physics step: at kd = 0 joints pass \
+            3 x their velocity limit; run with --ignored"]
 fn impulse_joints_stay_physical_over_the_declared_ranges() {
     check(JointModel::Impulse);
 }
 
 #[test]
-#[ignore = "joints still pass 1.5 x their velocity limit under limit-to-limit targets; run with --ignored"]
 fn articulated_stays_physical_over_the_declared_ranges() {
     check(JointModel::Articulated);
 }

@@ -155,6 +155,11 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
         "JOINT_UPPER",
         a1.joints.iter().map(|j| j.upper).collect::<Vec<_>>(),
     )?;
+    m.add(
+        "JOINT_VELOCITY_LIMITS",
+        a1.joints.iter().map(|j| j.velocity).collect::<Vec<_>>(),
+    )?;
+    m.add("OVERSPEED_BAND", a1posture_core::actuator::OVERSPEED_BAND)?;
     m.add_class::<sim::Simulator>()?;
     m.add_class::<env::NativeVecEnv>()?;
     m.add_class::<env::EnvState>()?;

@@ -500,7 +500,7 @@ mod tests {
                 .collect();
             TaskConfig::from_pairs(&pairs).unwrap_err().to_string()
         };
-        assert!(bad(&[("physics_dt", 0.03), ("control_dt", 0.02)]).contains("control_dt"));
+        assert!(bad(&[("physics_dt", 0.015), ("control_dt", 0.02)]).contains("control_dt"));
         assert!(bad(&[("physics_dt", 1e-6)]).contains("physics_dt"));
         assert!(bad(&[("kp", -1.0)]).contains("kp"));
         assert!(bad(&[("control_dt", 0.0)]).contains("control_dt"));
