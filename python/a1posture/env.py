@@ -159,7 +159,7 @@ class A1PostureEnv(gym.Env):
     Terminated when the trunk touches the ground, tilts more than `max_tilt` from upright,
     its origin drops below `min_base_height`, it moves faster than `max_base_speed`, the
     simulated state stops being finite, or it leaves the physical bounds (a joint faster than
-    1.5 times its motor's velocity limit, the trunk origin above 2 m; the observation reports
+    3 times its motor's velocity limit, the trunk origin above 2 m; the observation reports
     joint speeds clipped to that bound). Truncated after a fixed schedule's T steps, or after
     `max_episode_steps` control steps: `gym.make` applies it as Gymnasium's `TimeLimit`
     (`gym.make("A1Posture-v0", max_episode_steps=1000)`); the vector envs truncate

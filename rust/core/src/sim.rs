@@ -66,8 +66,8 @@ impl JointModel {
 /// effort past the limit, but a leg's weight and its impacts can still back-drive a joint past
 /// it: at most 2.9 times (the default, at `kp` 1000, `kd` 0 and friction 10 under bang-bang
 /// targets) and 1.5 times (articulated) over the corners of the declared ranges
-/// (`rust/core/tests/stability.rs`), 1.12 times under limit-to-limit targets at the default
-/// gains (`examples/joint_speeds.rs`).
+/// (`rust/core/tests/stability.rs`), 1.55 times under limit-to-limit targets at the default
+/// gains, on impacts with the foot on the ground (`examples/joint_speeds.rs`).
 pub const JOINT_SPEED_BOUND: f64 = 3.0;
 
 /// A trunk origin higher than this is beyond the physical bounds, m.
