@@ -225,6 +225,25 @@ def build_mujoco_model(
     return spec.compile()
 
 
+def default_armature() -> float:
+    """The physics default's rotor inertia (a1posture's `armature` setting), kg·m²."""
+    from a1posture.spec import ENV_KWARGS
+
+    return float(ENV_KWARGS["armature"])
+
+
+def mujoco_motor_step(model, data) -> None:
+    """One `mj_step` with the actuators' force range set from the joint rates by the
+    physics default's torque–speed curve (`a1posture.mujoco.torque_bounds`)."""
+    import mujoco
+    from a1posture import _native
+    from a1posture.mujoco import torque_bounds
+
+    lo, hi = torque_bounds(TORQUE_LIMITS, np.asarray(_native.JOINT_VELOCITY_LIMITS), data.qvel[6:18])
+    model.actuator_forcerange[:, 0], model.actuator_forcerange[:, 1] = lo, hi
+    mujoco.mj_step(model, data)
+
+
 def mujoco_reset(model, data) -> None:
     """W1 start: base at BASE_HEIGHT, identity orientation, standing pose, zero velocity."""
     import mujoco

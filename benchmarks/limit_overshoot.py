@@ -8,7 +8,8 @@ the same targets at 50 Hz:
 
 * a1posture: `Simulator` with its defaults (and `--joint-model multibody` for the other
   joint model);
-* MuJoCo: the project's model (`common.build_mujoco_model`) in the rigid fidelity setting
+* MuJoCo: the project's model (`common.build_mujoco_model`, with the physics default's rotor
+  inertia and torque–speed curve) in the rigid fidelity setting
   (`common.MUJOCO_CONTACT["rigid"]`: elliptic cone, impratio 100, 20 noslip iterations,
   solref 0.005, dt 0.0005), URDF limits active with MuJoCo's default limit softness.
 
@@ -54,7 +55,7 @@ def run_ours(targets: np.ndarray, joint_model: str | None) -> np.ndarray:
 def run_mujoco(targets: np.ndarray) -> np.ndarray:
     import mujoco
 
-    model = common.build_mujoco_model(**common.MUJOCO_CONTACT["rigid"])
+    model = common.build_mujoco_model(**common.MUJOCO_CONTACT["rigid"], armature=common.default_armature())
     data = mujoco.MjData(model)
     common.mujoco_reset(model, data)
     substeps = round(common.CONTROL_DT / model.opt.timestep)
@@ -62,7 +63,7 @@ def run_mujoco(targets: np.ndarray) -> np.ndarray:
     for k, t in enumerate(targets):
         data.ctrl[:] = t
         for _ in range(substeps):
-            mujoco.mj_step(model, data)
+            common.mujoco_motor_step(model, data)
         out[k] = data.qpos[7:19]
     return out
 

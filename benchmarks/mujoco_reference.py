@@ -91,7 +91,6 @@ from pathlib import Path
 import common
 import mujoco
 import numpy as np
-from a1posture.spec import ENV_KWARGS
 
 SETTLE = 1.0  # seconds after the 3 cm drop from the start height excluded from bands
 SQUAT_PERIOD = 1.0 / common.SQUAT_FREQUENCY  # drift is measured between equal squat phases
@@ -116,17 +115,10 @@ def simulate(model: mujoco.MjModel, targets: np.ndarray) -> dict[str, np.ndarray
     }
     floor = model.geom("floor").id
     force = np.zeros(6)
-    from a1posture import _native
-    from a1posture.mujoco import torque_bounds
-
-    limits = np.asarray(_native.JOINT_VELOCITY_LIMITS)
     for k, target in enumerate(targets):
         data.ctrl[:] = target
         for _ in range(substeps):
-            # The motors' torque-speed curve, as in the physics default.
-            lo, hi = torque_bounds(common.TORQUE_LIMITS, limits, data.qvel[6:18])
-            model.actuator_forcerange[:, 0], model.actuator_forcerange[:, 1] = lo, hi
-            mujoco.mj_step(model, data)
+            common.mujoco_motor_step(model, data)  # the motors' torque-speed curve
             for i in range(data.ncon):
                 contact = data.contact[i]
                 other = contact.geom2 if contact.geom1 == floor else contact.geom1
@@ -286,7 +278,7 @@ def dt_check(coarse: dict[str, np.ndarray], contact: str) -> list[list[object]]:
     setting["timestep"] /= 4.0
     if contact == "rigid":
         setting["solref"] = (setting["solref"][0] / 4.0, setting["solref"][1])
-    fine = simulate(common.build_mujoco_model(**setting, armature=float(ENV_KWARGS["armature"])), coarse["joint_targets"])
+    fine = simulate(common.build_mujoco_model(**setting, armature=common.default_armature()), coarse["joint_targets"])
     dz = np.abs(fine["base_pos"][:, 2] - coarse["base_pos"][:, 2])
     dxy = np.linalg.norm(fine["base_pos"][:, :2] - coarse["base_pos"][:, :2], axis=1)
     what = f"F1 dt {setting['timestep']:g} solref {setting['solref'][0]:g}:"
@@ -326,7 +318,7 @@ def main() -> None:
 
     for contact in args.contact:
         setting = common.MUJOCO_CONTACT[contact]
-        model = common.build_mujoco_model(**setting, armature=float(ENV_KWARGS["armature"]))
+        model = common.build_mujoco_model(**setting, armature=common.default_armature())
         rows: list[list[object]] = []
         for name in args.only:
             try:

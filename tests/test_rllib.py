@@ -214,3 +214,81 @@ def test_train_rllib_writes_a_checkpoint_evaluate_reads(tmp_path):
                          check=True, timeout=600, cwd=tmp_path, capture_output=True, text=True)
     report = json.loads((tmp_path / "eval.json").read_text())
     assert str(out) in json.dumps(report), res.stdout[-2000:]
+
+
+def test_a_killed_env_runner_is_restarted_and_training_goes_on(cluster):
+    """SIGKILL one of the two env runners' processes mid-training: the iterations go on
+    (sampling from the other while it is down), and the runner comes back as a new process."""
+    import signal
+    import time
+
+    algo = small_ppo(seed=5).build_algo()
+    try:
+        pid = lambda: dict(algo.env_runner_group.foreach_env_runner(  # noqa: E731
+            lambda r: (r.worker_index, os.getpid()), local_env_runner=False))
+        steps = [int(algo.train()["num_env_steps_sampled_lifetime"])]
+        before = pid()
+        assert sorted(before) == [1, 2]
+        os.kill(before[1], signal.SIGKILL)
+        deadline = time.monotonic() + 120
+        while True:
+            steps.append(int(algo.train()["num_env_steps_sampled_lifetime"]))
+            if algo.env_runner_group.num_healthy_remote_workers() == RUNNERS and len(steps) >= 4:
+                break
+            assert time.monotonic() < deadline, f"runner not restarted after {len(steps) - 1} iterations"
+        assert all(b > a for a, b in zip(steps, steps[1:])), steps
+        after = pid()
+        assert after[1] != before[1] and after[2] == before[2]
+    finally:
+        algo.stop()
+
+
+def _train_rllib_cmd(out: Path, *extra: str) -> list[str]:
+    return [sys.executable, str(ROOT / "training" / "train_rllib.py"), "--num-cpus", "2", "--no-progress", *extra]
+
+
+def test_train_rllib_resumes_after_a_kill_and_refuses_a_corrupt_checkpoint(tmp_path):
+    """A run killed (SIGKILL) after its first periodic checkpoint goes on from it with
+    `--resume` to its full timestep count; a checkpoint with a truncated file is refused with
+    an error naming that file."""
+    import signal
+    import time
+
+    out = tmp_path / "run"
+    cmd = _train_rllib_cmd(out, "--config", str(ROOT / "training" / "configs" / "residual_ppo.yaml"),
+                           "--timesteps", "4096", "--set", "num_envs=32", "--set", "ppo.n_steps=32",
+                           "--set", "ppo.n_epochs=1", "--set", "eval.every=1000000",
+                           "--set", "eval.random_episodes=1", "--set", "checkpoint_every=1024",
+                           "--set", "budget_seconds=null", "--out", str(out))
+    proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    checkpoints = out / "logs" / "checkpoints"
+    deadline = time.monotonic() + 400
+    try:
+        while not any((p / "manifest.json").is_file() for p in checkpoints.glob("step_*")):
+            assert proc.poll() is None, proc.stderr.read()[-3000:]
+            assert time.monotonic() < deadline, "no periodic checkpoint within 400 s"
+            time.sleep(0.2)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)  # the driver and the Ray processes it started
+        proc.wait()
+    assert not (out / "train_info.json").exists()
+    killed_at = max(int(p.name[len("step_"):]) for p in checkpoints.glob("step_*"))
+
+    corrupt = tmp_path / "corrupt"
+    shutil.copytree(out, corrupt)
+    (corrupt / "config.yaml").write_text((out / "config.yaml").read_text().replace(str(out), str(corrupt)))
+    ck = max(corrupt.glob("logs/checkpoints/step_*"))
+    victim = max((p for p in (ck / "algo").rglob("*") if p.is_file()), key=lambda p: p.stat().st_size)
+    victim.write_bytes(victim.read_bytes()[: victim.stat().st_size // 2])
+    bad = subprocess.run(_train_rllib_cmd(corrupt, "--resume", str(corrupt)), cwd=tmp_path, capture_output=True,
+                         text=True, timeout=300)
+    assert bad.returncode != 0 and str(victim) in bad.stderr, bad.stderr[-2000:]
+
+    res = subprocess.run(_train_rllib_cmd(out, "--resume", str(out)), cwd=tmp_path, capture_output=True, text=True,
+                         timeout=600)
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert f"resuming from {checkpoints / f'step_{killed_at:09d}'}" in res.stderr
+    info = json.loads((out / "train_info.json").read_text())
+    assert info["timesteps"] == 4096 and info["resumed_from"].endswith(f"step_{killed_at:09d}")
+    assert load_policy(out).env_kwargs["action_head"] == "posture"

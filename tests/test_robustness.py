@@ -99,9 +99,10 @@ def test_simulator_step_clips_targets_to_the_joint_range():
 
 
 # MuJoCo's worst thigh overshoot in rad under targets jumping between the joint limits every
-# 10 control steps (benchmarks/limit_overshoot.py --hold 10, rigid fidelity setting, MuJoCo
-# 4.1.0, 2026-12-17; docs/robustness.md).
-MUJOCO_THIGH_OVERSHOOT_HOLD_10 = 0.153
+# 10 control steps (benchmarks/limit_overshoot.py --hold 10, rigid fidelity setting with the
+# physics default's rotor inertia and torque-speed curve, MuJoCo 4.2.0, 2026-12-25;
+# docs/robustness.md).
+MUJOCO_THIGH_OVERSHOOT_HOLD_10 = 0.0585
 
 
 def test_thigh_overshoot_under_bang_bang_targets_at_hold_10_stays_below_mujoco_thigh():

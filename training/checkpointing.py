@@ -10,6 +10,10 @@ A checkpoint is a directory `<logdir>/checkpoints/step_<timesteps>/` holding
   learning curve so far, the best evaluation) and the Python, NumPy and torch RNG states,
 - `manifest.json`, written last: the size and SHA-256 of every file above.
 
+An RLlib run's checkpoint (`save_rllib`, training/train_rllib.py) holds `algo/` (RLlib's own
+checkpoint of the algorithm) in place of the SB3 files, and the manifest covers every file
+under it.
+
 It is first written into a temporary sibling directory (`.step_<timesteps>.tmp-<pid>`), each
 file flushed and fsynced, then renamed into place in one `os.replace`, so a process killed at
 any point leaves either the complete checkpoint or none (the temporary directory is removed on
@@ -80,6 +84,42 @@ def set_rng_state(state: dict[str, Any]) -> None:
     torch.set_rng_state(state["torch"])
 
 
+def _begin(directory: Path) -> Path:
+    """A fresh temporary sibling of `directory` to write a checkpoint into (stale ones left by
+    a process killed while writing are removed)."""
+    parent = directory.parent
+    parent.mkdir(parents=True, exist_ok=True)
+    for stale in parent.glob(f".{PREFIX}*.tmp-*"):
+        shutil.rmtree(stale, ignore_errors=True)
+    tmp = parent / f".{directory.name}.tmp-{os.getpid()}"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir()
+    return tmp
+
+
+def _commit(tmp: Path, directory: Path, trainer: dict[str, Any], num_timesteps: int, wall_seconds: float,
+            before_rename=None) -> Path:
+    """Writes `trainer` (pickled) and the manifest of every file under `tmp` (relative paths,
+    sizes, SHA-256), fsyncs them and renames `tmp` to `directory` in one step."""
+    with (tmp / TRAINER).open("wb") as f:
+        pickle.dump(trainer, f)
+    files = sorted(p for p in tmp.rglob("*") if p.is_file())
+    for p in files:
+        _fsync(p)
+    manifest = {"num_timesteps": int(num_timesteps), "wall_seconds": float(wall_seconds),
+                "files": {p.relative_to(tmp).as_posix(): {"bytes": p.stat().st_size, "sha256": _sha256(p)}
+                          for p in files}}
+    (tmp / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n")
+    _fsync(tmp / MANIFEST)
+    if before_rename is not None:
+        before_rename(tmp)
+    if directory.exists():
+        shutil.rmtree(directory)
+    os.replace(tmp, directory)
+    _fsync(directory.parent)
+    return directory
+
+
 def save(directory: Path, model, vecnormalize, policy, callback, wall_seconds: float, *,
          before_rename=None) -> Path:
     """Writes a checkpoint of `model` (and `vecnormalize`, `policy`, the state of `callback`,
@@ -87,13 +127,7 @@ def save(directory: Path, model, vecnormalize, policy, callback, wall_seconds: f
     `before_rename(tmp)` is called with the complete temporary directory just before it is
     renamed (the tests kill the process there)."""
     directory = Path(directory)
-    parent = directory.parent
-    parent.mkdir(parents=True, exist_ok=True)
-    for stale in parent.glob(f".{PREFIX}*.tmp-*"):  # left by a process killed while writing
-        shutil.rmtree(stale, ignore_errors=True)
-    tmp = parent / f".{directory.name}.tmp-{os.getpid()}"
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir()
+    tmp = _begin(directory)
     policy.save(tmp)
     model.save(tmp / "model.zip")
     if vecnormalize is not None:
@@ -103,22 +137,37 @@ def save(directory: Path, model, vecnormalize, policy, callback, wall_seconds: f
         "num_timesteps": int(model.num_timesteps),
         "rng": rng_state(),
     }
-    with (tmp / TRAINER).open("wb") as f:
-        pickle.dump(trainer, f)
-    files = sorted(p for p in tmp.iterdir() if p.is_file())
-    for p in files:
-        _fsync(p)
-    manifest = {"num_timesteps": int(model.num_timesteps), "wall_seconds": float(wall_seconds),
-                "files": {p.name: {"bytes": p.stat().st_size, "sha256": _sha256(p)} for p in files}}
-    (tmp / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n")
-    _fsync(tmp / MANIFEST)
-    if before_rename is not None:
-        before_rename(tmp)
-    if directory.exists():
-        shutil.rmtree(directory)
-    os.replace(tmp, directory)
-    _fsync(parent)
-    return directory
+    return _commit(tmp, directory, trainer, int(model.num_timesteps), wall_seconds, before_rename)
+
+
+def save_rllib(directory: Path, algo, policy, state: dict[str, Any], num_timesteps: int, wall_seconds: float, *,
+               before_rename=None) -> Path:
+    """A periodic checkpoint of an RLlib run, written as `save` writes one: the algorithm's
+    own checkpoint (`algo.save_to_path`, in `algo/`: learner, optimiser, module, the env
+    runners' connector state such as the observation filter, and the metrics behind the
+    schedules), the deployable `policy`, the training loop's `state` and the RNG states."""
+    directory = Path(directory)
+    tmp = _begin(directory)
+    policy.save(tmp)
+    algo.save_to_path(str((tmp / "algo").resolve()))
+    trainer = {"loop": state, "num_timesteps": int(num_timesteps), "rng": rng_state()}
+    return _commit(tmp, directory, trainer, num_timesteps, wall_seconds, before_rename)
+
+
+def load_rllib(directory: Path, algo) -> dict[str, Any]:
+    """Restores the RLlib checkpoint in `directory` into `algo` (built from the run's config)
+    and the RNG states; returns the training loop's state. Raises `CheckpointError` for a
+    corrupt checkpoint."""
+    directory = Path(directory)
+    verify(directory)
+    try:
+        with (directory / TRAINER).open("rb") as f:
+            trainer = pickle.load(f)
+        algo.restore_from_path(str((directory / "algo").resolve()))
+    except Exception as e:  # a file that passed its checksum but does not load
+        raise CheckpointError(f"{directory}: cannot load the checkpoint ({type(e).__name__}: {e})") from e
+    set_rng_state(trainer["rng"])
+    return trainer["loop"]
 
 
 def verify(directory: Path) -> dict[str, Any]:

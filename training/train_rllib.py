@@ -4,6 +4,7 @@
     python training/train_rllib.py --config training/configs/residual_ppo.yaml --timesteps 400000 \
         --num-env-runners 2 --out runs/rllib_ppo
     python training/train_rllib.py --config training/configs/residual_ppo.yaml --address auto  # a cluster
+    python training/train_rllib.py --resume runs/rllib_ppo   # go on from its last periodic checkpoint
 
 The same configs as `training/train.py` (`env`, `policy`, `ppo`, `eval`, `seed`,
 `total_timesteps`, `budget_seconds`, `num_envs`), run through `a1posture.rllib.ppo_config`:
@@ -18,7 +19,12 @@ Every `eval.every` timesteps the deterministic policy runs the same quick evalua
 `train.py --plot-curves` draws both side by side). The output directory holds what
 `a1posture.policies.load_policy` and `training/evaluate.py` read (policy.json + policy.npz),
 the RLlib checkpoint (`rllib_checkpoint/`, `Algorithm.from_checkpoint`), config.yaml,
-learning_curve.csv/.png and train_info.json.
+learning_curve.csv/.png and train_info.json. Every `checkpoint_every` timesteps a periodic
+checkpoint goes to `<out>/logs/checkpoints/step_<timesteps>/` (training/checkpointing.py:
+RLlib's checkpoint of the algorithm, the training loop's state and the RNG states, written to a
+temporary name and renamed, with a manifest of checksums); `--resume <out>` continues from the
+last one. The env runners restart after a fault (`a1posture.rllib`'s fault tolerance): a killed
+runner is replaced and training goes on.
 
 `--address` joins a running Ray cluster (`ray start --head` on one node, `ray start
 --address=<head>:6379` on the others; see docs/scale-out.md); without it Ray starts locally
@@ -28,6 +34,7 @@ with `--num-cpus` (default: all cores).
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import math
 import os
@@ -38,6 +45,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import checkpointing
 import common
 
 #: The config keys of train.py and the rllib-only ones, with their defaults.
@@ -84,7 +92,10 @@ def ppo_config_of(cfg: dict[str, Any], num_env_runners: int):
     )
 
 
-def train(cfg: dict[str, Any], out: Path, progress: bool = True) -> dict[str, Any]:
+def train(cfg: dict[str, Any], out: Path, progress: bool = True, resume: bool = False) -> dict[str, Any]:
+    """Trains `cfg` into `out`; with `resume`, goes on from the last periodic checkpoint in
+    `cfg["logdir"]` (the algorithm, its optimiser and observation filter, the schedules, the
+    learning curve and the evaluation and checkpoint schedule, the RNG states, the wall clock)."""
     import ray
     import torch
     import yaml
@@ -93,8 +104,13 @@ def train(cfg: dict[str, Any], out: Path, progress: bool = True) -> dict[str, An
     seed = int(cfg["seed"])
     runners = int(cfg["rllib"]["num_env_runners"])
     out.mkdir(parents=True, exist_ok=True)
-    (out / "config.yaml").write_text(yaml.safe_dump(cfg, sort_keys=False))
+    logdir = Path(cfg["logdir"])
+    if not resume:
+        (out / "config.yaml").write_text(yaml.safe_dump(cfg, sort_keys=False))
     config = ppo_config_of(cfg, runners)
+    if resume:  # a missing or corrupt checkpoint fails here, before any runner starts
+        ck = checkpointing.latest(logdir)
+        manifest = checkpointing.verify(ck)
     algo = config.build_algo()
     env_kwargs = common.env_kwargs_of(cfg)
     total, budget, every = int(cfg["total_timesteps"]), cfg["budget_seconds"], int(cfg["eval"]["every"])
@@ -107,6 +123,29 @@ def train(cfg: dict[str, Any], out: Path, progress: bool = True) -> dict[str, An
     clock = {"sample": 0.0, "learn": 0.0, "iterations": 0.0, "eval": 0.0}
     returns: list[float] = []
     t_start = time.perf_counter()
+    steps, next_eval, next_ck = 0, every, int(cfg["checkpoint_every"] or 0)
+    ck_every = next_ck
+    # Lifetime env steps RLlib counts from, when a resumed algorithm's metrics start over.
+    offset, resumed_from = None, None
+    if resume:
+        loop = checkpointing.load_rllib(ck, algo)
+        steps, next_eval, next_ck = loop["steps"], loop["next_eval"], loop["next_ck"]
+        rows[:], best, returns[:] = loop["rows"], loop["best"], loop["returns"]
+        clock.update(loop["clock"])
+        t_start = time.perf_counter() - float(manifest["wall_seconds"])
+        with curve_path.open("w", newline="") as f:
+            w = csv.DictWriter(f, list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+        resumed_from = str(ck)
+        print(f"resuming from {ck} at {steps} timesteps", file=sys.stderr)
+
+    def checkpoint_now() -> None:
+        state = {"steps": steps, "next_eval": next_eval, "next_ck": next_ck, "rows": rows, "best": best,
+                 "clock": clock, "returns": returns}
+        policy = trained_policy(algo, {"name": cfg["name"], "seed": seed, "timesteps": steps})
+        checkpointing.save_rllib(logdir / "checkpoints" / f"{checkpointing.PREFIX}{steps:09d}", algo, policy,
+                                 state, steps, time.perf_counter() - t_start)
 
     def evaluate_now(steps: int) -> dict[str, Any]:
         nonlocal best
@@ -136,8 +175,11 @@ def train(cfg: dict[str, Any], out: Path, progress: bool = True) -> dict[str, An
             print("progress bar needs tqdm; training without it", file=sys.stderr)
     print(f"training {cfg['name']} with RLlib: PPO seed {seed}, {total} timesteps, {cfg['num_envs']} envs on "
           f"{max(runners, 1)} env runner(s), Ray resources {ray.cluster_resources()}", file=sys.stderr)
-    evaluate_now(0)
-    steps, next_eval, stopped_by_budget = 0, every, False
+    if bar is not None:
+        bar.update(steps)
+    if not resume:
+        evaluate_now(0)
+    stopped_by_budget = False
     while steps < total:
         t0 = time.perf_counter()
         result = algo.train()
@@ -145,7 +187,11 @@ def train(cfg: dict[str, Any], out: Path, progress: bool = True) -> dict[str, An
         timers = result.get("timers", {})
         clock["sample"] += float(timers.get("env_runner_sampling_timer", float("nan")))
         clock["learn"] += float(timers.get("learner_update_timer", float("nan")))
-        new = int(result["num_env_steps_sampled_lifetime"])
+        lifetime = int(result["num_env_steps_sampled_lifetime"])
+        if offset is None:
+            # A restored algorithm may count its lifetime steps from zero again.
+            offset = steps if lifetime <= steps else 0
+        new = offset + lifetime
         ret = result.get("env_runners", {}).get("episode_return_mean")
         if ret is not None and math.isfinite(ret):
             returns.append(float(ret))
@@ -156,6 +202,10 @@ def train(cfg: dict[str, Any], out: Path, progress: bool = True) -> dict[str, An
             evaluate_now(steps)
             while next_eval <= steps:
                 next_eval += every
+        if ck_every and steps >= next_ck and steps < total:
+            while next_ck <= steps:
+                next_ck += ck_every
+            checkpoint_now()
         if budget is not None and time.perf_counter() - t_start > float(budget):
             stopped_by_budget = True
             break
@@ -168,6 +218,8 @@ def train(cfg: dict[str, Any], out: Path, progress: bool = True) -> dict[str, An
 
     meta = {"name": cfg["name"], "algo": "rllib-ppo", "seed": seed, "timesteps": steps,
             "wall_seconds": round(wall, 1), "num_env_runners": runners}
+    if resumed_from is not None:
+        meta["resumed_from"] = resumed_from
     learning = wall_train - clock["eval"]
     info: dict[str, Any] = {
         **meta,
@@ -217,12 +269,23 @@ def train(cfg: dict[str, Any], out: Path, progress: bool = True) -> dict[str, An
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     common.add_run_arguments(ap, out_help="output directory (default: runs/<name>_rllib)",
-                             set_example="--set ppo.n_epochs=5 --set budget_seconds=null")
+                             set_example="--set ppo.n_epochs=5 --set budget_seconds=null", config_required=False)
     ap.add_argument("--num-env-runners", type=int, help="RLlib env runners (0: sample in the driver)")
     ap.add_argument("--address", help="join this Ray cluster ('auto': the one this node belongs to)")
     ap.add_argument("--num-cpus", type=int, help="CPUs of the local Ray instance (without --address)")
+    ap.add_argument("--resume", type=Path, metavar="RUN",
+                    help="continue the run whose output directory is RUN from its last periodic checkpoint "
+                         "(its config.yaml; --timesteps may raise the total)")
     args = ap.parse_args(argv)
-    cfg = common.config_from_args(ap, args, DEFAULTS)
+    if args.resume is not None:
+        try:
+            cfg = checkpointing.run_config(args.resume, args.timesteps)
+        except checkpointing.CheckpointError as e:
+            ap.error(str(e))
+    elif args.config is None:
+        ap.error("--config is required (or --resume)")
+    else:
+        cfg = common.config_from_args(ap, args, DEFAULTS)
     try:
         import ray
     except ImportError:
@@ -231,14 +294,18 @@ def main(argv: list[str] | None = None) -> int:
         if args.num_env_runners < 0:
             ap.error(f"--num-env-runners: expected >= 0, got {args.num_env_runners}")
         cfg["rllib"]["num_env_runners"] = args.num_env_runners
-    out = common.outside_shipped(ap, args.out or Path("runs") / f"{cfg['name']}_rllib")
+    if args.resume is not None:
+        out = Path(cfg["out"])
+    else:
+        out = common.outside_shipped(ap, args.out or Path("runs") / f"{cfg['name']}_rllib")
+        cfg["out"], cfg["logdir"] = str(out), str(out / "logs")
     if args.address:
         ray.init(address=args.address)
     else:
         ray.init(address="local", num_cpus=args.num_cpus, include_dashboard=False)
     try:
-        train(cfg, out, progress=not args.no_progress)
-    except ValueError as e:
+        train(cfg, out, progress=not args.no_progress, resume=args.resume is not None)
+    except (ValueError, checkpointing.CheckpointError) as e:
         ap.error(str(e))
     finally:
         ray.shutdown()

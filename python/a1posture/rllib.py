@@ -130,6 +130,11 @@ def _check_layout(num_env_runners: int, num_envs_per_env_runner: int) -> None:
             raise ValueError(f"{name}: expected an integer >= {lo}, got {v!r}")
 
 
+#: Env runner restarts allowed over a run, and the wait before each (RLlib's default is 60 s).
+RUNNER_RESTARTS = 1000
+RUNNER_RESTART_DELAY_S = 1.0
+
+
 def _common(config: Any, env_kwargs: dict[str, Any] | None, num_env_runners: int, num_envs_per_env_runner: int,
             num_threads_per_env_runner: int, seed: int | None, normalize_obs: bool, clip_obs: float) -> Any:
     require("ray.rllib", "rllib", "a1posture.rllib")
@@ -151,6 +156,13 @@ def _common(config: Any, env_kwargs: dict[str, Any] | None, num_env_runners: int
             num_cpus_per_env_runner=1,
         )
         .callbacks(on_environment_created=_set_worker_index)
+        # A runner that dies (a killed process, a lost node) is replaced by a copy that gets
+        # the latest weights and connector state; training goes on meanwhile with the others.
+        .fault_tolerance(
+            restart_failed_env_runners=True,
+            max_num_env_runner_restarts=RUNNER_RESTARTS,
+            delay_between_env_runner_restarts_s=RUNNER_RESTART_DELAY_S,
+        )
         .debugging(seed=seed)
         .framework("torch")
     )

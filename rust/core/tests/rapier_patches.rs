@@ -212,15 +212,17 @@ fn bang_bang_overshoot(config: &SimConfig, hold: usize) -> [f64; 3] {
 fn limit_overshoot_under_bang_bang_targets_stays_within_mujoco_rigid() {
     let _flag = patch_flag();
     // MuJoCo's worst overshoot per joint kind (hip, thigh, calf), rad, in the rigid fidelity
-    // setting with MuJoCo's default limit softness: benchmarks/limit_overshoot.py, MuJoCo
-    // 4.1.0, 2026-12-17 (docs/robustness.md). At hold 2 neither engine's thigh or calf
-    // reaches a limit; 5 mrad stands for MuJoCo's zero there.
+    // setting with MuJoCo's default limit softness and the physics default's rotor inertia and
+    // torque-speed curve: benchmarks/limit_overshoot.py, MuJoCo 4.2.0, 2026-12-25
+    // (docs/robustness.md).
     const MUJOCO_RIGID: [(usize, [f64; 3]); 4] = [
-        (2, [0.168, 0.005, 0.005]),
-        (5, [0.673, 0.066, 0.316]),
-        (10, [0.645, 0.153, 0.247]),
-        (20, [0.601, 0.091, 0.365]),
+        (2, [0.000, 0.000, 0.000]),
+        (5, [0.094, 0.000, 0.062]),
+        (10, [0.149, 0.059, 0.102]),
+        (20, [0.110, 0.112, 0.154]),
     ];
+    // Below what the comparison resolves: MuJoCo's zeros are its limits' softness at work.
+    const ALLOWANCE: f64 = 0.005;
     let config = SimConfig::impulse_joints();
     let mut report = Vec::new();
     let mut failed = false;
@@ -229,7 +231,7 @@ fn limit_overshoot_under_bang_bang_targets_stays_within_mujoco_rigid() {
         let upstream_limits = bang_bang_overshoot(&config, hold);
         patches::set_enabled(patches::ALL);
         let patched = bang_bang_overshoot(&config, hold);
-        let ok = (0..3).all(|k| patched[k] <= mujoco[k]);
+        let ok = (0..3).all(|k| patched[k] <= mujoco[k] + ALLOWANCE);
         failed |= !ok;
         report.push(format!(
             "hold {hold}: patched {patched:.3?}, upstream limit rows {upstream_limits:.3?}, MuJoCo {mujoco:.3?}{}",
