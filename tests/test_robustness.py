@@ -117,6 +117,24 @@ def test_thigh_overshoot_under_bang_bang_targets_at_hold_10_stays_below_mujoco_t
     assert worst < MUJOCO_THIGH_OVERSHOOT_HOLD_10, worst
 
 
+def test_a_bang_bang_residual_from_a_noisy_start_stays_within_its_joint_limits():
+    """The fuzz case that once went 0.74 rad past a limit: the residual at its full scale,
+    every action +-1 redrawn each step, from starts 0.3 rad off the pose; within 0.05 rad."""
+    lower, upper = np.array(_native.JOINT_LOWER), np.array(_native.JOINT_UPPER)
+    env = a1posture.A1PostureEnv(residual=True, action_scale=1.0, reset_noise_scale=0.3, max_tilt=3.14)
+    worst = 0.0
+    for seed in range(40):  # seed 18 went 0.061 rad past a calf limit with rapier's own limit rows
+        _, info = env.reset(seed=seed)
+        rng = np.random.default_rng(seed)
+        for _ in range(250):
+            _, _, term, trunc, info = env.step(rng.choice([-1.0, 1.0], size=12).astype(np.float32))
+            q = env.sensors()["q"] - np.asarray(info["encoder_bias"])  # the joint angle itself
+            worst = max(worst, float(np.maximum(q - upper, lower - q).max()))
+            if term or trunc:
+                break
+    assert worst < 0.05, worst
+
+
 def _thigh_trajectory_ours(targets: list[float], steps: int) -> list[float]:
     sim = a1posture.Simulator(num_threads=1, gravity=0.0)
     sim.reset(base_height=1.0)

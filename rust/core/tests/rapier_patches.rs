@@ -223,20 +223,24 @@ fn limit_overshoot_under_bang_bang_targets_stays_within_mujoco_rigid() {
     ];
     // Below what the comparison resolves: MuJoCo's zeros are its limits' softness at work.
     const ALLOWANCE: f64 = 0.005;
-    let config = SimConfig::impulse_joints();
     let mut report = Vec::new();
     let mut failed = false;
-    for (hold, mujoco) in MUJOCO_RIGID {
-        patches::set_enabled(patches::SCHEDULING);
-        let upstream_limits = bang_bang_overshoot(&config, hold);
-        patches::set_enabled(patches::ALL);
-        let patched = bang_bang_overshoot(&config, hold);
-        let ok = (0..3).all(|k| patched[k] <= mujoco[k] + ALLOWANCE);
-        failed |= !ok;
-        report.push(format!(
-            "hold {hold}: patched {patched:.3?}, upstream limit rows {upstream_limits:.3?}, MuJoCo {mujoco:.3?}{}",
-            if ok { "" } else { "  <- FAILED" }
-        ));
+    // The impulse joints and the default (the multibody with its motors in its dynamics).
+    for config in [SimConfig::impulse_joints(), SimConfig::default()] {
+        for (hold, mujoco) in MUJOCO_RIGID {
+            patches::set_enabled(patches::SCHEDULING);
+            let upstream_limits = bang_bang_overshoot(&config, hold);
+            patches::set_enabled(patches::ALL);
+            let patched = bang_bang_overshoot(&config, hold);
+            let ok = (0..3).all(|k| patched[k] <= mujoco[k] + ALLOWANCE);
+            failed |= !ok;
+            report.push(format!(
+                "{} hold {hold}: patched {patched:.3?}, upstream limit rows {upstream_limits:.3?}, \
+                 MuJoCo {mujoco:.3?}{}",
+                config.joint_model.name(),
+                if ok { "" } else { "  <- FAILED" }
+            ));
+        }
     }
     patches::set_enabled(patches::ALL);
     let report = report.join("\n");
