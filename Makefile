@@ -112,8 +112,9 @@ lint-python: $(STAMP)  ## ruff over the Python sources, tests, scripts and tools
 stubtest: build  ## python/a1posture/_native.pyi against the built module (mypy.stubtest)
 	$(VPY) -m mypy.stubtest a1posture._native --allowlist python/stubtest-allowlist.txt
 
-bench: build $(BSTAMP)  ## throughput, scaling, overhead and memory against MuJoCo and PyBullet (BENCH_ARGS=--quick)
+bench: build $(BSTAMP) $(TSTAMP)  ## throughput, scaling, overhead and memory against MuJoCo and PyBullet (BENCH_ARGS=--quick); the training loop's profile
 	$(VPY) benchmarks/throughput.py $(BENCH_ARGS)
+	$(VPY) benchmarks/train_loop.py
 
 reference: build $(BSTAMP)  ## regenerate the MuJoCo reference trajectories in tests/data
 	$(VPY) benchmarks/mujoco_reference.py

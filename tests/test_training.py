@@ -287,3 +287,15 @@ def test_time_to_a_policy_is_the_first_quick_evaluation_at_the_shipped_quality()
     shipped = common.read_curve(ROOT / "training" / "checkpoints" / "residual_ppo" / "learning_curve.csv")
     reached = common.time_to_policy(shipped)
     assert reached["timesteps"] == 1950016 and reached["wall_seconds"] == pytest.approx(335.35)
+
+
+def test_the_training_loop_benchmark_splits_an_update_into_its_parts(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    out = tmp_path / "train_loop.json"
+    subprocess.run([sys.executable, str(ROOT / "benchmarks" / "train_loop.py"), "--updates", "1", "--modes", "1",
+                    "--json", str(out)], check=True, timeout=300, cwd=tmp_path, capture_output=True)
+    report = json.loads(out.read_text())
+    row = report["modes"]["1"]
+    assert report["samples_per_update"] == 4096
+    parts = row["native_step"] + row["env_step_python"] + row["rollout_rest"] + row["update"]
+    assert all(row[k] > 0 for k in ("native_step", "update")) and abs(parts - row["total"]) < 1e-6
