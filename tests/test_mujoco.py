@@ -308,3 +308,21 @@ def test_evaluate_cli_puts_the_engines_side_by_side(tmp_path, capsys):
     assert len(report["nominal [rapier]"]["IK baseline"]["episodes"]) == 9
     with pytest.raises(SystemExit):
         evaluate.main(["--engine", "mujoco", "--video", str(tmp_path / "v.gif")])
+
+
+def test_joint_speed_benchmark_counts_the_samples_and_passive_damping_slows_the_calves():
+    """benchmarks/joint_speeds_mujoco.py: one robot, 100 limit-to-limit steps; its summary is
+    the samples' own statistics, and the Menagerie passive damping lowers the calves' peak."""
+    from _scripts import import_script
+
+    bench = import_script("benchmarks", "joint_speeds_mujoco")
+    bare = bench.ratios(100, 1, 0.0, 0.0)
+    damped = bench.ratios(100, 1, 2.0, 0.2)
+    assert bare.shape == damped.shape == (100, 12) and np.isfinite(bare).all()
+    rows = bench.summary(bare)
+    calves = bare[:, 2::3].ravel()
+    assert rows["calf"]["max"] == pytest.approx(calves.max())
+    assert rows["calf"]["above_1_1"] == int((calves > 1.1).sum()) and rows["calf"]["samples"] == 400
+    # The bang-bang targets drive the motors to their speed limits: the peaks are near 1.
+    assert 0.8 < rows["thigh"]["max"] < 2.0
+    assert bench.summary(damped)["calf"]["max"] < rows["calf"]["max"]

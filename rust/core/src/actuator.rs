@@ -19,9 +19,10 @@
 //! on to `−effort` by `(1 + OVERSPEED_BAND) v_max`. The bare motor line would brake with only
 //! `(|q̇| / v_max − 1) effort` there, too little against the torque the other joints of a leg
 //! put on a joint: under limit-to-limit targets the thighs then reach 1.2 `v_max`. Both limits
-//! come from the model file's `<limit effort velocity>`. The impulse and multibody models'
-//! motor rows bound the impulse symmetrically, so there the bound is floored at zero: no braking
-//! past `v_max`.
+//! come from the model file's `<limit effort velocity>`. rapier's motor rows (the impulse and
+//! multibody joint models) take the same curve from the vendored solver, which rebuilds each
+//! row's impulse bounds every substep from the joint's rate (`rapier3d::dynamics::
+//! motor_torque_bounds`, checked against [`torque_bounds`] by a test here).
 
 /// Past the velocity limit, the share of it over which the bound in the direction of motion
 /// falls from zero to full braking (the driver's speed limit).
@@ -69,13 +70,6 @@ fn bounds_and_slopes(effort: f64, max_velocity: Option<f64>, v: f64) -> ((f64, f
     }
 }
 
-/// [`torque_bounds`] for a motor row, whose impulse bound is symmetric and cannot make a motor
-/// brake against its PD law: the bound in the direction of motion floored at zero.
-fn row_bounds(effort: f64, max_velocity: Option<f64>, v: f64) -> (f64, f64) {
-    let (lo, hi) = torque_bounds(effort, max_velocity, v);
-    (lo.min(0.0), hi.max(0.0))
-}
-
 /// One motor over a substep `h`: `(force, diagonal)`, the generalized force at the substep's
 /// start rate `v` and `h ∂(−τ)/∂q̇⁺`, the term the joint's diagonal of the (augmented) mass
 /// matrix gets for the torque's dependence on the end rate. A PD torque beyond the torque-speed
@@ -103,18 +97,6 @@ pub fn implicit_pd(
     }
 }
 
-/// The force limit of a motor solver row over the coming physics step (the impulse and
-/// multibody joint models, whose rows bound a motor's impulse symmetrically): the torque
-/// available in the direction the PD law pushes, `tau`, at the joint rate `v`.
-pub fn row_max_force(effort: f64, max_velocity: Option<f64>, tau: f64, v: f64) -> f64 {
-    let (lo, hi) = row_bounds(effort, max_velocity, v);
-    if tau >= 0.0 {
-        hi
-    } else {
-        -lo
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -131,8 +113,6 @@ mod tests {
         assert_eq!(torque_bounds(50.0, vmax, 30.0), (-50.0, -50.0));
         assert_eq!(torque_bounds(50.0, vmax, -30.0), (50.0, 50.0));
         assert_eq!(torque_bounds(50.0, None, 1e6), (-50.0, 50.0));
-        assert_eq!(row_max_force(50.0, vmax, 1.0, 10.0), 25.0);
-        assert_eq!(row_max_force(50.0, vmax, -1.0, 10.0), 50.0);
     }
 
     #[test]
@@ -153,12 +133,34 @@ mod tests {
         assert!((f + 27.5).abs() < 1e-9 && (d - 0.005 * 55.0 / (OVERSPEED_BAND * 28.6)).abs() < 1e-12);
         let (f, d) = implicit_pd(1000.0, 2.0, 1.0, 0.0, 40.0, 0.005, 55.0, Some(28.6));
         assert!(f == -55.0 && d == 0.0);
-        assert_eq!(row_max_force(55.0, Some(28.6), 1.0, 40.0), 0.0);
     }
 
     #[test]
     fn rapiers_multibody_motors_brake_past_the_limit_over_the_same_band() {
         assert_eq!(rapier3d::dynamics::MOTOR_OVERSPEED_BAND, OVERSPEED_BAND as f32);
+    }
+
+    /// rapier's motor rows and multibody motors bound the torque by the same curve.
+    #[test]
+    fn rapiers_motors_follow_the_same_torque_speed_curve() {
+        for effort in [20.0, 55.0] {
+            for vmax in [None, Some(28.6), Some(52.4)] {
+                for k in -200..=200 {
+                    let v = k as f64 * 0.35;
+                    let (lo, hi) = torque_bounds(effort, vmax, v);
+                    let (rlo, rhi, _, _) = rapier3d::dynamics::motor_torque_bounds(
+                        effort as f32,
+                        vmax.unwrap_or(0.0) as f32,
+                        v as f32,
+                    );
+                    let tol = 1e-4 * effort;
+                    assert!(
+                        (lo - rlo as f64).abs() < tol && (hi - rhi as f64).abs() < tol,
+                        "effort {effort} vmax {vmax:?} v {v}: ({lo}, {hi}) against rapier's ({rlo}, {rhi})"
+                    );
+                }
+            }
+        }
     }
 
     /// A single joint of small inertia under a stiff spring and no damping stays bounded with

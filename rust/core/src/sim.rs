@@ -592,14 +592,13 @@ fn insert_joints(
             }
             let implicit = config.joint_model == JointModel::MultibodyImplicit;
             mb.set_implicit_motors(implicit);
-            if implicit {
-                let limits = config.motor_velocity_limits(model);
-                for (i, &h) in handles.iter().enumerate() {
-                    let (mb, link_id) = world.multibody_joints.get_mut(h).expect("joint exists");
-                    let joint = &mut mb.link_mut(link_id).expect("link exists").joint;
-                    // The revolute DoF is the first angular axis of the spatial layout.
-                    joint.set_motor_max_velocity(3, limits[i].map_or(0.0, |v| v as f32));
-                }
+            // The torque-speed curve, in the dynamics or on the motor rows (rebuilt every
+            // substep from the DoF's rate).
+            let limits = config.motor_velocity_limits(model);
+            for (i, &h) in handles.iter().enumerate() {
+                let (mb, link_id) = world.multibody_joints.get_mut(h).expect("joint exists");
+                let data = &mut mb.link_mut(link_id).expect("link exists").joint.data;
+                data.set_motor_max_velocity(JointAxis::AngX, limits[i].map_or(0.0, |v| v as f32));
             }
             Joints::Multibody(handles)
         }
@@ -615,6 +614,15 @@ fn insert_joints(
                         .insert(links[j.parent], links[j.child], joint, true)
                 })
                 .collect();
+            // The torque-speed curve on the motor rows, rebuilt every substep from the
+            // joint's rate.
+            let limits = config.motor_velocity_limits(model);
+            for (i, &h) in handles.iter().enumerate() {
+                let joint = world.impulse_joints.get_mut(h, false).expect("joint exists");
+                joint
+                    .data
+                    .set_motor_max_velocity(JointAxis::AngX, limits[i].map_or(0.0, |v| v as f32));
+            }
             Joints::Impulse(handles.try_into().expect("12 joints"))
         }
         JointModel::Articulated => Joints::Articulated(Box::new(Articulated::new(model, root_pose, q))),
@@ -669,32 +677,6 @@ pub fn check_joint_friction(joint_model: JointModel, max_friction: f64) -> Resul
     }
     Ok(())
 }
-
-/// Sets one joint's motor row for a physics step: the PD law toward `target` with `gains`
-/// (stiffness, damping) bounded by `max_force`, or, for a joint past its velocity limit, a
-/// velocity row braking it to `overspeed` with the whole effort.
-fn set_row_motor(
-    data: &mut GenericJoint,
-    target: f64,
-    gains: (f32, f32),
-    max_force: f32,
-    overspeed: Option<f32>,
-) {
-    match overspeed {
-        Some(rate) => {
-            data.set_motor(JointAxis::AngX, target as f32, rate, 0.0, OVERSPEED_BRAKE_DAMPING);
-        }
-        None => {
-            data.set_motor_position(JointAxis::AngX, target as f32, gains.0, gains.1);
-        }
-    }
-    data.set_motor_max_force(JointAxis::AngX, max_force);
-}
-
-/// Damping of the velocity row that brakes a joint past its velocity limit (the impulse and
-/// multibody models' speed limit): stiff enough to take the joint back to the limit within a
-/// physics step, the effort permitting, N·m·s/rad.
-const OVERSPEED_BRAKE_DAMPING: f32 = 1000.0;
 
 /// Damping of the velocity row that models a joint's Coulomb friction: stiff enough to hold
 /// the joint still below the friction torque, N·m·s/rad.
@@ -976,8 +958,6 @@ impl Robot {
             )
         };
         let gains: [(f32, f32); 12] = std::array::from_fn(motor);
-        let max_force = self.row_max_forces(&targets);
-        let overspeed = self.row_overspeed();
         match &self.joints {
             Joints::Multibody(handles) => {
                 let rows = self.config.joint_model == JointModel::Multibody;
@@ -986,7 +966,8 @@ impl Robot {
                     let data = &mut mb.link_mut(link_id).expect("link exists").joint.data;
                     data.set_motor_position(JointAxis::AngX, targets[i] as f32, gains[i].0, gains[i].1);
                     if rows {
-                        set_row_motor(data, targets[i], gains[i], max_force[i], overspeed[i]);
+                        // The rows apply the torque-speed curve themselves, every substep.
+                        data.set_motor_max_force(JointAxis::AngX, self.efforts[i] as f32);
                     }
                     // rapier solves a full multibody system for every limit constraint, active
                     // or not, so a limit is only handed to the solver when the joint could reach
@@ -997,7 +978,9 @@ impl Robot {
             Joints::Impulse(handles) => {
                 for (i, &h) in handles.iter().enumerate() {
                     let joint = self.world.impulse_joints.get_mut(h, false).expect("joint exists");
-                    set_row_motor(&mut joint.data, targets[i], gains[i], max_force[i], overspeed[i]);
+                    let data = &mut joint.data;
+                    data.set_motor_position(JointAxis::AngX, targets[i] as f32, gains[i].0, gains[i].1);
+                    data.set_motor_max_force(JointAxis::AngX, self.efforts[i] as f32);
                     // The same guard: an inactive limit is still a constraint row in every
                     // PGS sweep.
                     joint.data.limit_axes.set(JointAxesMask::ANG_X, near[i]);
@@ -1032,36 +1015,6 @@ impl Robot {
             p.dt = self.config.physics_dt as f32;
             p.num_solver_iterations = self.config.solver_iterations;
         }
-    }
-
-    /// The force limit of each joint's motor row over the coming physics step (the impulse
-    /// and multibody models): the torque the torque–speed curve leaves in the direction the PD
-    /// law pushes at the last measured joint rate ([`actuator::row_max_force`]), the whole
-    /// effort for a joint past its velocity limit.
-    fn row_max_forces(&self, targets: &[f64; 12]) -> [f32; 12] {
-        let limits = self.config.motor_velocity_limits(&self.model);
-        std::array::from_fn(|i| {
-            let (q, v) = (self.q[i], self.qd[i]);
-            if limits[i].is_some_and(|vmax| v.abs() > vmax) {
-                // The speed limit's braking row (`row_overspeed`) has the whole effort.
-                return self.efforts[i] as f32;
-            }
-            let tau = self.actuators.kp[i] * (targets[i] - q) - self.actuators.kd[i] * v;
-            actuator::row_max_force(self.efforts[i], limits[i], tau, v) as f32
-        })
-    }
-
-    /// Per joint, the rate a motor row brakes to over the coming physics step (the impulse and
-    /// multibody models): `±v_max` for a joint last measured past its velocity limit, whose
-    /// driver then brakes with its whole effort (the speed limit of [`actuator`]), else `None`.
-    fn row_overspeed(&self) -> [Option<f32>; 12] {
-        let limits = self.config.motor_velocity_limits(&self.model);
-        std::array::from_fn(|i| {
-            let v = self.qd[i];
-            limits[i]
-                .filter(|&vmax| v.abs() > vmax)
-                .map(|vmax| (vmax * v.signum()) as f32)
-        })
     }
 
     /// Adds `dv` (m/s, world frame) to the velocity of every link: the whole robot is kicked,

@@ -162,15 +162,15 @@ fn multibody_implicit_stays_physical_over_the_declared_ranges() {
 }
 
 #[test]
-#[ignore = "the motor rows take the torque-speed curve once per physics step: at kd = 0 joints pass \
-            3 x their velocity limit; run with --ignored"]
+#[ignore = "1 run of 128 (kp 1000, kd 100, friction 10, bang-bang) passes 3 x a joint's velocity \
+            limit; run with --ignored"]
 fn multibody_stays_physical_over_the_declared_ranges() {
     check(JointModel::Multibody);
 }
 
 #[test]
-#[ignore = "the motor rows take the torque-speed curve once per physics step: at kd = 0 joints pass \
-            3 x their velocity limit; run with --ignored"]
+#[ignore = "48 runs of 128, all at the 20 ms step, pass 3 x a joint's velocity limit: impulse joints \
+            have no rotor inertia (docs/physics.md); run with --ignored"]
 fn impulse_joints_stay_physical_over_the_declared_ranges() {
     check(JointModel::Impulse);
 }
