@@ -4,6 +4,7 @@
 //!
 //! Without the optional settings, the default `SimConfig`; `impulse` (and `multibody`) start
 //! from `SimConfig::impulse_joints()`, the setting calibrated for rapier's impulse joints.
+//! `W1_PREDICTION=<metres>` sets the contact prediction.
 use a1posture_core::model::Model;
 use a1posture_core::sim::{standing_pose, JointModel, Robot, RobotState, SimConfig};
 use nalgebra::UnitQuaternion;
@@ -23,6 +24,9 @@ fn main() {
         cfg.joint_model = joint_model;
         cfg.solver_iterations = int(3, cfg.solver_iterations);
         cfg.pgs_iterations = int(4, cfg.pgs_iterations);
+    }
+    if let Ok(p) = std::env::var("W1_PREDICTION") {
+        cfg.contact_prediction = p.parse().expect("metres");
     }
     let model = Model::a1();
     let stand = standing_pose();
