@@ -106,6 +106,11 @@ crate::settings! {
         /// Gap within which the narrow phase makes a contact a solver row before it touches
         /// (rapier's prediction distance; the articulated solver uses its own 5 mm).
         contact_prediction: f64 = 0.013, float(0.0, 0.1), "m";
+        /// Contacts within `contact_prediction` for every link; off, only the feet get them and
+        /// the other links' contacts become solver rows once they touch (the calves' lower ends
+        /// sit 12.5–15 mm above the floor when the robot stands, so they would be rows every
+        /// step that never act).
+        speculative_links: bool = false, Kind::Bool, "";
         /// rapier's per-point Coulomb friction instead of its simplified model.
         coulomb_friction: bool = true, Kind::Bool, "";
         /// Joint model: rapier impulse joints between 13 bodies, one rapier multibody (motor
@@ -514,6 +519,8 @@ fn insert_links(
             );
             if matches!(col.geometry, Geometry::Sphere { .. }) {
                 link_feet[index] = Some(handle);
+            } else if !config.speculative_links {
+                world.colliders[handle].set_active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS);
             }
             if index == 0 {
                 trunk_colliders.push(handle);
@@ -651,6 +658,19 @@ fn insert_joint_friction(
             world
                 .impulse_joints
                 .insert(links[j.parent], links[j.child], joint, true);
+        }
+    }
+}
+
+/// The contact hook of the colliders that get no speculative contacts
+/// (`SimConfig::speculative_links` off: every link but the feet): a contact point is a solver
+/// row only once it touches.
+struct TouchingOnly;
+
+impl PhysicsHooks for TouchingOnly {
+    fn modify_solver_contacts(&self, context: &mut ContactModificationContext) {
+        if let Some(manifold) = context.rigid_mut() {
+            manifold.solver_contacts.retain(|c| c.dist <= 0.0);
         }
     }
 }
@@ -1005,12 +1025,12 @@ impl Robot {
             };
             a.step(&params, iters, &targets);
         } else if full {
-            self.world.step();
+            self.world.step_with_events(&TouchingOnly, &());
         } else {
             let p = &mut self.world.integration_parameters;
             p.dt = (self.config.solver_substep() * iters as f64) as f32;
             p.num_solver_iterations = iters;
-            self.world.step();
+            self.world.step_with_events(&TouchingOnly, &());
             let p = &mut self.world.integration_parameters;
             p.dt = self.config.physics_dt as f32;
             p.num_solver_iterations = self.config.solver_iterations;
