@@ -64,8 +64,8 @@ impl JointModel {
 /// A joint turning faster than this many times its motor's velocity limit is beyond the
 /// physical bounds ([`Robot::within_physical_bounds`]). The motors brake with their whole
 /// effort past the limit, but a leg's weight and its impacts can still back-drive a joint past
-/// it: at most 2.2 times (the default, at `kd` 0 under bang-bang targets) and 1.5 times
-/// (articulated) over the corners of the declared ranges
+/// it: at most 2.4 times (the default, at `kd` 0 under sine targets), 1.6 times (the
+/// motor-row multibody) and 1.5 times (articulated) over the corners of the declared ranges
 /// (`rust/core/tests/stability.rs`), 1.38 times under limit-to-limit targets at the default
 /// gains, on impacts with the foot on the ground (`examples/joint_speeds.rs`).
 pub const JOINT_SPEED_BOUND: f64 = 3.0;

@@ -162,14 +162,12 @@ fn multibody_implicit_stays_physical_over_the_declared_ranges() {
 }
 
 #[test]
-#[ignore = "1 run of 128 (kp 1000, kd 100, friction 10, bang-bang) passes 3 x a joint's velocity \
-            limit; run with --ignored"]
 fn multibody_stays_physical_over_the_declared_ranges() {
     check(JointModel::Multibody);
 }
 
 #[test]
-#[ignore = "48 runs of 128, all at the 20 ms step, pass 3 x a joint's velocity limit: impulse joints \
+#[ignore = "49 runs of 128, all at the 20 ms step, pass 3 x a joint's velocity limit: impulse joints \
             have no rotor inertia (docs/physics.md); run with --ignored"]
 fn impulse_joints_stay_physical_over_the_declared_ranges() {
     check(JointModel::Impulse);
