@@ -135,6 +135,19 @@ def test_the_filter_scale_multiplies_every_limit():
         FeedbackController.with_filter_scale(0.0)
 
 
+def test_the_filter_scale_of_some_axes_leaves_the_others_at_their_base():
+    c = FeedbackController.with_filter_scale(4.0, axes=["yaw"], own=True)
+    for axis in ("roll", "pitch", "yaw", "height"):
+        for kind in ("rate", "accel"):
+            name = f"command_{kind}_{axis}"
+            base = FeedbackController.DEFAULT_FILTER[name]
+            assert c.env_kwargs[name] == pytest.approx(4.0 * base if axis == "yaw" else base)
+    with pytest.raises(ValueError, match="axes"):
+        FeedbackController.with_filter_scale(2.0, axes=["spin"])
+    with pytest.raises(ValueError, match="axes"):
+        FeedbackController.with_filter_scale(2.0, axes=[])
+
+
 def test_evaluate_script_runs_the_feedback_controller(tmp_path, capsys):
     ev = import_script("training", "evaluate")
     rc = ev.main(["--policy", "baseline", "--policy", "feedback", "--episodes", "2",

@@ -6,7 +6,8 @@
 A faster command filter follows the goal sooner and slides the feet more. The feedback
 controller (`a1posture.policies.FeedbackController`, its shipped gains) behind the default
 filter's rate and acceleration limits times F, for each F of `--factors`, traces that trade:
-its frontier. Each `--policy` (as `training/evaluate.py` takes them) is a point beside it. A
+its frontier. `--axes` scales only some axes' limits (`--axes yaw`: the yaw pace alone),
+`--own-filter` the controller's own filter instead of the env's default. Each `--policy` (as `training/evaluate.py` takes them) is a point beside it. A
 learnt policy earns its place by lying below the frontier: less goal error at the same slip.
 
 Runs on the evaluation set of `training/evaluate.py` (`--episodes`, `--seed`) under each of
@@ -83,6 +84,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--policy", action="append", default=[], help="a point: as training/evaluate.py's --policy")
     ap.add_argument("--factors", nargs="+", type=float, default=list(DEFAULT_FACTORS),
                     help="filter speed factors of the frontier")
+    ap.add_argument("--axes", nargs="+", default=None, choices=["roll", "pitch", "yaw", "height"],
+                    help="the axes whose filter limits the factors scale (default all four)")
+    ap.add_argument("--own-filter", action="store_true",
+                    help="scale the feedback controller's own filter, not the env's default one")
     ap.add_argument("--conditions", nargs="+", default=["nominal", "robust"])
     ap.add_argument("--episodes", type=int, default=64)
     ap.add_argument("--seed", type=int, default=12345)
@@ -101,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
     for condition in args.conditions:
         front = []
         for f in args.factors:
-            c = FeedbackController.with_filter_scale(f)
+            c = FeedbackController.with_filter_scale(f, axes=args.axes, own=args.own_filter)
             front.append({"factor": f, **point(c, c.env_kwargs, condition, schedules, args.seed, args.threads)})
             print(f"[{condition}] feedback x{f:g}: goal {front[-1]['goal_rms_orientation_deg']:.2f}° "
                   f"{front[-1]['goal_rms_height_mm']:.1f} mm, slip {front[-1]['foot_slip_mm']:.0f} mm, "

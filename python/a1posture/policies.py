@@ -167,16 +167,22 @@ class FeedbackController:
         self._z = self._ef = self._de = None
 
     @classmethod
-    def with_filter_scale(cls, factor: float, **kwargs) -> FeedbackController:
-        """The controller behind the default command filter with every rate and acceleration
-        limit multiplied by `factor`."""
+    def with_filter_scale(cls, factor: float, axes=None, own: bool = False, **kwargs) -> FeedbackController:
+        """The controller behind the env's default command filter (or, with `own`, its own
+        filter `DEFAULT_FILTER`) with the rate and acceleration limits of `axes` (names from
+        roll, pitch, yaw, height; default all four) multiplied by `factor`."""
         if not (np.isfinite(factor) and factor > 0):
             raise ValueError(f"factor: expected a finite number > 0, got {factor!r}")
+        axes = list(_AXES) if axes is None else list(axes)
+        unknown = [a for a in axes if a not in _AXES]
+        if unknown or not axes:
+            raise ValueError(f"axes: expected some of {list(_AXES)}, got {axes!r}")
+        base = cls.DEFAULT_FILTER if own else _spec.ENV_KWARGS
         filt = {}
         for a in _AXES:
             for kind in ("rate", "accel"):
                 name = f"command_{kind}_{a}"
-                filt[name] = float(_spec.ENV_KWARGS[name]) * float(factor)
+                filt[name] = float(base[name]) * (float(factor) if a in axes else 1.0)
         return cls(command_filter=filt, **kwargs)
 
     @classmethod
