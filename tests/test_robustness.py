@@ -343,3 +343,16 @@ def test_ctrl_c_stops_a_stepping_loop():
     finally:
         proc.kill()
     assert "interrupted" in out
+
+
+def test_the_env_joint_speed_benchmark_reads_the_clean_joint_rates_under_bang_bang_actions():
+    """benchmarks/joint_speeds_env.py: two seeds of 40 steps; one sample per step, every rate
+    within the observation's bound, and bang-bang actions drive the thighs near their limit."""
+    bench = import_script("benchmarks", "joint_speeds_env")
+    r = bench.ratios(2, 40, {})
+    assert r.shape == (80, 12) and np.isfinite(r).all() and (r >= 0).all()
+    assert r.max() <= 3.0 + 1e-6
+    rows = bench.summary(r)
+    assert rows["thigh"]["samples"] == 320 and rows["thigh"]["max"] > 0.5
+    assert bench.parse_settings(["kd=0", "torque_speed_curve=false", "joint_model=impulse"]) == {
+        "kd": 0.0, "torque_speed_curve": False, "joint_model": "impulse"}
