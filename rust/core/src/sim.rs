@@ -556,8 +556,9 @@ fn insert_joints(
     actuators: &Actuators,
 ) -> Result<Joints> {
     let efforts = model.efforts();
+    let max_velocity = config.motor_velocity_limits(model);
     let builders = model.joints.iter().enumerate().map(|(i, j)| {
-        RevoluteJointBuilder::new(to_f32(&j.axis).normalize())
+        let mut joint: GenericJoint = RevoluteJointBuilder::new(to_f32(&j.axis).normalize())
             .local_anchor1(to_f32(&j.origin))
             .local_anchor2(Vector::ZERO)
             .limits([j.lower as f32, j.upper as f32])
@@ -568,6 +569,12 @@ fn insert_joints(
                 config.motor_damping_for(actuators.kp[i], actuators.kd[i]) as f32,
             )
             .motor_max_force(efforts[i] as f32)
+            .build()
+            .into();
+        // The torque-speed curve: in the multibody's dynamics, or on the motor rows (rebuilt
+        // every substep from the joint's rate).
+        joint.set_motor_max_velocity(JointAxis::AngX, max_velocity[i].map_or(0.0, |v| v as f32));
+        joint
     });
     Ok(match config.joint_model {
         JointModel::Multibody | JointModel::MultibodyImplicit => {
@@ -599,14 +606,6 @@ fn insert_joints(
             }
             let implicit = config.joint_model == JointModel::MultibodyImplicit;
             mb.set_implicit_motors(implicit);
-            // The torque-speed curve, in the dynamics or on the motor rows (rebuilt every
-            // substep from the DoF's rate).
-            let limits = config.motor_velocity_limits(model);
-            for (i, &h) in handles.iter().enumerate() {
-                let (mb, link_id) = world.multibody_joints.get_mut(h).expect("joint exists");
-                let data = &mut mb.link_mut(link_id).expect("link exists").joint.data;
-                data.set_motor_max_velocity(JointAxis::AngX, limits[i].map_or(0.0, |v| v as f32));
-            }
             Joints::Multibody(handles)
         }
         JointModel::Impulse => {
@@ -621,15 +620,6 @@ fn insert_joints(
                         .insert(links[j.parent], links[j.child], joint, true)
                 })
                 .collect();
-            // The torque-speed curve on the motor rows, rebuilt every substep from the
-            // joint's rate.
-            let limits = config.motor_velocity_limits(model);
-            for (i, &h) in handles.iter().enumerate() {
-                let joint = world.impulse_joints.get_mut(h, false).expect("joint exists");
-                joint
-                    .data
-                    .set_motor_max_velocity(JointAxis::AngX, limits[i].map_or(0.0, |v| v as f32));
-            }
             Joints::Impulse(handles.try_into().expect("12 joints"))
         }
         JointModel::Articulated => Joints::Articulated(Box::new(Articulated::new(model, root_pose, q))),
@@ -980,15 +970,10 @@ impl Robot {
         let gains: [(f32, f32); 12] = std::array::from_fn(motor);
         match &self.joints {
             Joints::Multibody(handles) => {
-                let rows = self.config.joint_model == JointModel::Multibody;
                 for (i, &h) in handles.iter().enumerate() {
                     let (mb, link_id) = self.world.multibody_joints.get_mut(h).expect("joint exists");
                     let data = &mut mb.link_mut(link_id).expect("link exists").joint.data;
                     data.set_motor_position(JointAxis::AngX, targets[i] as f32, gains[i].0, gains[i].1);
-                    if rows {
-                        // The rows apply the torque-speed curve themselves, every substep.
-                        data.set_motor_max_force(JointAxis::AngX, self.efforts[i] as f32);
-                    }
                     // rapier solves a full multibody system for every limit constraint, active
                     // or not, so a limit is only handed to the solver when the joint could reach
                     // it within this control step.
@@ -1000,7 +985,6 @@ impl Robot {
                     let joint = self.world.impulse_joints.get_mut(h, false).expect("joint exists");
                     let data = &mut joint.data;
                     data.set_motor_position(JointAxis::AngX, targets[i] as f32, gains[i].0, gains[i].1);
-                    data.set_motor_max_force(JointAxis::AngX, self.efforts[i] as f32);
                     // The same guard: an inactive limit is still a constraint row in every
                     // PGS sweep.
                     joint.data.limit_axes.set(JointAxesMask::ANG_X, near[i]);
