@@ -13,9 +13,8 @@
 //! 1.1 v_max is printed with the joint's distance to its limits, its target, the foot's
 //! contact and the leg's three rates.
 use a1posture_core::model::Model;
-use a1posture_core::sim::{standing_pose, JointModel, Robot, SimConfig};
+use a1posture_core::sim::{JointModel, Robot, SimConfig};
 use a1posture_core::spec::{Settings, Value};
-use nalgebra::UnitQuaternion;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -27,14 +26,7 @@ fn ratios(config: &SimConfig, steps: usize, envs: u64) -> [Vec<f64>; 3] {
     let mut out: [Vec<f64>; 3] = Default::default();
     for seed in 0..envs {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let mut robot = Robot::new(
-            &model,
-            config,
-            [0.0, 0.0, 0.32],
-            UnitQuaternion::identity(),
-            &standing_pose(),
-        )
-        .expect("in-range settings build");
+        let mut robot = Robot::standing(&model, config).expect("in-range settings build");
         for _ in 0..steps {
             let q: [f64; 12] = std::array::from_fn(|i| {
                 let j = &model.joints[i];

@@ -4,8 +4,8 @@
 //!     cargo run --release -p a1posture-core --example render_bench -- [frames] [width] [height]
 use a1posture_core::model::Model;
 use a1posture_core::render::{Camera, Renderer, View};
-use a1posture_core::sim::{standing_pose, Robot, SimConfig};
-use nalgebra::{Point3, UnitQuaternion};
+use a1posture_core::sim::{Robot, SimConfig};
+use nalgebra::Point3;
 use std::time::Instant;
 
 fn main() {
@@ -17,14 +17,7 @@ fn main() {
     let width = args.get(1).copied().unwrap_or(640);
     let height = args.get(2).copied().unwrap_or(480);
     let model = Model::a1();
-    let robot = Robot::new(
-        &model,
-        &SimConfig::default(),
-        [0.0, 0.0, 0.32],
-        UnitQuaternion::identity(),
-        &standing_pose(),
-    )
-    .expect("the A1 builds");
+    let robot = Robot::standing(&model, &SimConfig::default()).expect("the A1 builds");
     let mut prims = Vec::new();
     robot.render_primitives(&mut prims);
     let trunk = robot.link_poses()[0].translation.vector.cast::<f32>();

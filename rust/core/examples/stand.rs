@@ -21,8 +21,7 @@ fn main() {
     let model = Model::a1();
     let stand = standing_pose();
     for scenario in ["F1", "W1"] {
-        let mut robot =
-            Robot::new(&model, &cfg, [0.0, 0.0, 0.32], UnitQuaternion::identity(), &stand).unwrap();
+        let mut robot = Robot::standing(&model, &cfg).unwrap();
         let steps = if scenario == "F1" { 250 } else { 1000 };
         let t0 = Instant::now();
         let (mut hmin, mut hmax, mut tilt) = (f64::MAX, f64::MIN, 0.0f64);

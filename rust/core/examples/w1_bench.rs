@@ -7,7 +7,6 @@
 //! `W1_PREDICTION=<metres>` sets the contact prediction.
 use a1posture_core::model::Model;
 use a1posture_core::sim::{standing_pose, JointModel, Robot, RobotState, SimConfig};
-use nalgebra::UnitQuaternion;
 use std::time::Instant;
 
 fn main() {
@@ -32,8 +31,7 @@ fn main() {
     let stand = standing_pose();
     let mut rates = Vec::new();
     for _ in 0..repeats {
-        let mut robot =
-            Robot::new(&model, &cfg, [0.0, 0.0, 0.32], UnitQuaternion::identity(), &stand).unwrap();
+        let mut robot = Robot::standing(&model, &cfg).unwrap();
         let mut state = RobotState::default();
         let t0 = Instant::now();
         for k in 0..steps {

@@ -154,17 +154,8 @@ impl SimBatch {
     pub fn new(model: &Model, config: SimConfig, num_envs: usize, threads: Option<usize>) -> Result<Self> {
         check_num_envs(num_envs)?;
         config.validate()?;
-        let stand = crate::sim::standing_pose();
         let robots = (0..num_envs)
-            .map(|_| {
-                Robot::new(
-                    model,
-                    &config,
-                    [0.0, 0.0, 0.32],
-                    UnitQuaternion::identity(),
-                    &stand,
-                )
-            })
+            .map(|_| Robot::standing(model, &config))
             .collect::<Result<Vec<_>>>()?;
         let states = robots.iter().map(Robot::state).collect();
         Ok(Self {

@@ -70,6 +70,9 @@ impl JointModel {
 /// gains, on impacts with the foot on the ground (`examples/joint_speeds.rs`).
 pub const JOINT_SPEED_BOUND: f64 = 3.0;
 
+/// Height of the trunk origin of a robot standing in `standing_pose` ([`Robot::standing`]), m.
+pub const STAND_HEIGHT: f64 = 0.32;
+
 /// A trunk origin higher than this is beyond the physical bounds, m.
 pub const MAX_BASE_HEIGHT: f64 = 2.0;
 
@@ -780,6 +783,18 @@ pub struct Robot {
 }
 
 impl Robot {
+    /// Builds a robot at rest in the standing pose, trunk level with its origin at
+    /// `STAND_HEIGHT` above the floor (the W1 start; the task's reset moves it from there).
+    pub fn standing(model: &Model, config: &SimConfig) -> Result<Self> {
+        Robot::new(
+            model,
+            config,
+            [0.0, 0.0, STAND_HEIGHT],
+            UnitQuaternion::identity(),
+            &standing_pose(),
+        )
+    }
+
     /// Builds a robot at rest: trunk at `base_pos` with orientation `base_rot`, joints at `q`.
     pub fn new(
         model: &Model,
@@ -1291,14 +1306,7 @@ mod tests {
     use super::*;
 
     fn w1_robot() -> Robot {
-        Robot::new(
-            &Model::a1(),
-            &SimConfig::default(),
-            [0.0, 0.0, 0.32],
-            UnitQuaternion::identity(),
-            &standing_pose(),
-        )
-        .unwrap()
+        Robot::standing(&Model::a1(), &SimConfig::default()).unwrap()
     }
 
     #[test]
@@ -1342,14 +1350,7 @@ mod tests {
     }
 
     fn robot_with(config: &SimConfig) -> Robot {
-        Robot::new(
-            &Model::a1(),
-            config,
-            [0.0, 0.0, 0.32],
-            UnitQuaternion::identity(),
-            &standing_pose(),
-        )
-        .unwrap()
+        Robot::standing(&Model::a1(), config).unwrap()
     }
 
     #[test]

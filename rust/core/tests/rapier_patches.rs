@@ -7,7 +7,6 @@
 //! a process-wide flag, so the tests of this file (its own test binary) take turns.
 use a1posture_core::model::Model;
 use a1posture_core::sim::{standing_pose, Robot, SimConfig};
-use nalgebra::UnitQuaternion;
 use rapier3d::dynamics::a1posture_patches as patches;
 use std::sync::{Mutex, MutexGuard};
 
@@ -29,14 +28,7 @@ type Trajectory = Vec<TrajectoryPoint>;
 /// to the first thigh target.
 fn run(config: &SimConfig, perturb: f64) -> Trajectory {
     let stand = standing_pose();
-    let mut robot = Robot::new(
-        &Model::a1(),
-        config,
-        [0.0, 0.0, 0.32],
-        UnitQuaternion::identity(),
-        &stand,
-    )
-    .unwrap();
+    let mut robot = Robot::standing(&Model::a1(), config).unwrap();
     let steps = (2.5 / config.control_dt).round() as usize;
     (0..steps)
         .map(|k| {
@@ -186,14 +178,7 @@ fn bang_bang_overshoot(config: &SimConfig, hold: usize) -> [f64; 3] {
     let model = Model::a1();
     let lower: Vec<f64> = model.joints.iter().map(|j| j.lower).collect();
     let upper: Vec<f64> = model.joints.iter().map(|j| j.upper).collect();
-    let mut robot = Robot::new(
-        &model,
-        config,
-        [0.0, 0.0, 0.32],
-        UnitQuaternion::identity(),
-        &standing_pose(),
-    )
-    .unwrap();
+    let mut robot = Robot::standing(&model, config).unwrap();
     let mut worst = [0.0f64; 3];
     for k in 0..(10.0 / config.control_dt).round() as usize {
         let up = (k / hold).is_multiple_of(2);

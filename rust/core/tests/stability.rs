@@ -6,10 +6,9 @@
 //! joint turns faster than `JOINT_SPEED_BOUND` times its motor's velocity limit, the trunk moves
 //! faster than the task's `max_base_speed`, or its origin rises above `MAX_BASE_HEIGHT`.
 use a1posture_core::model::Model;
-use a1posture_core::sim::{standing_pose, JointModel, Robot, SimConfig, JOINT_SPEED_BOUND, MAX_BASE_HEIGHT};
+use a1posture_core::sim::{JointModel, Robot, SimConfig, JOINT_SPEED_BOUND, MAX_BASE_HEIGHT};
 use a1posture_core::spec::{Kind, Settings};
 use a1posture_core::task::TaskConfig;
-use nalgebra::UnitQuaternion;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -67,14 +66,7 @@ fn corners() -> Vec<SimConfig> {
 fn run(config: &SimConfig, targets: Targets, seed: u64) -> Result<f64, String> {
     let model = Model::a1();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut robot = Robot::new(
-        &model,
-        config,
-        [0.0, 0.0, 0.32],
-        UnitQuaternion::identity(),
-        &standing_pose(),
-    )
-    .expect("in-range settings build");
+    let mut robot = Robot::standing(&model, config).expect("in-range settings build");
     let (lower, upper): (Vec<f64>, Vec<f64>) = model.joints.iter().map(|j| (j.lower, j.upper)).unzip();
     let vmax: Vec<f64> = model.joints.iter().map(|j| j.velocity).collect();
     let phase: Vec<f64> = (0..12)

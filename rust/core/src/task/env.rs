@@ -7,7 +7,7 @@ use crate::error::{check_finite, Error, Result};
 use crate::kinematics::{roll_pitch_yaw, Kinematics, Leg, Posture};
 use crate::model::Model;
 use crate::randomize::EpisodeParams;
-use crate::sim::{standing_pose, Robot, RobotState};
+use crate::sim::{Robot, RobotState};
 use crate::spec::Settings;
 use nalgebra::{Rotation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
@@ -93,14 +93,7 @@ impl Env {
                 REWARD[k].weight
             ),
         });
-        let stand = standing_pose();
-        let robot = Robot::new(
-            model,
-            &config.sim,
-            [0.0, 0.0, 0.32],
-            UnitQuaternion::identity(),
-            &stand,
-        )?;
+        let robot = Robot::standing(model, &config.sim)?;
         let nominal = kin.nominal_posture().to_array();
         let zero = ChaCha8Rng::seed_from_u64(0);
         let world = World::new(
@@ -784,7 +777,10 @@ mod tests {
         let m = Model::a1();
         let lower: [f64; 12] = std::array::from_fn(|i| m.joints[i].lower);
         let upper: [f64; 12] = std::array::from_fn(|i| m.joints[i].upper);
-        assert_eq!(absolute_targets(&[0.0; 12], &lower, &upper, 1.0), standing_pose());
+        assert_eq!(
+            absolute_targets(&[0.0; 12], &lower, &upper, 1.0),
+            crate::sim::standing_pose()
+        );
         let top = absolute_targets(&[1.0; 12], &lower, &upper, 1.0);
         let bottom = absolute_targets(&[-1.0; 12], &lower, &upper, 1.0);
         for i in 0..12 {
